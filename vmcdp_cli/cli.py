@@ -1,0 +1,159 @@
+"""The ``vmcdp`` command line.
+
+Each command parses its arguments, calls one library function and maps the
+typed errors to exit codes: 0 success, 2 bad config or usage (the message names
+the field), 1 runtime failure (what was computed stays on disk). The library
+never exits the process; only :func:`main` does, through Typer.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from datetime import datetime
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .config import ConfigSpec, build_scenario, dump_config, load_config
+from .errors import ConfigError, SimulationError, VmcdpError
+from .estimate import check_memory, estimate_method
+from .solvers import METHODS
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Dynamic-programming optimal control with search-space dimension reduction (VI, ID-VI, ID-VMC-VI).",
+)
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+def _fail_config(exc: ConfigError) -> None:
+    for path, message in exc.problems:
+        err.print(f"{path}: {message}" if path else message, markup=False)
+    raise typer.Exit(2)
+
+
+def _methods(requested: list[str] | None, spec: ConfigSpec) -> list[str]:
+    if not requested:
+        return list(spec.methods)
+    bad = [m for m in requested if m not in METHODS]
+    if bad:
+        raise ConfigError.single("--method", f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
+    return list(dict.fromkeys(requested))
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return str(n)
+
+
+def _print_summary(rows: list[dict]) -> None:
+    table = Table(title="vmcdp summary")
+    for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(
+            r["method"],
+            str(r["steps"]),
+            f"{r['performance_index']:.4g}",
+            f"{r['plan_s_median'] * 1e3:.3g} ms",
+            f"{r['plan_s_mean'] * 1e3:.3g} ms",
+            _fmt_bytes(r["table_bytes"]),
+            _fmt_bytes(r["peak_bytes"]),
+            f"{r['final_error']:.3g}",
+            str(r["converged"]),
+        )
+    out.print(table)
+
+
+@app.command()
+def run(
+    config: str = typer.Argument(..., help="YAML problem spec"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="vi, id-vi or id-vmc-vi (repeatable)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Run directory [results/runs/<stem>-<time>]"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
+) -> None:
+    """Run the closed loop for each method and write CSV results."""
+    target: Path | None = None
+    try:
+        spec = load_config(config, overrides or [])
+        methods = _methods(method, spec)
+        scenario = build_scenario(spec)
+        estimates = {m: estimate_method(scenario, m) for m in methods}
+        if dry_run:
+            out.print(dump_config(spec), markup=False)
+            for m, e in estimates.items():
+                out.print(
+                    f"{m}: search space {e['search_space']} = {e['search_space_nodes']} nodes; "
+                    f"table ~ {_fmt_bytes(e['table_bytes'])}; peak ~ {_fmt_bytes(e['peak_bytes'])}",
+                    markup=False,
+                )
+            return
+        check_memory(estimates)
+        target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        from .runner import run_experiment
+
+        with Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err
+        ) as bar:
+
+            def progress(name: str):
+                task = bar.add_task(name, total=scenario.steps)
+                return lambda step, total: bar.update(task, completed=step)
+
+            rows = run_experiment(
+                scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
+                progress=progress,
+            )  # fmt: skip
+    except ConfigError as exc:
+        _fail_config(exc)
+    except SimulationError as exc:
+        err.print(f"error: {exc}", markup=False)
+        err.print(f"partial results kept in {target}", markup=False)
+        raise typer.Exit(1)
+    except KeyboardInterrupt:
+        err.print(f"interrupted; partial results kept in {target}", markup=False)
+        raise typer.Exit(1)
+    _print_summary(rows)
+    out.print(f"results written to {target}", markup=False)
+
+
+@app.command()
+def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> None:
+    """Check a config and report every problem at once."""
+    try:
+        spec = load_config(config)
+        build_scenario(spec)
+    except ConfigError as exc:
+        _fail_config(exc)
+    out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of configs (for editor validation and completion)."""
+    out.print(json.dumps(ConfigSpec.model_json_schema(), indent=2), markup=False, soft_wrap=True)
+
+
+def main() -> None:
+    try:
+        app()
+    except VmcdpError as exc:  # a typed error that a command did not map: still no traceback
+        err.print(f"error: {exc}", markup=False)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,559 @@
+"""YAML problem specs: loading, overrides, the pydantic schema and building a :class:`Problem`.
+
+Configs are read with ``yaml.safe_load`` only; nothing from a config is ever
+evaluated or executed. Every problem found is reported as ``path.to.field:
+message`` through :class:`~vmcdp_cli.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .adaptation import AdaptationRule
+from .constraints import CircleObstacle, ConstraintSet, StateBox
+from .costs import MinimumTimeCost, QuadraticTrackingCost
+from .errors import ConfigError
+from .grid import Grid
+from .problem import Problem, SolverSettings
+from .reference import ReferenceRule, tangent_to_obstacle
+from .systems import LinearSystem, SkidSteer, UAVRates
+from .systems.base import ControlAffineSystem
+
+#: Larger config files are refused before parsing.
+MAX_CONFIG_BYTES = 1_000_000
+
+METHOD_NAMES = ("vi", "id-vi", "id-vmc-vi")
+Method = Literal["vi", "id-vi", "id-vmc-vi"]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ---------------------------------------------------------------- systems
+class UAVRatesSpec(Strict):
+    """Paper eq. 47. Parameters: (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in kg m^2."""
+
+    kind: Literal["uav_rates"]
+    u_max: float | list[float] = Field(0.8, description="Torque limit per axis, N m")
+
+    @field_validator("u_max")
+    @classmethod
+    def _positive(cls, v):
+        if np.any(np.asarray(v, dtype=float) <= 0):
+            raise ValueError("must be > 0")
+        if isinstance(v, list) and len(v) != 3:
+            raise ValueError("must have 3 entries (one per axis)")
+        return v
+
+
+class SkidSteerSpec(Strict):
+    """Paper eq. 50. Parameter: the turn-rate bias b_c in rad/s."""
+
+    kind: Literal["skid_steer"]
+    v_max: float = Field(2.0, gt=0, description="Speed limit, m/s (speed is >= 0)")
+    omega_max_deg: float = Field(30.0, gt=0, description="Turn-rate limit, deg/s")
+
+
+class LinearSpec(Strict):
+    """``x+ = A x + B u`` with a control box; no uncertain parameters."""
+
+    kind: Literal["linear"]
+    A: list[list[float]]
+    B: list[list[float]]
+    u_lower: list[float]
+    u_upper: list[float]
+
+
+SystemSpec = Annotated[Union[UAVRatesSpec, SkidSteerSpec, LinearSpec], Field(discriminator="kind")]
+
+
+# ------------------------------------------------------------------ costs
+class QuadraticCostSpec(Strict):
+    """``l = (z_d - z)^T Q (z_d - z) + u^T R u``; Q and R as matrices or diagonals."""
+
+    kind: Literal["quadratic"]
+    Q: list[list[float]] | list[float]
+    R: list[list[float]] | list[float]
+
+
+class MinimumTimeCostSpec(Strict):
+    """``l = 1``: the performance index is the elapsed time."""
+
+    kind: Literal["minimum_time"]
+
+
+CostSpec = Annotated[Union[QuadraticCostSpec, MinimumTimeCostSpec], Field(discriminator="kind")]
+
+
+# ------------------------------------------------------------ constraints
+class CircleSpec(Strict):
+    center: tuple[float, float]
+    radius: float = Field(gt=0)
+    dims: tuple[int, int] = (0, 1)
+    name: str | None = None
+
+
+class StateBoundsSpec(Strict):
+    lower: list[float]
+    upper: list[float]
+    dims: list[int]
+
+
+class ConstraintsSpec(Strict):
+    obstacles: list[CircleSpec] = []
+    state_bounds: StateBoundsSpec | None = None
+
+
+# ------------------------------------------------------------------ grids
+class GridSpec(Strict):
+    lower: list[float]
+    upper: list[float]
+    nodes: int | list[int]
+
+    @field_validator("nodes")
+    @classmethod
+    def _nodes(cls, v):
+        if np.any(np.asarray(v) < 2):
+            raise ValueError("must be >= 2")
+        return v
+
+
+class ActionGridSpec(Strict):
+    nodes: int | list[int]
+    lower: list[float] | None = None
+    upper: list[float] | None = None
+
+    @field_validator("nodes")
+    @classmethod
+    def _nodes(cls, v):
+        if np.any(np.asarray(v) < 2):
+            raise ValueError("must be >= 2")
+        return v
+
+
+class PCPSpec(Strict):
+    nodes: int = Field(ge=2)
+    v_max: float = Field(1.0, gt=0)
+
+
+class ReferenceSpec(Strict):
+    """The VMC reference state: the current state, a fixed point, or a geometric rule."""
+
+    rule: Literal["current_state", "point", "tangent_to_obstacle"] = "current_state"
+    point: list[float] | None = None
+    obstacle: int | None = Field(None, ge=0, description="Index into constraints.obstacles")
+    line_dim: int = Field(1, ge=0, le=1)
+    line_value: float = 0.0
+    side: Literal["upper", "lower"] = "upper"
+
+
+class CommandStepSpec(Strict):
+    t: float = Field(ge=0)
+    value: list[float]
+
+
+class CommandSpec(Strict):
+    """Piecewise-constant command: each step holds from its time until the next step."""
+
+    steps: list[CommandStepSpec] = Field(min_length=1)
+
+
+class LookaheadSpec(Strict):
+    max_steps: int = Field(60, ge=1)
+    reach_tol: float = Field(1e-6, gt=0)
+
+
+class SolverSpec(Strict):
+    tol: float = Field(1e-6, gt=0)
+    max_sweeps: int = Field(1000, ge=1)
+    warm_start: bool = True
+    penalty: float = Field(1e3, gt=0)
+    chunk_mib: float = Field(32.0, gt=0)
+    lookahead: LookaheadSpec = LookaheadSpec()
+
+
+class AdaptationSpec(Strict):
+    """Eq. 40: ``theta <- theta - alpha (du/dtheta)^T (dx/du)^T x_tilde``."""
+
+    enabled: bool = True
+    true_values: list[float] = []
+    initial_estimate: list[float] = []
+    step_size: float | list[float] | list[list[float]] = 0.0
+    lower: list[float] | None = None
+    upper: list[float] | None = None
+
+
+class SimulationSpec(Strict):
+    dt: float = Field(gt=0, description="Time step T, s")
+    horizon: float = Field(gt=0, description="Simulated time, s")
+    initial_state: list[float]
+    stop_at_target: bool = False
+    target_tol: float = Field(0.1, gt=0, description="Distance to the command that counts as arrival")
+    max_off_grid_steps: int = Field(20, ge=1, description="Fail after this many consecutive steps off the grid")
+
+
+class ConfigSpec(Strict):
+    name: str = "problem"
+    system: SystemSpec
+    cost: CostSpec
+    constraints: ConstraintsSpec = ConstraintsSpec()
+    grid: GridSpec
+    action_grid: ActionGridSpec | None = None
+    pcp: PCPSpec
+    reference: ReferenceSpec = ReferenceSpec()
+    command: CommandSpec
+    solver: SolverSpec = SolverSpec()
+    adaptation: AdaptationSpec = AdaptationSpec()
+    simulation: SimulationSpec
+    methods: list[Method] = Field(default_factory=lambda: ["id-vmc-vi", "id-vi"], min_length=1)
+
+
+# ------------------------------------------------------------- loading
+_UNION_TAGS = {"uav_rates", "skid_steer", "linear", "quadratic", "minimum_time"}
+
+
+def _format_loc(loc: tuple) -> str:
+    """Dotted field path of a pydantic error location, without tagged-union tags."""
+    parts = [str(item) for i, item in enumerate(loc) if not (i == 1 and item in _UNION_TAGS)]
+    return ".".join(parts)
+
+
+def read_yaml(path: str | Path) -> dict:
+    """Read a config file into a mapping, with clear errors for every way that can fail."""
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError.single(str(path), "no such file")
+    if p.is_dir():
+        raise ConfigError.single(str(path), "is a directory, not a config file")
+    size = p.stat().st_size
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError.single(str(path), f"file is {size} bytes; configs are limited to {MAX_CONFIG_BYTES}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError.single(str(path), f"cannot be read: {exc}") from None
+    if not text.strip():
+        raise ConfigError.single(str(path), "file is empty")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError.single(str(path), f"YAML syntax error{where}: {problem}") from None
+    if not isinstance(data, dict):
+        raise ConfigError.single("(top level)", f"must be a mapping of fields, got {type(data).__name__}")
+    return data
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``a.b.c=value`` overrides; each value is parsed as YAML (safe_load)."""
+    out = yaml.safe_load(yaml.safe_dump(data))  # deep copy of plain data
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError.single("--set", f"{item!r} is not of the form path.to.field=value")
+        key, raw = item.split("=", 1)
+        path = [k for k in key.strip().split(".") if k]
+        if not path:
+            raise ConfigError.single("--set", f"{item!r} names no field")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError.single(key, f"override value {raw!r} is not valid YAML") from None
+        node = out
+        for part in path[:-1]:
+            if not isinstance(node.get(part), dict):
+                node[part] = {}
+            node = node[part]
+        node[path[-1]] = value
+    return out
+
+
+def parse_config(data: dict) -> ConfigSpec:
+    """Validate a mapping against the schema and the cross-field rules."""
+    try:
+        spec = ConfigSpec.model_validate(data)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            msg = err["msg"]
+            if err["type"] == "extra_forbidden":
+                msg = "unknown field"
+            problems.append((_format_loc(err["loc"]), msg))
+        raise ConfigError(problems) from None
+    problems = check_consistency(spec)
+    if problems:
+        raise ConfigError(problems)
+    return spec
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> ConfigSpec:
+    """Read, override and validate a config file."""
+    return parse_config(apply_overrides(read_yaml(path), overrides or []))
+
+
+# ----------------------------------------------------- cross-field rules
+def _matrix(value, size: int) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    return np.diag(a) if a.ndim == 1 else a
+
+
+def make_system(spec: ConfigSpec) -> ControlAffineSystem:
+    s, dt = spec.system, spec.simulation.dt
+    if isinstance(s, UAVRatesSpec):
+        return UAVRates(dt=dt, u_max=s.u_max)
+    if isinstance(s, SkidSteerSpec):
+        return SkidSteer(dt=dt, v_max=s.v_max, omega_max=np.deg2rad(s.omega_max_deg))
+    return LinearSystem(s.A, s.B, s.u_lower, s.u_upper, dt)
+
+
+def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
+    """Every cross-field problem of a schema-valid config, as (path, message)."""
+    out: list[tuple[str, str]] = []
+    s = spec.system
+    if isinstance(s, LinearSpec):
+        a, b = np.asarray(s.A, dtype=float), np.asarray(s.B, dtype=float)
+        if a.ndim != 2 or a.shape[0] != a.shape[1]:
+            return [("system.A", "must be a square matrix")]
+        if b.ndim != 2 or b.shape[0] != a.shape[0]:
+            return [("system.B", f"must have {a.shape[0]} rows")]
+        if len(s.u_lower) != b.shape[1] or len(s.u_upper) != b.shape[1]:
+            out.append(("system.u_lower", f"u_lower and u_upper must have {b.shape[1]} entries"))
+        elif np.any(np.asarray(s.u_lower) >= np.asarray(s.u_upper)):
+            out.append(("system.u_upper", "must exceed u_lower"))
+        if out:
+            return out
+    system = make_system(spec)
+    n, m, p = system.n, system.m, system.p
+    k = len(system.plan_dims)
+
+    g = spec.grid
+    if len(g.lower) != k or len(g.upper) != k:
+        out.append(("grid.lower", f"grid needs {k} axes ({', '.join(system.state_names[i] for i in system.plan_dims)})"))
+    elif np.any(np.asarray(g.upper) <= np.asarray(g.lower)):
+        out.append(("grid.upper", "must exceed grid.lower on every axis"))
+    if isinstance(g.nodes, list) and len(g.nodes) != k:
+        out.append(("grid.nodes", f"must be one integer or {k} integers"))
+
+    if spec.action_grid is not None:
+        ag = spec.action_grid
+        if isinstance(ag.nodes, list) and len(ag.nodes) != m:
+            out.append(("action_grid.nodes", f"must be one integer or {m} integers"))
+        for name in ("lower", "upper"):
+            val = getattr(ag, name)
+            if val is not None and len(val) != m:
+                out.append((f"action_grid.{name}", f"must have {m} entries"))
+    if "vi" in spec.methods:
+        if spec.action_grid is None:
+            out.append(("action_grid", "required when methods include vi"))
+        if k != n:
+            out.append(("methods", "vi needs the grid to cover the whole state"))
+
+    c = spec.cost
+    if isinstance(c, QuadraticCostSpec):
+        for name, size in (("Q", k), ("R", m)):
+            mat = _matrix(getattr(c, name), size)
+            if mat.shape != (size, size):
+                out.append((f"cost.{name}", f"must be {size}x{size} (or a diagonal of {size}), got shape {mat.shape}"))
+            elif not np.allclose(mat, mat.T):
+                out.append((f"cost.{name}", "must be symmetric"))
+            elif np.linalg.eigvalsh(mat)[0] < 0:
+                out.append((f"cost.{name}", "must be positive semi-definite"))
+
+    if len(spec.simulation.initial_state) != n:
+        out.append(("simulation.initial_state", f"must have {n} entries ({', '.join(system.state_names)})"))
+    steps = spec.command.steps
+    if steps[0].t != 0.0:
+        out.append(("command.steps.0.t", "the first command step must start at t = 0"))
+    for i in range(1, len(steps)):
+        if steps[i].t <= steps[i - 1].t:
+            out.append((f"command.steps.{i}.t", "command times must increase"))
+    grid_ok = len(g.lower) == k and len(g.upper) == k
+    for i, st in enumerate(steps):
+        if len(st.value) != k:
+            out.append((f"command.steps.{i}.value", f"must have {k} entries"))
+        elif grid_ok:
+            v = np.asarray(st.value)
+            if np.any(v < np.asarray(g.lower)) or np.any(v > np.asarray(g.upper)):
+                out.append((f"command.steps.{i}.value", "target lies outside the grid"))
+
+    pcp = spec.pcp
+    if spec.methods and "id-vmc-vi" in spec.methods:
+        if pcp.v_max < 1.0:
+            out.append(("pcp.v_max", "must be >= 1 so that v = 1 (the target) is a PCP node"))
+        else:
+            step = pcp.v_max / (pcp.nodes - 1)
+            j = round(1.0 / step)
+            if abs(j * step - 1.0) > 1e-9:
+                out.append((
+                    "pcp.v_max",
+                    f"v = 1 (the target) must be a PCP node; with {pcp.nodes} nodes on [0, {pcp.v_max}] the spacing is "
+                    f"{step:.6g}; choose v_max = (nodes - 1) / j for an integer j",
+                ))
+
+    ref = spec.reference
+    if ref.rule == "point" and (ref.point is None or len(ref.point) != k):
+        out.append(("reference.point", f"rule 'point' needs a point with {k} entries"))
+    if ref.rule == "tangent_to_obstacle":
+        if ref.obstacle is None or ref.obstacle >= len(spec.constraints.obstacles):
+            out.append(("reference.obstacle", "must index an entry of constraints.obstacles"))
+        if k != 2:
+            out.append(("reference.rule", "tangent_to_obstacle needs a 2-D planning space"))
+
+    for i, ob in enumerate(spec.constraints.obstacles):
+        if any(d < 0 or d >= n for d in ob.dims):
+            out.append((f"constraints.obstacles.{i}.dims", f"must index state components 0..{n - 1}"))
+            continue
+        x0 = np.asarray(spec.simulation.initial_state, dtype=float)
+        if len(x0) == n and np.hypot(*(x0[list(ob.dims)] - np.asarray(ob.center))) < ob.radius:
+            out.append((f"constraints.obstacles.{i}", "covers the initial state"))
+        plan = list(system.plan_dims)
+        if all(d in plan for d in ob.dims):
+            for j, st in enumerate(steps):
+                if len(st.value) == k:
+                    pt = np.asarray(st.value)[[plan.index(d) for d in ob.dims]]
+                    if np.hypot(*(pt - np.asarray(ob.center))) < ob.radius:
+                        out.append((f"constraints.obstacles.{i}", f"covers the target of command step {j}"))
+    sb = spec.constraints.state_bounds
+    if sb is not None:
+        if not (len(sb.lower) == len(sb.upper) == len(sb.dims)):
+            out.append(("constraints.state_bounds", "lower, upper and dims must have equal lengths"))
+        elif np.any(np.asarray(sb.upper) <= np.asarray(sb.lower)):
+            out.append(("constraints.state_bounds.upper", "must exceed lower"))
+
+    ad = spec.adaptation
+    if p:
+        for name in ("true_values", "initial_estimate"):
+            if len(getattr(ad, name)) != p:
+                out.append((f"adaptation.{name}", f"must have {p} entries ({', '.join(system.param_names)})"))
+        alpha = np.asarray(ad.step_size, dtype=float)
+        if alpha.ndim == 1 and alpha.shape != (p,):
+            out.append(("adaptation.step_size", f"must be a scalar, {p} entries or a {p}x{p} matrix"))
+        if alpha.ndim == 2 and alpha.shape != (p, p):
+            out.append(("adaptation.step_size", f"must be a scalar, {p} entries or a {p}x{p} matrix"))
+        if np.any(alpha < 0) if alpha.ndim < 2 else False:
+            out.append(("adaptation.step_size", "must be >= 0"))
+        for name in ("lower", "upper"):
+            val = getattr(ad, name)
+            if val is not None and len(val) != p:
+                out.append((f"adaptation.{name}", f"must have {p} entries"))
+        if len(ad.true_values) == p:
+            ok, why = system.params_admissible(np.asarray(ad.true_values, dtype=float))
+            if not ok:
+                out.append(("adaptation.true_values", why))
+        if len(ad.initial_estimate) == p:
+            ok, why = system.params_admissible(np.asarray(ad.initial_estimate, dtype=float))
+            if not ok:
+                out.append(("adaptation.initial_estimate", why))
+    elif ad.true_values or ad.initial_estimate:
+        out.append(("adaptation", f"system {spec.system.kind} has no uncertain parameters"))
+    return out
+
+
+# ------------------------------------------------------------ building
+@dataclass(frozen=True)
+class Scenario:
+    """A problem plus the closed-loop settings the simulator needs."""
+
+    spec: ConfigSpec
+    problem: Problem
+    theta_true: np.ndarray
+    theta_initial: np.ndarray
+    adaptation: AdaptationRule
+    command_times: np.ndarray
+    command_values: np.ndarray  # (J, k)
+    initial_state: np.ndarray
+    steps: int
+    reference_point: np.ndarray | None
+
+    def command(self, t: float) -> np.ndarray:
+        j = int(np.searchsorted(self.command_times, t + 1e-12, side="right") - 1)
+        return self.command_values[max(j, 0)]
+
+
+def build_scenario(spec: ConfigSpec) -> Scenario:
+    """Turn a validated config into numerical objects."""
+    system = make_system(spec)
+    k = len(system.plan_dims)
+    if isinstance(spec.cost, QuadraticCostSpec):
+        cost = QuadraticTrackingCost(_matrix(spec.cost.Q, k), _matrix(spec.cost.R, system.m), system.dt, system.plan_dims)
+    else:
+        cost = MinimumTimeCost(system.dt, system.plan_dims)
+    items: list = [
+        CircleObstacle(tuple(o.center), o.radius, tuple(o.dims), o.name or f"O{i + 1}")
+        for i, o in enumerate(spec.constraints.obstacles)
+    ]
+    if spec.constraints.state_bounds is not None:
+        sb = spec.constraints.state_bounds
+        items.append(StateBox(tuple(sb.lower), tuple(sb.upper), tuple(sb.dims)))
+    constraints = ConstraintSet(tuple(items))
+    grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes)
+    action_grid = None
+    if spec.action_grid is not None:
+        ag = spec.action_grid
+        lo = system.u_lower if ag.lower is None else ag.lower
+        hi = system.u_upper if ag.upper is None else ag.upper
+        action_grid = Grid.uniform(lo, hi, ag.nodes)
+    ref_point = None
+    ref = spec.reference
+    if ref.rule == "point":
+        ref_point = np.asarray(ref.point, dtype=float)
+    elif ref.rule == "tangent_to_obstacle":
+        ob = spec.constraints.obstacles[ref.obstacle]
+        target = np.asarray(spec.command.steps[-1].value, dtype=float)
+        try:
+            ref_point = tangent_to_obstacle(target, np.asarray(ob.center), ob.radius, ref.line_dim, ref.line_value, ref.side)
+        except ValueError as exc:
+            raise ConfigError.single("reference", str(exc)) from None
+    rule = ReferenceRule("current_state") if ref.rule == "current_state" else ReferenceRule("point", ref_point)
+    sv = spec.solver
+    settings = SolverSettings(
+        tol=sv.tol,
+        max_sweeps=sv.max_sweeps,
+        warm_start=sv.warm_start,
+        penalty=sv.penalty,
+        lookahead_max_steps=sv.lookahead.max_steps,
+        reach_tol=sv.lookahead.reach_tol,
+        chunk_bytes=int(sv.chunk_mib * 2**20),
+    )
+    problem = Problem(system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings)
+    ad = spec.adaptation
+    p = system.p
+    rule_ad = AdaptationRule(
+        np.asarray(ad.step_size, dtype=float),
+        None if ad.lower is None else np.asarray(ad.lower, dtype=float),
+        None if ad.upper is None else np.asarray(ad.upper, dtype=float),
+        enabled=ad.enabled and p > 0,
+    )
+    theta_true = np.asarray(ad.true_values if p else [], dtype=float)
+    theta0 = np.asarray(ad.initial_estimate if p else [], dtype=float)
+    sim = spec.simulation
+    steps = int(round(sim.horizon / sim.dt))
+    return Scenario(
+        spec=spec,
+        problem=problem,
+        theta_true=theta_true,
+        theta_initial=theta0,
+        adaptation=rule_ad,
+        command_times=np.asarray([s.t for s in spec.command.steps]),
+        command_values=np.asarray([s.value for s in spec.command.steps], dtype=float),
+        initial_state=np.asarray(sim.initial_state, dtype=float),
+        steps=max(steps, 1),
+        reference_point=ref_point,
+    )
+
+
+def dump_config(spec: ConfigSpec) -> str:
+    """The resolved config as YAML text."""
+    return yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False)
+
+
+def config_dict(spec: ConfigSpec) -> dict[str, Any]:
+    return spec.model_dump(mode="json")

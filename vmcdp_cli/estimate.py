@@ -1,0 +1,65 @@
+"""Size and memory estimates per method, made before anything is computed.
+
+The table bytes follow the arrays each planner allocates (see the solvers);
+the peak adds the working arrays of one planning step: the lookahead state of
+every candidate for ID-VI and ID-VMC-VI, and one streamed chunk for VI.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .config import Scenario
+from .errors import ConfigError
+
+
+def estimate_method(scenario: Scenario, method: str) -> dict:
+    """Search-space size, estimated table bytes and estimated peak bytes of one method."""
+    prob = scenario.problem
+    system = prob.system
+    n, m, k = system.n, system.m, len(system.plan_dims)
+    if method == "vi":
+        states, actions = prob.state_grid.size, prob.action_grid.size if prob.action_grid else 0
+        table = states * 8 * (2 + n + n * m + 1 + n)
+        peak = table + prob.settings.chunk_bytes + actions * 8 * (m + 1)
+        return {
+            "search_space": f"{states} states x {actions} actions",
+            "search_space_nodes": states * actions,
+            "table_bytes": table,
+            "peak_bytes": peak,
+        }
+    nodes = prob.state_grid.size if method == "id-vi" else prob.pcp_nodes
+    corners = 2 ** (k if method == "id-vi" else 1)
+    table = nodes * (8 * 3 + corners * (8 + 4) + 3 + 8 * k) + 8 * nodes
+    # lookahead: per candidate, the state, control, next state, score, steps and masks (with temporaries)
+    peak = table + nodes * 8 * (6 * n + 4 * m + 2 * k + 6) + nodes * corners * 8 * 3
+    label = f"{nodes} state nodes" if method == "id-vi" else f"{nodes} PCP nodes"
+    return {"search_space": label, "search_space_nodes": nodes, "table_bytes": table, "peak_bytes": peak}
+
+
+def available_memory() -> int | None:
+    """MemAvailable from /proc/meminfo in bytes, when the platform has it."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_memory(estimates: dict[str, dict]) -> None:
+    """Refuse (ConfigError) a method whose estimated peak exceeds the available memory."""
+    avail = available_memory()
+    if avail is None:
+        return
+    problems = []
+    for method, e in estimates.items():
+        if e["peak_bytes"] > avail:
+            problems.append((
+                "methods",
+                f"{method} needs about {e['peak_bytes'] / 2**30:.3g} GiB at its peak but only "
+                f"{avail / 2**30:.3g} GiB is available; use a coarser grid or a smaller solver.chunk_mib",
+            ))
+    if problems:
+        raise ConfigError(problems)

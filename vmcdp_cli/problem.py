@@ -1,0 +1,84 @@
+"""A fully built optimal-control problem: what every solver and the simulator take.
+
+:class:`Problem` is immutable. It is built from a validated config by
+:func:`vmcdp_cli.config.build_problem`, or directly in Python.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constraints import ConstraintSet
+from .grid import Grid
+from .reference import ReferenceRule
+from .systems.base import ControlAffineSystem
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Settings shared by the three solvers.
+
+    Attributes
+    ----------
+    tol : float
+        Stop value iteration when ``max |V_j - V_{j-1}| < tol``.
+    max_sweeps : int
+        ... or after this many sweeps (then ``converged`` is False).
+    warm_start : bool
+        Start each planning step's value iteration from the previous step's V.
+    penalty : float
+        Value of a constraint-violating node or of leaving the grid; V is capped at it.
+    lookahead_max_steps : int
+        A candidate not reached within this many steps costs +inf.
+    reach_tol : float
+        A state within this distance of a candidate (lookahead) or of the target
+        (value iteration) counts as having reached it.
+    chunk_bytes : int
+        Working-memory budget of one VI chunk of (state, action) pairs.
+    """
+
+    tol: float = 1e-6
+    max_sweeps: int = 1000
+    warm_start: bool = True
+    penalty: float = 1e3
+    lookahead_max_steps: int = 60
+    reach_tol: float = 1e-6
+    chunk_bytes: int = 32 * 2**20
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything that defines one planning problem.
+
+    Attributes
+    ----------
+    system : ControlAffineSystem
+    cost : object with ``state_part``, ``control_part`` and ``stage``
+    constraints : ConstraintSet
+    state_grid : Grid
+        Grid over the planning coordinates (VI, ID-VI).
+    action_grid : Grid or None
+        Grid over the controls (VI only).
+    pcp_nodes : int
+        Number of PCP nodes of ID-VMC-VI, uniformly spaced on [0, v_max].
+    v_max : float
+    reference : ReferenceRule
+        How the VMC reference state is chosen.
+    settings : SolverSettings
+    """
+
+    system: ControlAffineSystem
+    cost: object
+    constraints: ConstraintSet
+    state_grid: Grid
+    action_grid: Grid | None
+    pcp_nodes: int
+    v_max: float
+    reference: ReferenceRule
+    settings: SolverSettings = field(default_factory=SolverSettings)
+
+    def pcp_values(self) -> np.ndarray:
+        """The PCP nodes, shape (pcp_nodes,)."""
+        return np.linspace(0.0, self.v_max, self.pcp_nodes)

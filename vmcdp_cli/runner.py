@@ -1,0 +1,87 @@
+"""``run_experiment``: the library function behind ``vmcdp run``.
+
+It writes the run directory described in :mod:`vmcdp_cli.results` and runs
+each method's closed loop in turn. Whatever happens, the rows computed so far
+stay on disk and ``manifest.json`` records how the run ended.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from .config import Scenario, dump_config
+from .errors import SimulationError
+from .results import CsvAppender, Manifest, prepare_directory
+from .simulate import MethodSummary, simulate, trajectory_columns
+
+SUMMARY_COLUMNS = [
+    "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
+    "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
+    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "reached",
+    "arrival_time", "param_error_initial", "param_error_final", "warm_start",
+]  # fmt: skip
+
+
+def summary_columns(scenario: Scenario) -> list[str]:
+    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+
+
+def run_experiment(
+    scenario: Scenario,
+    methods: list[str],
+    out_dir: str | Path,
+    overwrite: bool = False,
+    command_line: list[str] | None = None,
+    config_path: str | None = None,
+    progress: Callable[[str], Callable[[int, int], None]] | None = None,
+) -> list[dict]:
+    """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(method)`` returns an ``on_step(step, total)`` callback.
+
+    Returns
+    -------
+    list of dict
+        One summary row per method.
+
+    Raises
+    ------
+    ResultsExistError
+        ``out_dir`` holds results and ``overwrite`` is False.
+    SimulationError
+        A closed loop failed; the rows computed so far and the partial summary stay on disk.
+    """
+    out = Path(out_dir)
+    prepare_directory(out, overwrite)
+    (out / "config.yaml").write_text(dump_config(scenario.spec), encoding="utf-8")
+    manifest = Manifest(out / "manifest.json", command_line or [], config_path, list(methods))
+    trajectory = CsvAppender(out / "trajectory.csv", trajectory_columns(scenario))
+    summaries = CsvAppender(out / "summary.csv", summary_columns(scenario))
+    rows: list[dict] = []
+    try:
+        for method in methods:
+            on_step = progress(method) if progress else None
+            try:
+                summary: MethodSummary = simulate(scenario, method, trajectory.write, on_step)
+            except SimulationError as exc:
+                if exc.summary is not None:
+                    summaries.write(exc.summary.row())
+                raise
+            row = summary.row()
+            summaries.write(row)
+            rows.append(row)
+    except KeyboardInterrupt:
+        manifest.finish("interrupted", "interrupted by the user")
+        raise
+    except Exception as exc:
+        manifest.finish("failed", f"{type(exc).__name__}: {exc}")
+        raise
+    finally:
+        trajectory.close()
+        summaries.close()
+    manifest.finish("complete")
+    return rows

@@ -1,0 +1,253 @@
+"""Pieces shared by the solvers: the planner interface, policy evaluation and the l-step lookahead.
+
+Policy evaluation (eq. 8 and eq. 15)
+------------------------------------
+For a fixed policy the Bellman operator on a table of K nodes is affine,
+
+    (T V)_i = min(c_i + sum_s w_is V[j_is], penalty),
+
+where ``c_i`` is the stage cost at node i and ``(j_is, w_is)`` is the
+interpolation stencil of the node's next state. Nodes at the target are pinned
+to 0, nodes that violate a constraint to ``penalty``; a next state within
+``reach_tol`` of the target contributes V = 0, one that leaves the grid (or
+whose step crosses a constraint) contributes ``penalty``. Starting from
+``V_0 = 0`` (Algorithm 1, line 2) or a warm start, the sweep ``V_j = T V_{j-1}``
+stops when ``max |V_j - V_{j-1}| < tol`` or after ``max_sweeps``.
+
+Lookahead (eq. 9 and eq. 16)
+----------------------------
+From the current state, the saturated ID policy is rolled out on the nominal
+model toward each candidate planning point. The rollout for a candidate ends
+once the state is within ``reach_tol`` of it (when the unsaturated control is
+admissible and G is invertible, one step lands on it exactly). Its score is
+the sum of the stage costs on the way plus V at the candidate; a candidate not
+reached within ``max_steps`` steps, or whose path crosses a state constraint,
+scores +inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..problem import Problem
+
+
+@dataclass
+class PlanInfo:
+    """What one planning step did.
+
+    Attributes
+    ----------
+    sweeps : int
+        Value-iteration sweeps run.
+    converged : bool
+        Whether the sweeps met ``tol`` before ``max_sweeps``.
+    lookahead_steps : int
+        l of the chosen candidate (0 for VI, which has no lookahead).
+    target : ndarray or None
+        Chosen state-to-reach (planning coordinates).
+    feasible : bool
+        False when no candidate was reachable and the ID law toward the
+        command was applied instead.
+    pcp : float
+        Chosen PCP value (ID-VMC-VI), NaN otherwise.
+    degenerate : bool
+        ID-VMC-VI only: the VMC line had zero length.
+    """
+
+    sweeps: int = 0
+    converged: bool = True
+    lookahead_steps: int = 0
+    target: np.ndarray | None = None
+    feasible: bool = True
+    pcp: float = float("nan")
+    degenerate: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class Planner:
+    """Base class: ``plan(x, z_d, theta_hat) -> (u, PlanInfo)``."""
+
+    name = "planner"
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self._table_bytes = 0
+
+    @property
+    def table_bytes(self) -> int:
+        """Bytes of the arrays of the last plan that scale with the search space."""
+        return int(self._table_bytes)
+
+    @property
+    def search_space_nodes(self) -> int:
+        raise NotImplementedError
+
+    def plan(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> tuple[np.ndarray, PlanInfo]:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget warm-start state."""
+
+
+def evaluate_policy(
+    stage_cost: np.ndarray,
+    index: np.ndarray,
+    weight: np.ndarray,
+    next_terminal: np.ndarray,
+    next_bad: np.ndarray,
+    pinned_zero: np.ndarray,
+    pinned_penalty: np.ndarray,
+    penalty: float,
+    tol: float,
+    max_sweeps: int,
+    initial: np.ndarray | None = None,
+) -> tuple[np.ndarray, int, bool, int]:
+    """Iterative policy evaluation on a fixed interpolation stencil.
+
+    Parameters
+    ----------
+    stage_cost : ndarray, shape (K,)
+    index, weight : ndarray, shape (K, S)
+        Interpolation stencil of each node's next state.
+    next_terminal, next_bad : ndarray of bool, shape (K,)
+        Next state at the target (contributes 0) / off the grid or infeasible
+        (contributes ``penalty``).
+    pinned_zero, pinned_penalty : ndarray of bool, shape (K,)
+        Nodes held at 0 (the target) and at ``penalty`` (infeasible).
+    penalty, tol : float
+    max_sweeps : int
+    initial : ndarray, shape (K,), optional
+        Warm start; zeros otherwise.
+
+    Returns
+    -------
+    value : ndarray, shape (K,)
+    sweeps : int
+    converged : bool
+    table_bytes : int
+        Bytes of the per-node arrays used.
+    """
+    k, s = index.shape
+    live = ~(next_terminal | next_bad | pinned_zero | pinned_penalty)
+    w = np.where(live[:, None], weight, 0.0)
+    transition = sp.csr_matrix((w.ravel(), index.ravel(), np.arange(0, k * s + 1, s)), shape=(k, k))
+    base = stage_cost + np.where(next_bad, penalty, 0.0)
+    value = np.zeros(k) if initial is None else np.array(initial, dtype=float)
+    value[pinned_zero] = 0.0
+    value[pinned_penalty] = penalty
+    sweeps, converged = 0, False
+    for sweeps in range(1, max_sweeps + 1):
+        new = np.minimum(base + transition @ value, penalty)
+        new[pinned_zero] = 0.0
+        new[pinned_penalty] = penalty
+        delta = float(np.max(np.abs(new - value))) if k else 0.0
+        value = new
+        if delta < tol:
+            converged = True
+            break
+    table_bytes = (
+        value.nbytes * 2
+        + base.nbytes
+        + transition.data.nbytes
+        + transition.indices.nbytes
+        + transition.indptr.nbytes
+        + live.nbytes * 3
+    )
+    return value, sweeps, converged, table_bytes
+
+
+def lookahead(
+    problem: Problem,
+    x0: np.ndarray,
+    z_d: np.ndarray,
+    theta_hat: np.ndarray,
+    candidates: np.ndarray,
+    candidate_values: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Score every candidate state-to-reach by an l-step ID rollout (eq. 9 / eq. 16).
+
+    Parameters
+    ----------
+    x0 : ndarray, shape (n,)
+        Current state.
+    z_d : ndarray, shape (k,)
+        Command, in planning coordinates (the cost tracks it).
+    candidates : ndarray, shape (K, k)
+        Candidate planning points.
+    candidate_values : ndarray, shape (K,)
+        V at each candidate.
+
+    Returns
+    -------
+    score : ndarray, shape (K,)
+        Rollout cost plus V at the candidate; +inf if not reached or infeasible.
+    steps : ndarray of int, shape (K,)
+        Steps l taken (the count at which the rollout stopped).
+    """
+    system, cost, cons = problem.system, problem.cost, problem.constraints
+    settings = problem.settings
+    k = candidates.shape[0]
+    score = np.zeros(k)
+    steps = np.zeros(k, dtype=np.int64)
+    reached = np.zeros(k, dtype=bool)
+    active = np.arange(k)
+    x = np.broadcast_to(np.asarray(x0, dtype=float), (k, system.n)).copy()
+    for step in range(1, settings.lookahead_max_steps + 1):
+        xa = x[active]
+        za = candidates[active]
+        u, _ = system.id_control(xa, za, theta_hat)
+        xn = system.step(xa, u, theta_hat)
+        score[active] += cost.stage(xa, u, z_d)
+        steps[active] = step
+        if cons:
+            hit = cons.segment_violated(xa, xn)
+            score[active[hit]] = np.inf
+        else:
+            hit = np.zeros(len(active), dtype=bool)
+        x[active] = xn
+        done = np.linalg.norm(system.project(xn) - za, axis=-1) <= settings.reach_tol
+        reached[active[done & ~hit]] = True
+        active = active[~(done | hit)]
+        if active.size == 0:
+            break
+    score[~reached] = np.inf
+    score[reached] += candidate_values[reached]
+    return score, steps
+
+
+def choose(score: np.ndarray) -> int | None:
+    """Index of the best finite score (first on ties), or None if none is finite."""
+    if not np.any(np.isfinite(score)):
+        return None
+    return int(np.argmin(score))
+
+
+@dataclass
+class IDPolicyStep:
+    """One step of the saturated ID policy toward ``z_d`` from every node (eq. 8 / eq. 14)."""
+
+    stage_cost: np.ndarray  # (K,)
+    next_z: np.ndarray  # (K, k) planning coordinates of the next state
+    next_terminal: np.ndarray  # (K,) next state within reach_tol of z_d
+    node_infeasible: np.ndarray  # (K,) node violates a state constraint
+    step_infeasible: np.ndarray  # (K,) the step crosses a state constraint
+
+
+def id_policy_step(problem: Problem, node_z: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> IDPolicyStep:
+    """Apply the saturated ID law toward ``z_d`` once from each node (planning points ``node_z``)."""
+    system, cons = problem.system, problem.constraints
+    x_nodes = system.node_state(node_z, z_d)
+    u, _ = system.id_control(x_nodes, z_d, theta_hat)
+    x_next = system.step(x_nodes, u, theta_hat)
+    next_z = system.project(x_next)
+    terminal = np.linalg.norm(next_z - z_d, axis=-1) <= problem.settings.reach_tol
+    if cons:
+        node_bad = cons.violated(x_nodes)
+        step_bad = cons.segment_violated(x_nodes, x_next)
+    else:
+        node_bad = step_bad = np.zeros(len(node_z), dtype=bool)
+    return IDPolicyStep(problem.cost.stage(x_nodes, u, z_d), next_z, terminal, node_bad, step_bad)

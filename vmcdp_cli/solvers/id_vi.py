@@ -1,0 +1,72 @@
+"""ID-VI: value iteration with the action search replaced by the inverse-dynamics policy.
+
+Bellman operator (eq. 8), over the n-D (planning) state grid::
+
+    V_j(z) = L(x(z), pi(x(z), z_d)) + V_{j-1}(z+),   z+ = F + G sat(pi)
+
+with V interpolated multilinearly at off-grid ``z+`` and the stopping rule of
+:func:`~vmcdp_cli.solvers.common.evaluate_policy`. The state-to-reach is then
+chosen by the l-step lookahead of eq. 9 over every grid node, and the control
+is eq. 10, ``u = sat(pi(x, z*))``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..problem import Problem
+from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+
+
+class IDVIPlanner(Planner):
+    name = "id-vi"
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem)
+        self.nodes = problem.state_grid.points()
+        self._value: np.ndarray | None = None
+
+    @property
+    def search_space_nodes(self) -> int:
+        return self.problem.state_grid.size
+
+    def reset(self) -> None:
+        self._value = None
+
+    def value_function(self, z_d: np.ndarray, theta_hat: np.ndarray) -> tuple[np.ndarray, int, bool]:
+        """Policy evaluation of eq. 8; returns (V of shape (K,), sweeps, converged)."""
+        prob, grid, st = self.problem, self.problem.state_grid, self.problem.settings
+        step = id_policy_step(prob, self.nodes, z_d, theta_hat)
+        index, weight, inside = grid.stencil(step.next_z)
+        at_target = np.linalg.norm(self.nodes - z_d, axis=-1) <= st.reach_tol
+        initial = self._value if (st.warm_start and self._value is not None) else None
+        value, sweeps, converged, nbytes = evaluate_policy(
+            step.stage_cost,
+            index,
+            weight,
+            next_terminal=step.next_terminal & ~step.step_infeasible,
+            next_bad=~inside | step.step_infeasible,
+            pinned_zero=at_target,
+            pinned_penalty=step.node_infeasible & ~at_target,
+            penalty=st.penalty,
+            tol=st.tol,
+            max_sweeps=st.max_sweeps,
+            initial=initial,
+        )
+        self._value = value
+        self._table_bytes = nbytes + self.nodes.nbytes
+        return value, sweeps, converged
+
+    def plan(self, x, z_d, theta_hat):
+        x = np.asarray(x, dtype=float)
+        z_d = np.asarray(z_d, dtype=float)
+        value, sweeps, converged = self.value_function(z_d, theta_hat)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
+        best = choose(score)
+        sysm = self.problem.system
+        if best is None:
+            u, _ = sysm.id_control(x[None], z_d, theta_hat)
+            return u[0], PlanInfo(sweeps, converged, 0, z_d.copy(), feasible=False)
+        target = self.nodes[best]
+        u, _ = sysm.id_control(x[None], target, theta_hat)
+        return u[0], PlanInfo(sweeps, converged, int(steps[best]), target.copy())

@@ -1,0 +1,82 @@
+"""ID-VMC-VI: ID value iteration over the 1-D path control parameter (PCP) of the VMC line.
+
+Candidate states lie on ``z(v) = z_ref + v (z_d - z_ref)`` (eq. 11) for the PCP
+nodes ``v`` in ``[0, v_max]``. Bellman operator (eq. 15)::
+
+    V_j(v) = L(x(v), pi(x(v), z_d)) + V_{j-1}(v+),   v+ = v(F + G sat(pi))   (eq. 12)
+
+with V interpolated linearly over v and the stopping rule of
+:func:`~vmcdp_cli.solvers.common.evaluate_policy`. The PCP-to-go comes from the
+l-step lookahead of eq. 16 over the PCP nodes, and the control is eq. 18,
+``u = sat(pi(x, z(v*)))``. When the reference state coincides with the target
+the line is degenerate and the ID law is applied toward ``z_d`` directly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..grid import Grid
+from ..pcp import is_degenerate, pcp_parameter, pcp_point
+from ..problem import Problem
+from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+
+
+class IDVMCVIPlanner(Planner):
+    name = "id-vmc-vi"
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem)
+        self.pcp_nodes = problem.pcp_values()
+        self.pcp_grid = Grid.uniform([0.0], [problem.v_max], problem.pcp_nodes)
+        self._value: np.ndarray | None = None
+
+    @property
+    def search_space_nodes(self) -> int:
+        return self.problem.pcp_nodes
+
+    def reset(self) -> None:
+        self._value = None
+
+    def value_function(self, reference_state, z_d, theta_hat) -> tuple[np.ndarray, np.ndarray, int, bool]:
+        """Eq. 15 over the PCP nodes; returns (points z(v) (K, k), V (K,), sweeps, converged)."""
+        st = self.problem.settings
+        points = pcp_point(self.pcp_nodes, reference_state, z_d)
+        step = id_policy_step(self.problem, points, z_d, theta_hat)
+        v_next = pcp_parameter(step.next_z, reference_state, z_d)
+        index, weight, inside = self.pcp_grid.stencil(v_next[:, None])
+        at_target = np.linalg.norm(points - z_d, axis=-1) <= st.reach_tol
+        initial = self._value if (st.warm_start and self._value is not None) else None
+        value, sweeps, converged, nbytes = evaluate_policy(
+            step.stage_cost,
+            index,
+            weight,
+            next_terminal=step.next_terminal & ~step.step_infeasible,
+            next_bad=~inside | step.step_infeasible,
+            pinned_zero=at_target,
+            pinned_penalty=step.node_infeasible & ~at_target,
+            penalty=st.penalty,
+            tol=st.tol,
+            max_sweeps=st.max_sweeps,
+            initial=initial,
+        )
+        self._value = value
+        self._table_bytes = nbytes + self.pcp_nodes.nbytes + points.nbytes
+        return points, value, sweeps, converged
+
+    def plan(self, x, z_d, theta_hat):
+        x = np.asarray(x, dtype=float)
+        z_d = np.asarray(z_d, dtype=float)
+        sysm = self.problem.system
+        reference_state = self.problem.reference.reference(sysm.project(x))
+        if is_degenerate(reference_state, z_d):
+            u, _ = sysm.id_control(x[None], z_d, theta_hat)
+            return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True)
+        points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
+        best = choose(score)
+        if best is None:
+            u, _ = sysm.id_control(x[None], z_d, theta_hat)
+            return u[0], PlanInfo(sweeps, converged, 0, z_d.copy(), feasible=False)
+        u, _ = sysm.id_control(x[None], points[best], theta_hat)
+        return u[0], PlanInfo(sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]))

@@ -1,0 +1,33 @@
+"""Linear time-invariant system ``x+ = A x + B u``, a control-affine system with no parameters.
+
+Used as the LQR reference case: with a quadratic cost, the optimal undiscounted
+cost-to-go is ``x^T P x`` with ``P`` from the discrete algebraic Riccati equation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import ControlAffineSystem
+
+
+class LinearSystem(ControlAffineSystem):
+    """``x+ = A x + B u`` with a box on u."""
+
+    param_names: tuple[str, ...] = ()
+
+    def __init__(self, a, b, u_lower, u_upper, dt: float, state_names=None, control_names=None):
+        self.a = np.atleast_2d(np.asarray(a, dtype=float))
+        self.b = np.atleast_2d(np.asarray(b, dtype=float))
+        n, m = self.b.shape
+        self.state_names = tuple(state_names or (f"x{i}" for i in range(n)))
+        self.control_names = tuple(control_names or (f"u{i}" for i in range(m)))
+        self.u_lower = np.broadcast_to(np.asarray(u_lower, dtype=float), (m,)).copy()
+        self.u_upper = np.broadcast_to(np.asarray(u_upper, dtype=float), (m,)).copy()
+        self.dt = float(dt)
+
+    def drift(self, x, theta):
+        return np.atleast_2d(x) @ self.a.T
+
+    def input_matrix(self, x, theta):
+        return np.broadcast_to(self.b, (np.atleast_2d(x).shape[0],) + self.b.shape)

@@ -1,0 +1,71 @@
+"""Skid-steer vehicle, point-mass model of paper eq. 50 (Example 2).
+
+``x+ = x + T V cos(h)``, ``y+ = y + T V sin(h)``, ``h+ = h + T (omega + b_c)``
+with state ``(x, y, h)``, control ``(V, omega)`` and the input bias ``b_c`` as the
+one uncertain parameter. The planner works over position only: a planning point
+``p`` is lifted to the full target ``(p, bearing(x -> p))``, so the ID law
+re-aims at the point at every step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import ControlAffineSystem
+
+
+def bearing(frm: np.ndarray, to: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Bearing atan2 from planar point(s) ``frm`` to ``to``; ``fallback`` where they coincide."""
+    d = np.asarray(to, dtype=float) - np.asarray(frm, dtype=float)
+    same = np.hypot(d[..., 0], d[..., 1]) < 1e-12
+    return np.where(same, fallback, np.arctan2(d[..., 1], d[..., 0]))
+
+
+class SkidSteer(ControlAffineSystem):
+    """Planar vehicle with speed and turn-rate inputs and an additive turn-rate bias."""
+
+    state_names = ("x", "y", "heading")
+    control_names = ("V", "omega")
+    param_names = ("b_c",)
+    angle_dims = (2,)
+    planning_dims = (0, 1)
+
+    def __init__(self, dt: float = 0.1, v_max: float = 2.0, omega_max: float = np.deg2rad(30.0)):
+        self.dt = float(dt)
+        self.u_lower = np.array([0.0, -float(omega_max)])
+        self.u_upper = np.array([float(v_max), float(omega_max)])
+
+    def drift(self, x, theta):
+        x = np.atleast_2d(x)
+        out = x.copy()
+        out[:, 2] = x[:, 2] + self.dt * float(np.asarray(theta).reshape(-1)[0])
+        return out
+
+    def input_matrix(self, x, theta):
+        x = np.atleast_2d(x)
+        g = np.zeros((x.shape[0], 3, 2))
+        g[:, 0, 0] = self.dt * np.cos(x[:, 2])
+        g[:, 1, 0] = self.dt * np.sin(x[:, 2])
+        g[:, 2, 1] = self.dt
+        return g
+
+    def input_matrix_pinv(self, x, theta):
+        # The columns of G are orthogonal with norm T, so G^+ = G^T / T^2.
+        return np.swapaxes(self.input_matrix(x, theta), 1, 2) / self.dt**2
+
+    def target_state(self, x, z):
+        x = np.atleast_2d(x)
+        z = np.broadcast_to(np.asarray(z, dtype=float), x[:, :2].shape)
+        return np.column_stack([z, bearing(x[:, :2], z, x[:, 2])])
+
+    def node_state(self, z, z_goal):
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        return np.column_stack([z, bearing(z, z_goal, np.zeros(len(z)))])
+
+    def control_param_jacobian(self, x, z, theta):
+        # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.
+        u_raw = self.id_control(x, z, theta)[1][0]
+        jac = np.array([[0.0], [-1.0]])
+        saturated = (u_raw < self.u_lower) | (u_raw > self.u_upper)
+        jac[saturated, :] = 0.0
+        return jac

@@ -1,0 +1,80 @@
+"""UAV body-rate dynamics, paper eq. 47: ``w+ = w - T I^-1 (w x I w) + T I^-1 u``.
+
+The uncertain parameters are the six unique entries of the symmetric inertia
+``I``, ordered ``(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)`` in kg m^2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import ControlAffineSystem
+
+#: Symmetric basis matrices E_k with I = sum_k theta_k E_k.
+_BASIS = np.zeros((6, 3, 3))
+for _k, (_i, _j) in enumerate([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]):
+    _BASIS[_k, _i, _j] = _BASIS[_k, _j, _i] = 1.0
+
+
+def inertia_matrix(theta: np.ndarray) -> np.ndarray:
+    """Symmetric inertia (3, 3) from its six unique entries."""
+    return np.tensordot(np.asarray(theta, dtype=float), _BASIS, axes=1)
+
+
+def inertia_params(inertia: np.ndarray) -> np.ndarray:
+    """The six unique entries (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) of a symmetric inertia."""
+    a = np.asarray(inertia, dtype=float)
+    return np.array([a[0, 0], a[1, 1], a[2, 2], a[0, 1], a[0, 2], a[1, 2]])
+
+
+class UAVRates(ControlAffineSystem):
+    """Angular-rate dynamics of a rigid body under torque input (Example 1)."""
+
+    state_names = ("wx", "wy", "wz")
+    control_names = ("ux", "uy", "uz")
+    param_names = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+
+    def __init__(self, dt: float = 0.1, u_max: float | list[float] = 0.8):
+        self.dt = float(dt)
+        self.u_upper = np.broadcast_to(np.asarray(u_max, dtype=float), (3,)).copy()
+        self.u_lower = -self.u_upper
+
+    def drift(self, x, theta):
+        x = np.atleast_2d(x)
+        inertia = inertia_matrix(theta)
+        gyro = np.cross(x, x @ inertia)  # w x (I w); I symmetric so (I w)^T = w^T I
+        return x - self.dt * np.linalg.solve(inertia, gyro.T).T
+
+    def input_matrix(self, x, theta):
+        x = np.atleast_2d(x)
+        g = self.dt * np.linalg.inv(inertia_matrix(theta))
+        return np.broadcast_to(g, (x.shape[0], 3, 3))
+
+    def input_matrix_pinv(self, x, theta):
+        x = np.atleast_2d(x)
+        return np.broadcast_to(inertia_matrix(theta) / self.dt, (x.shape[0], 3, 3))
+
+    def inverse_dynamics(self, x, x_target, theta):
+        # G^+ [x_t - F] = I (x_t - w) / T + w x (I w): exact, no solve needed.
+        x = np.atleast_2d(x)
+        inertia = inertia_matrix(theta)
+        return (np.asarray(x_target) - x) @ inertia / self.dt + np.cross(x, x @ inertia)
+
+    def control_param_jacobian(self, x, z, theta):
+        w = np.atleast_2d(x)[0]
+        z = np.asarray(z, dtype=float).reshape(-1)
+        # u is linear in I: du/dtheta_k = E_k (z - w) / T + w x (E_k w)
+        jac = (_BASIS @ (z - w)).T / self.dt + np.cross(w, _BASIS @ w).T
+        u_raw = self.inverse_dynamics(w[None], z, theta)[0]
+        saturated = (u_raw < self.u_lower) | (u_raw > self.u_upper)
+        jac[saturated, :] = 0.0
+        return jac
+
+    def params_admissible(self, theta):
+        ok, why = super().params_admissible(theta)
+        if not ok:
+            return ok, why
+        eig = np.linalg.eigvalsh(inertia_matrix(theta))
+        if eig[0] <= 0.0:
+            return False, f"inertia not positive definite (smallest eigenvalue {eig[0]:.3g})"
+        return True, ""
