@@ -5,8 +5,8 @@ prediction under the applied control), eq. 40 gives::
 
     theta <- theta - alpha (du/dtheta)^T (dx+/du)^T x_tilde
 
-``du/dtheta`` is the derivative of the applied (saturated) ID law toward the
-chosen state-to-reach, and ``dx+/du = G(x, theta_hat)``. ``alpha`` is a scalar,
+``du/dtheta`` is the derivative of the ID law of eq. 7 toward the chosen
+state-to-reach, taken before saturation as in eq. 35, and ``dx+/du = G(x, theta_hat)``. ``alpha`` is a scalar,
 a per-parameter vector (diagonal step) or a full (p, p) matrix.
 
 Guard: a step that makes the estimate non-finite, leaves the configured bounds

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -31,7 +32,7 @@ app = typer.Typer(
     help="Dynamic-programming optimal control with search-space dimension reduction (VI, ID-VI, ID-VMC-VI).",
 )
 err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+out = Console(highlight=False, width=120)
 
 
 def _fail_config(exc: ConfigError) -> None:
@@ -58,7 +59,7 @@ def _fmt_bytes(n: float) -> str:
 
 
 def _print_summary(rows: list[dict]) -> None:
-    table = Table(title="vmcdp summary")
+    table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
     for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
         table.add_column(col)
     for r in rows:

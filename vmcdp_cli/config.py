@@ -176,6 +176,7 @@ class SolverSpec(Strict):
     warm_start: bool = True
     penalty: float = Field(1e3, gt=0)
     chunk_mib: float = Field(32.0, gt=0)
+    backend: Literal["numba", "numpy"] = "numba"
     lookahead: LookaheadSpec = LookaheadSpec()
 
 
@@ -384,6 +385,19 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             if np.any(v < np.asarray(g.lower)) or np.any(v > np.asarray(g.upper)):
                 out.append((f"command.steps.{i}.value", "target lies outside the grid"))
 
+    if "vi" in spec.methods and grid_ok and not out:
+        grid = Grid.uniform(g.lower, g.upper, g.nodes)
+        tol = spec.solver.lookahead.reach_tol
+        for i, st in enumerate(steps):
+            z = np.asarray(st.value, dtype=float)
+            nearest = grid.nearest_node(z)
+            if np.linalg.norm(nearest - z) > max(tol, 1e-9):
+                out.append((
+                    f"command.steps.{i}.value",
+                    "vi needs every command to be a grid node (V is pinned to 0 there, Section 2); "
+                    f"the nearest node is {np.round(nearest, 6).tolist()}",
+                ))
+
     pcp = spec.pcp
     if spec.methods and "id-vmc-vi" in spec.methods:
         if pcp.v_max < 1.0:
@@ -522,6 +536,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         lookahead_max_steps=sv.lookahead.max_steps,
         reach_tol=sv.lookahead.reach_tol,
         chunk_bytes=int(sv.chunk_mib * 2**20),
+        backend=sv.backend,
     )
     problem = Problem(system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings)
     ad = spec.adaptation

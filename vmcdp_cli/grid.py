@@ -97,6 +97,12 @@ class Grid:
         idx = np.clip(idx, 0, np.asarray(self.nodes) - 1)
         return idx @ self.strides
 
+    def nearest_node(self, z: np.ndarray) -> np.ndarray:
+        """Coordinates of the node nearest to each point, shape (..., d)."""
+        z = np.asarray(z, dtype=float)
+        idx = np.clip(np.rint((z - self.lower) / self.spacing), 0, np.asarray(self.nodes) - 1)
+        return self.lower + idx * self.spacing
+
     def stencil(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corner indices and weights of multilinear interpolation.
 

@@ -37,6 +37,8 @@ class SolverSettings:
         (value iteration) counts as having reached it.
     chunk_bytes : int
         Working-memory budget of one VI chunk of (state, action) pairs.
+    backend : {"numba", "numpy"}
+        Compiled kernels where a solver has them, or the plain numpy reference.
     """
 
     tol: float = 1e-6
@@ -46,6 +48,7 @@ class SolverSettings:
     lookahead_max_steps: int = 60
     reach_tol: float = 1e-6
     chunk_bytes: int = 32 * 2**20
+    backend: str = "numba"
 
 
 @dataclass(frozen=True)

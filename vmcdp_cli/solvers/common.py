@@ -196,24 +196,25 @@ def lookahead(
     reached = np.zeros(k, dtype=bool)
     active = np.arange(k)
     x = np.broadcast_to(np.asarray(x0, dtype=float), (k, system.n)).copy()
-    for step in range(1, settings.lookahead_max_steps + 1):
-        xa = x[active]
-        za = candidates[active]
-        u, _ = system.id_control(xa, za, theta_hat)
-        xn = system.step(xa, u, theta_hat)
-        score[active] += cost.stage(xa, u, z_d)
-        steps[active] = step
-        if cons:
-            hit = cons.segment_violated(xa, xn)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for step in range(1, settings.lookahead_max_steps + 1):
+            xa = x[active]
+            za = candidates[active]
+            u, _ = system.id_control(xa, za, theta_hat)
+            xn = system.step(xa, u, theta_hat)
+            score[active] += cost.stage(xa, u, z_d)
+            steps[active] = step
+            # a rollout that blows up (a saturated policy can diverge) is unreachable
+            hit = ~np.all(np.isfinite(xn), axis=-1)
+            if cons:
+                hit |= cons.segment_violated(xa, xn)
             score[active[hit]] = np.inf
-        else:
-            hit = np.zeros(len(active), dtype=bool)
-        x[active] = xn
-        done = np.linalg.norm(system.project(xn) - za, axis=-1) <= settings.reach_tol
-        reached[active[done & ~hit]] = True
-        active = active[~(done | hit)]
-        if active.size == 0:
-            break
+            x[active] = xn
+            done = np.linalg.norm(system.project(xn) - za, axis=-1) <= settings.reach_tol
+            reached[active[done & ~hit]] = True
+            active = active[~(done | hit)]
+            if active.size == 0:
+                break
     score[~reached] = np.inf
     score[reached] += candidate_values[reached]
     return score, steps

@@ -12,7 +12,10 @@ the greedy action of eq. 6 at the current state.
 
 Memory: the (state, action) pairs of a sweep are streamed in chunks of at most
 ``settings.chunk_bytes`` of working memory, so nothing of size D^(n+m) is ever
-held; the tables are O(D^n) (V, its successor, F and G at the nodes).
+held; the tables are O(D^n) (V, its successor, F and G at the nodes). The
+compiled kernel (``backend="numba"``, problems without state constraints)
+visits the pairs one at a time and holds no chunk at all; the numpy path is
+the reference it is tested against.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..problem import Problem
 from .common import PlanInfo, Planner
+from .kernels import vi_min_over_actions
 
 #: Bytes of working memory per (state, action) pair inside one chunk.
 def _bytes_per_pair(n: int) -> int:
@@ -68,6 +72,11 @@ class VIPlanner(Planner):
         prob = self.problem
         grid, st, cons = prob.state_grid, prob.settings, prob.constraints
         dt = prob.system.dt
+        if st.backend == "numba" and not cons:
+            return vi_min_over_actions(
+                value, drift_rows, g_rows, state_cost_rows, self.actions, self.control_cost, grid.lower,
+                grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides, z_d, st.reach_tol, st.penalty, dt,
+            )  # fmt: skip
         c = x_rows.shape[0]
         best = np.full(c, np.inf)
         best_action = np.zeros(c, dtype=np.int64)
@@ -102,7 +111,8 @@ class VIPlanner(Planner):
         value = np.zeros(len(nodes)) if (self._value is None or not st.warm_start) else self._value.copy()
         value[at_target] = 0.0
         value[infeasible] = st.penalty
-        rows = max(1, self.pairs_per_chunk // len(self.actions))
+        compiled = st.backend == "numba" and not prob.constraints
+        rows = len(nodes) if compiled else max(1, self.pairs_per_chunk // len(self.actions))
         sweeps, converged = 0, False
         for sweeps in range(1, st.max_sweeps + 1):
             new = np.empty_like(value)

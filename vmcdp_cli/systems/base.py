@@ -5,8 +5,9 @@ solvers and the adaptation rule need is derived here:
 
 * the inverse-dynamics (ID) law, eq. 7: ``u = G^+(x) [x_target - F(x)]`` with the
   Moore-Penrose pseudo-inverse, then saturated to the control box;
-* ``du/dtheta`` of the applied (saturated) ID law, by central differences unless a
-  subclass gives it analytically, and ``dx+/du = G``, both for eq. 40.
+* ``du/dtheta`` of the ID law of eq. 7 (before saturation, as in eq. 35), by
+  central differences unless a subclass gives it analytically, and
+  ``dx+/du = G``, both for eq. 40.
 
 The parameter vector ``theta`` is always passed explicitly and never stored or
 mutated: adaptation simply passes a new vector.
@@ -161,10 +162,9 @@ class ControlAffineSystem(ABC):
 
     # --------------------------------------------------- adaptation pieces
     def control_param_jacobian(self, x: np.ndarray, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """``du/dtheta`` of the applied (saturated) ID law toward ``z``, shape (m, p).
+        """``du/dtheta`` of the eq. 7 ID law toward ``z`` (eq. 35, before saturation), shape (m, p).
 
-        Central differences; a subclass may override with an analytic form. A
-        saturated component has zero derivative.
+        Central differences; a subclass may override with an analytic form.
         """
         theta = np.asarray(theta, dtype=float)
         jac = np.zeros((self.m, self.p))
@@ -174,8 +174,8 @@ class ControlAffineSystem(ABC):
             tm = theta.copy()
             tp[k] += h
             tm[k] -= h
-            up = self.id_control(x, z, tp)[0][0]
-            um = self.id_control(x, z, tm)[0][0]
+            up = self.id_control(x, z, tp)[1][0]
+            um = self.id_control(x, z, tm)[1][0]
             jac[:, k] = (up - um) / (2.0 * h)
         return jac
 

@@ -64,8 +64,4 @@ class SkidSteer(ControlAffineSystem):
 
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.
-        u_raw = self.id_control(x, z, theta)[1][0]
-        jac = np.array([[0.0], [-1.0]])
-        saturated = (u_raw < self.u_lower) | (u_raw > self.u_upper)
-        jac[saturated, :] = 0.0
-        return jac
+        return np.array([[0.0], [-1.0]])

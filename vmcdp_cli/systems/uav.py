@@ -64,11 +64,7 @@ class UAVRates(ControlAffineSystem):
         w = np.atleast_2d(x)[0]
         z = np.asarray(z, dtype=float).reshape(-1)
         # u is linear in I: du/dtheta_k = E_k (z - w) / T + w x (E_k w)
-        jac = (_BASIS @ (z - w)).T / self.dt + np.cross(w, _BASIS @ w).T
-        u_raw = self.inverse_dynamics(w[None], z, theta)[0]
-        saturated = (u_raw < self.u_lower) | (u_raw > self.u_upper)
-        jac[saturated, :] = 0.0
-        return jac
+        return (_BASIS @ (z - w)).T / self.dt + np.cross(w, _BASIS @ w).T
 
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)

@@ -1,0 +1,49 @@
+"""Eq. 11 / 12 and the degenerate VMC line."""
+
+import numpy as np
+import pytest
+
+from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.pcp import is_degenerate, pcp_parameter, pcp_point
+from vmcdp_cli.solvers import make_planner
+
+from .conftest import coarse_uav
+
+
+def test_eq11_eq12_round_trip(rng):
+    for _ in range(10):
+        ref, target = rng.normal(size=3), rng.normal(size=3)
+        v = rng.uniform(-0.5, 1.5, 50)
+        np.testing.assert_allclose(pcp_parameter(pcp_point(v, ref, target), ref, target), v, atol=1e-12)
+
+
+def test_eq11_end_points():
+    ref, target = np.array([1.0, 2.0]), np.array([4.0, -2.0])
+    np.testing.assert_allclose(pcp_point(np.array([0.0, 1.0]), ref, target), [ref, target])
+
+
+def test_eq12_is_the_orthogonal_projection(rng):
+    ref, target = rng.normal(size=3), rng.normal(size=3)
+    axis = target - ref
+    normal = np.cross(axis, rng.normal(size=3))
+    z = pcp_point(np.array([0.3]), ref, target) + normal
+    np.testing.assert_allclose(pcp_parameter(z, ref, target), [0.3], atol=1e-12)
+
+
+def test_degenerate_line_is_refused_by_eq12():
+    assert is_degenerate(np.ones(3), np.ones(3))
+    with pytest.raises(ValueError):
+        pcp_parameter(np.zeros((1, 3)), np.ones(3), np.ones(3))
+
+
+def test_planner_applies_the_id_law_when_the_reference_is_at_the_target():
+    """x_ref = current state = x_d: the line is degenerate and u = sat(pi(x, x_d))."""
+    sc = build_scenario(parse_config(coarse_uav()))
+    planner = make_planner("id-vmc-vi", sc.problem)
+    x = np.array([2.0, 2.0, 1.0])
+    u, info = planner.plan(x, x.copy(), sc.theta_initial)
+    assert info.degenerate
+    expected, _ = sc.problem.system.id_control(x[None], x, sc.theta_initial)
+    np.testing.assert_allclose(u, expected[0], atol=1e-15)
+    # holding the state is what the ID law does there: the nominal next state is x itself
+    np.testing.assert_allclose(sc.problem.system.step(x[None], u[None], sc.theta_initial)[0], x, atol=1e-12)

@@ -1,0 +1,97 @@
+"""Compiled kernels (numba) for the hot loops; the numpy code in each solver is the reference.
+
+Only small, self-contained loops live here. Every kernel has a numpy twin that
+the tests compare it against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac):
+    """Multilinear interpolation of a flat table at one point; ``penalty`` outside the box.
+
+    ``base`` (int64) and ``frac`` (float) are caller-owned scratch arrays of length d.
+    """
+    d = y.shape[0]
+    for k in range(d):
+        pos = (y[k] - lower[k]) / spacing[k]
+        if pos < -1e-9 or pos > nodes[k] - 1 + 1e-9:
+            return penalty
+        b = int(np.floor(pos))
+        if b < 0:
+            b = 0
+        if b > nodes[k] - 2:
+            b = nodes[k] - 2
+        f = pos - b
+        if f < 0.0:
+            f = 0.0
+        if f > 1.0:
+            f = 1.0
+        base[k] = b
+        frac[k] = f
+    out = 0.0
+    for c in range(1 << d):
+        w = 1.0
+        idx = 0
+        for k in range(d):
+            bit = (c >> (d - 1 - k)) & 1
+            w *= frac[k] if bit == 1 else 1.0 - frac[k]
+            idx += (base[k] + bit) * strides[k]
+        if w != 0.0:
+            out += w * value[idx]
+    return out
+
+
+@njit(cache=True, parallel=True)
+def vi_min_over_actions(
+    value, drift, g, state_cost, actions, control_cost, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt
+):
+    """``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i.
+
+    Parameters
+    ----------
+    value : (K,) table over the grid
+    drift : (C, n) F at the rows; g : (C, n, m) G at the rows
+    state_cost : (C,); actions : (A, m); control_cost : (A,)
+    lower, spacing : (n,) float; nodes, strides : (n,) int64
+    z_d : (n,) target; next states within reach_tol of it have V = 0
+
+    Returns
+    -------
+    best : (C,) float; best_action : (C,) int64
+    """
+    rows, n = drift.shape
+    n_act, m = actions.shape
+    best = np.empty(rows)
+    best_action = np.zeros(rows, np.int64)
+    tol2 = reach_tol * reach_tol
+    for i in prange(rows):
+        y = np.empty(n)
+        base = np.empty(n, np.int64)
+        frac = np.empty(n)
+        top = np.inf
+        arg = 0
+        for a in range(n_act):
+            dist2 = 0.0
+            for r in range(n):
+                acc = drift[i, r]
+                for c in range(m):
+                    acc += g[i, r, c] * actions[a, c]
+                y[r] = acc
+                diff = acc - z_d[r]
+                dist2 += diff * diff
+            if dist2 <= tol2:
+                future = 0.0
+            else:
+                future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
+            total = dt * (state_cost[i] + control_cost[a]) + future
+            if total < top:
+                top = total
+                arg = a
+        best[i] = top
+        best_action[i] = arg
+    return best, best_action
