@@ -74,8 +74,9 @@ class AdaptationRule:
         x_tilde = system.state_difference(x_measured, x_predicted)
         du_dtheta = system.control_param_jacobian(x[None], target, theta_hat)  # (m, p)
         dx_du = system.state_control_jacobian(x[None], theta_hat)  # (n, m)
-        gradient = du_dtheta.T @ dx_du.T @ x_tilde
-        proposal = theta_hat - self.gain(system.p) @ gradient
+        with np.errstate(all="ignore"):  # a non-finite proposal is refused just below
+            gradient = du_dtheta.T @ dx_du.T @ x_tilde
+            proposal = theta_hat - self.gain(system.p) @ gradient
         if not np.all(np.isfinite(proposal)):
             return theta_hat, "non-finite estimate"
         if self.lower is not None and np.any(proposal < self.lower):

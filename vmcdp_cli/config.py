@@ -399,6 +399,15 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
                 ))
 
     pcp = spec.pcp
+    reach = spec.solver.lookahead.reach_tol
+    if "id-vi" in spec.methods and grid_ok and (not isinstance(g.nodes, list) or len(g.nodes) == k):
+        spacing = float(np.min((np.asarray(g.upper) - np.asarray(g.lower)) / (np.asarray(g.nodes) - 1)))
+        if reach >= spacing / 2:
+            out.append((
+                "solver.lookahead.reach_tol",
+                f"must be below half the grid spacing ({spacing / 2:.4g}); otherwise neighbouring "
+                "candidates count as reached without moving",
+            ))
     if spec.methods and "id-vmc-vi" in spec.methods:
         if pcp.v_max < 1.0:
             out.append(("pcp.v_max", "must be >= 1 so that v = 1 (the target) is a PCP node"))

@@ -194,8 +194,13 @@ def lookahead(
     score = np.zeros(k)
     steps = np.zeros(k, dtype=np.int64)
     reached = np.zeros(k, dtype=bool)
-    active = np.arange(k)
     x = np.broadcast_to(np.asarray(x0, dtype=float), (k, system.n)).copy()
+    # A candidate already within reach of the current state is no state-to-reach (l would be 0):
+    # its "rollout" would only hold position, and V there is the value of heading for z_d from
+    # here, which the candidate z_d itself already scores. It is dropped unless it is z_d.
+    here = np.linalg.norm(candidates - system.project(np.asarray(x0, dtype=float)), axis=-1) <= settings.reach_tol
+    at_command = np.linalg.norm(candidates - z_d, axis=-1) <= settings.reach_tol
+    active = np.flatnonzero(~(here & ~at_command))
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, settings.lookahead_max_steps + 1):
             xa = x[active]
