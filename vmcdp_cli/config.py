@@ -17,13 +17,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .adaptation import AdaptationRule
 from .constraints import CircleObstacle, ConstraintSet, StateBox
-from .costs import MinimumTimeCost, QuadraticTrackingCost
+from .costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from .errors import ConfigError
+from .expressions import ExpressionError, check_name, parse
 from .grid import Grid
 from .problem import Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
+from .systems.expression import ExpressionSystem
 
 #: Larger config files are refused before parsing.
 MAX_CONFIG_BYTES = 1_000_000
@@ -71,7 +73,31 @@ class LinearSpec(Strict):
     u_upper: list[float]
 
 
-SystemSpec = Annotated[Union[UAVRatesSpec, SkidSteerSpec, LinearSpec], Field(discriminator="kind")]
+class ExpressionSystemSpec(Strict):
+    """A system written as expressions: ``x+ = F(x, theta) + G(x, theta) u``.
+
+    ``drift`` has one expression per state, ``input_matrix`` one row per state with
+    one expression per control. They may use the state, parameter and constant
+    names, ``T`` (the time step), ``pi``, numbers, ``+ - * / **`` and the
+    functions sin, cos, tan, asin, acos, atan, atan2, sinh, cosh, tanh, exp, log,
+    sqrt, abs, sign, min and max.
+    """
+
+    kind: Literal["expression"]
+    states: list[str] = Field(min_length=1)
+    controls: list[str] = Field(min_length=1)
+    parameters: list[str] = []
+    constants: dict[str, float] = {}
+    angles: list[str] = Field([], description="States whose differences wrap to (-pi, pi]")
+    drift: list[str | float]
+    input_matrix: list[list[str | float]]
+    u_lower: list[float]
+    u_upper: list[float]
+
+
+SystemSpec = Annotated[
+    Union[UAVRatesSpec, SkidSteerSpec, LinearSpec, ExpressionSystemSpec], Field(discriminator="kind")
+]
 
 
 # ------------------------------------------------------------------ costs
@@ -89,7 +115,18 @@ class MinimumTimeCostSpec(Strict):
     kind: Literal["minimum_time"]
 
 
-CostSpec = Annotated[Union[QuadraticCostSpec, MinimumTimeCostSpec], Field(discriminator="kind")]
+class ExpressionCostSpec(Strict):
+    """``l = state + control``: ``state`` over the state names and ``<name>_d`` (the command),
+    ``control`` over the control names; both may use the system's constants and ``T``."""
+
+    kind: Literal["expression"]
+    state: str | float = "0"
+    control: str | float = "0"
+
+
+CostSpec = Annotated[
+    Union[QuadraticCostSpec, MinimumTimeCostSpec, ExpressionCostSpec], Field(discriminator="kind")
+]
 
 
 # ------------------------------------------------------------ constraints
@@ -189,6 +226,9 @@ class AdaptationSpec(Strict):
     step_size: float | list[float] | list[list[float]] = 0.0
     lower: list[float] | None = None
     upper: list[float] | None = None
+    max_consecutive_rejections: int = Field(
+        25, ge=1, description="Fail (exit 1) when this many updates in a row are refused: the estimate diverged"
+    )
 
 
 class SimulationSpec(Strict):
@@ -217,7 +257,7 @@ class ConfigSpec(Strict):
 
 
 # ------------------------------------------------------------- loading
-_UNION_TAGS = {"uav_rates", "skid_steer", "linear", "quadratic", "minimum_time"}
+_UNION_TAGS = {"uav_rates", "skid_steer", "linear", "expression", "quadratic", "minimum_time"}
 
 
 def _format_loc(loc: tuple) -> str:
@@ -284,7 +324,7 @@ def parse_config(data: dict) -> ConfigSpec:
     except ValidationError as exc:
         problems = []
         for err in exc.errors():
-            msg = err["msg"]
+            msg = err["msg"].removeprefix("Value error, ")
             if err["type"] == "extra_forbidden":
                 msg = "unknown field"
             problems.append((_format_loc(err["loc"]), msg))
@@ -312,13 +352,75 @@ def make_system(spec: ConfigSpec) -> ControlAffineSystem:
         return UAVRates(dt=dt, u_max=s.u_max)
     if isinstance(s, SkidSteerSpec):
         return SkidSteer(dt=dt, v_max=s.v_max, omega_max=np.deg2rad(s.omega_max_deg))
+    if isinstance(s, ExpressionSystemSpec):
+        try:
+            return ExpressionSystem(
+                s.states, s.controls, s.parameters, s.constants, s.drift, s.input_matrix, s.u_lower, s.u_upper, dt,
+                s.angles,
+            )  # fmt: skip
+        except ExpressionError as exc:
+            raise ConfigError.single("system", str(exc)) from None
     return LinearSystem(s.A, s.B, s.u_lower, s.u_upper, dt)
+
+
+def _check_expression_system(s: ExpressionSystemSpec) -> list[tuple[str, str]]:
+    """Names, shapes and every expression of an expression system, each with its own path."""
+    out: list[tuple[str, str]] = []
+    seen: set[str] = set()
+    for group in ("states", "controls", "parameters"):
+        for i, name in enumerate(getattr(s, group)):
+            why = check_name(name)
+            if why is None and name in seen:
+                why = f"{name!r} is declared twice"
+            if why:
+                out.append((f"system.{group}.{i}", why))
+            seen.add(name)
+    for name in s.constants:
+        why = check_name(name) or (f"{name!r} is declared twice" if name in seen else None)
+        if why:
+            out.append((f"system.constants.{name}", why))
+        seen.add(name)
+    for i, a in enumerate(s.angles):
+        if a not in s.states:
+            out.append((f"system.angles.{i}", f"{a!r} is not a state"))
+    n, m = len(s.states), len(s.controls)
+    if len(s.drift) != n:
+        out.append(("system.drift", f"needs one expression per state ({n}), got {len(s.drift)}"))
+    if len(s.input_matrix) != n or any(len(r) != m for r in s.input_matrix):
+        out.append(("system.input_matrix", f"must be {n} rows of {m} expressions (states x controls)"))
+    if len(s.u_lower) != m or len(s.u_upper) != m:
+        out.append(("system.u_lower", f"u_lower and u_upper need {m} entries"))
+    elif np.any(np.asarray(s.u_lower) >= np.asarray(s.u_upper)):
+        out.append(("system.u_upper", "must exceed u_lower"))
+    if out:
+        return out
+    import sympy as sp
+
+    symbols = {name: sp.Symbol(name) for name in [*s.states, *s.parameters]}
+    symbols.update({name: sp.Float(v) for name, v in s.constants.items()})
+    symbols["T"] = sp.Float(1.0)
+    for i, e in enumerate(s.drift):
+        try:
+            parse(e, symbols)
+        except ExpressionError as exc:
+            out.append((f"system.drift.{i}", str(exc)))
+    for i, row in enumerate(s.input_matrix):
+        for j, e in enumerate(row):
+            try:
+                parse(e, symbols)
+            except ExpressionError as exc:
+                out.append((f"system.input_matrix.{i}.{j}", str(exc)))
+    return out
 
 
 def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
     """Every cross-field problem of a schema-valid config, as (path, message)."""
     out: list[tuple[str, str]] = []
     s = spec.system
+    if isinstance(s, ExpressionSystemSpec):
+        out = _check_expression_system(s)
+        if out:
+            return out
     if isinstance(s, LinearSpec):
         a, b = np.asarray(s.A, dtype=float), np.asarray(s.B, dtype=float)
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
@@ -358,6 +460,11 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             out.append(("methods", "vi needs the grid to cover the whole state"))
 
     c = spec.cost
+    if isinstance(c, ExpressionCostSpec):
+        try:
+            _make_cost(spec, system)
+        except ExpressionError as exc:
+            out.append(("cost", str(exc)))
     if isinstance(c, QuadraticCostSpec):
         for name, size in (("Q", k), ("R", m)):
             mat = _matrix(getattr(c, name), size)
@@ -481,6 +588,19 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
 
 
 # ------------------------------------------------------------ building
+def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
+    c = spec.cost
+    k = len(system.plan_dims)
+    if isinstance(c, QuadraticCostSpec):
+        return QuadraticTrackingCost(_matrix(c.Q, k), _matrix(c.R, system.m), system.dt, system.plan_dims)
+    if isinstance(c, ExpressionCostSpec):
+        consts = spec.system.constants if isinstance(spec.system, ExpressionSystemSpec) else {}
+        return ExpressionCost(
+            c.state, c.control, system.dt, system.plan_dims, system.state_names, system.control_names, consts
+        )
+    return MinimumTimeCost(system.dt, system.plan_dims)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A problem plus the closed-loop settings the simulator needs."""
@@ -504,11 +624,7 @@ class Scenario:
 def build_scenario(spec: ConfigSpec) -> Scenario:
     """Turn a validated config into numerical objects."""
     system = make_system(spec)
-    k = len(system.plan_dims)
-    if isinstance(spec.cost, QuadraticCostSpec):
-        cost = QuadraticTrackingCost(_matrix(spec.cost.Q, k), _matrix(spec.cost.R, system.m), system.dt, system.plan_dims)
-    else:
-        cost = MinimumTimeCost(system.dt, system.plan_dims)
+    cost = _make_cost(spec, system)
     items: list = [
         CircleObstacle(tuple(o.center), o.radius, tuple(o.dims), o.name or f"O{i + 1}")
         for i, o in enumerate(spec.constraints.obstacles)

@@ -55,3 +55,42 @@ class MinimumTimeCost:
 
     def stage(self, x, u, z_d):
         return self.dt * self.state_part(x, z_d)
+
+
+class ExpressionCost:
+    """``l = l_x(x, z_d) + l_u(u)`` from two whitelisted expressions.
+
+    ``l_x`` may use the state names and ``<name>_d`` for the command of each
+    planning coordinate; ``l_u`` may use the control names.
+    """
+
+    def __init__(self, state_expr, control_expr, dt, plan_dims, state_names, control_names, constants):
+        import sympy as sp
+
+        from .expressions import parse
+
+        self.dt = float(dt)
+        self.plan_dims = tuple(plan_dims)
+        self._x = [sp.Symbol(f"x_{i}") for i in range(len(state_names))]
+        self._zd = [sp.Symbol(f"zd_{i}") for i in range(len(plan_dims))]
+        self._u = [sp.Symbol(f"u_{j}") for j in range(len(control_names))]
+        consts = {name: sp.Float(v) for name, v in constants.items()}
+        sym_x = dict(zip(state_names, self._x)) | {f"{state_names[d]}_d": s for d, s in zip(plan_dims, self._zd)}
+        self._lx = parse(state_expr, sym_x | consts | {"T": sp.Float(self.dt)})
+        self._lu = parse(control_expr, dict(zip(control_names, self._u)) | consts | {"T": sp.Float(self.dt)})
+
+    def state_part(self, x, z_d):
+        from .expressions import evaluate
+
+        x = np.atleast_2d(x)
+        vals = {s: x[:, i] for i, s in enumerate(self._x)} | {s: float(z_d[i]) for i, s in enumerate(self._zd)}
+        return evaluate(self._lx, vals, (x.shape[0],))
+
+    def control_part(self, u):
+        from .expressions import evaluate
+
+        u = np.atleast_2d(u)
+        return evaluate(self._lu, {s: u[:, j] for j, s in enumerate(self._u)}, (u.shape[0],))
+
+    def stage(self, x, u, z_d):
+        return self.dt * (self.state_part(x, z_d) + self.control_part(u))

@@ -147,6 +147,8 @@ def simulate(
     summary.param_error_initial = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
     total = 0.0
     off_grid = 0
+    rejected_run = 0
+    max_rejections = scenario.spec.adaptation.max_consecutive_rejections
     for o in obstacles:
         summary.min_clearance[o.name] = float(o.clearance(x[None])[0])
     for step in range(scenario.steps):
@@ -208,6 +210,15 @@ def simulate(
         summary.infeasible_steps += 0 if info.feasible else 1
         theta_hat = theta_new
         x = x_next
+        rejected_run = rejected_run + 1 if rejected else 0
+        if rejected_run >= max_rejections:
+            summary.status = "failed"
+            summary.performance_index = total
+            raise SimulationError(
+                f"{method}: the parameter estimate diverged: {rejected_run} updates in a row were refused "
+                f"(last: {rejected}) at step {step}",
+                summary,
+            )
         if on_step is not None:
             on_step(step + 1, scenario.steps)
         if problem.state_grid.contains(system.project(x)):

@@ -1,0 +1,232 @@
+"""Whitelisted arithmetic expressions from configs, without ``eval`` or ``exec``.
+
+An expression string is parsed with :func:`ast.parse` and walked; only these
+nodes are accepted:
+
+* numbers (int or float literals);
+* names that were declared (states, controls, parameters, constants, ``T``);
+* the operators ``+ - * / **`` and unary ``+ -``;
+* calls of the allow-listed functions in :data:`FUNCTIONS`, positional arguments only.
+
+Anything else (attribute access, subscripts, lambdas, comprehensions,
+strings, keyword arguments, unknown names such as ``__import__``) is rejected
+with :class:`ExpressionError` naming the offending token. The accepted tree is
+turned into a sympy expression (for symbolic derivatives) and evaluated by
+:func:`evaluate`, a small interpreter over sympy trees built on numpy ufuncs;
+no Python code is generated or executed from config text.
+"""
+
+from __future__ import annotations
+
+import ast
+import keyword
+import re
+
+import numpy as np
+import sympy as sp
+
+#: Allow-listed functions: name -> (sympy constructor, number of arguments).
+FUNCTIONS: dict[str, tuple[object, int]] = {
+    "sin": (sp.sin, 1),
+    "cos": (sp.cos, 1),
+    "tan": (sp.tan, 1),
+    "asin": (sp.asin, 1),
+    "acos": (sp.acos, 1),
+    "atan": (sp.atan, 1),
+    "atan2": (sp.atan2, 2),
+    "sinh": (sp.sinh, 1),
+    "cosh": (sp.cosh, 1),
+    "tanh": (sp.tanh, 1),
+    "exp": (sp.exp, 1),
+    "log": (sp.log, 1),
+    "sqrt": (sp.sqrt, 1),
+    "abs": (sp.Abs, 1),
+    "sign": (sp.sign, 1),
+    "min": (sp.Min, 2),
+    "max": (sp.Max, 2),
+}
+
+_NUMPY = {
+    sp.sin: np.sin, sp.cos: np.cos, sp.tan: np.tan, sp.asin: np.arcsin, sp.acos: np.arccos, sp.atan: np.arctan,
+    sp.sinh: np.sinh, sp.cosh: np.cosh, sp.tanh: np.tanh, sp.exp: np.exp, sp.log: np.log, sp.Abs: np.abs,
+    sp.sign: np.sign,
+}  # fmt: skip
+
+NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+RESERVED = set(FUNCTIONS) | {"T", "pi", "E"}
+
+
+class ExpressionError(ValueError):
+    """An expression uses something outside the whitelist; the message names it."""
+
+
+def check_name(name: str) -> str | None:
+    """Why ``name`` cannot be declared, or None if it can."""
+    if not NAME_PATTERN.match(name):
+        return f"{name!r} is not a plain identifier (letters, digits and _; starting with a letter)"
+    if keyword.iskeyword(name):
+        return f"{name!r} is a Python keyword"
+    if name in RESERVED:
+        return f"{name!r} is reserved (a function name, T, pi or E)"
+    return None
+
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+
+
+def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
+    """Parse a whitelisted expression into sympy.
+
+    Parameters
+    ----------
+    text : str
+    symbols : dict
+        Declared names (including ``T`` and constants) to sympy symbols or numbers.
+
+    Raises
+    ------
+    ExpressionError
+    """
+    if not isinstance(text, str):
+        if isinstance(text, (int, float)) and not isinstance(text, bool):
+            return sp.Float(text) if isinstance(text, float) else sp.Integer(text)
+        raise ExpressionError(f"expected an expression string, got {type(text).__name__}")
+    if len(text) > 10_000:
+        raise ExpressionError("expression longer than 10000 characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"syntax error in {text!r}: {exc.msg}") from None
+
+    def seg(node) -> str:
+        return ast.get_source_segment(text.strip(), node) or type(node).__name__
+
+    def walk(node) -> sp.Expr:
+        if isinstance(node, ast.Expression):
+            return walk(node.body)
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise ExpressionError(f"only numbers are allowed as literals, not {seg(node)!r}")
+            return sp.Integer(node.value) if isinstance(node.value, int) else sp.Float(node.value)
+        if isinstance(node, ast.Name):
+            if node.id == "pi":
+                return sp.pi
+            if node.id not in symbols:
+                raise ExpressionError(f"unknown name {node.id!r}")
+            return symbols[node.id]
+        if isinstance(node, ast.BinOp):
+            op = type(node.op)
+            if op not in _BINOPS:
+                raise ExpressionError(f"operator {_token(node.op)!r} is not allowed (in {seg(node)!r})")
+            a, b = walk(node.left), walk(node.right)
+            if op is ast.Add:
+                return a + b
+            if op is ast.Sub:
+                return a - b
+            if op is ast.Mult:
+                return a * b
+            if op is ast.Div:
+                if b.is_number and b == 0:
+                    raise ExpressionError(f"division by zero in {seg(node)!r}")
+                return a / b
+            return a**b
+        if isinstance(node, ast.UnaryOp):
+            if isinstance(node.op, ast.USub):
+                return -walk(node.operand)
+            if isinstance(node.op, ast.UAdd):
+                return walk(node.operand)
+            raise ExpressionError(f"operator {_token(node.op)!r} is not allowed (in {seg(node)!r})")
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name):
+                raise ExpressionError(f"only plain function calls are allowed, not {seg(node.func)!r}")
+            name = node.func.id
+            if name not in FUNCTIONS:
+                raise ExpressionError(f"function {name!r} is not allowed; allowed: {', '.join(sorted(FUNCTIONS))}")
+            if node.keywords:
+                raise ExpressionError(f"keyword arguments are not allowed in {seg(node)!r}")
+            func, arity = FUNCTIONS[name]
+            if len(node.args) != arity:
+                raise ExpressionError(f"{name} takes {arity} argument(s), got {len(node.args)}")
+            return func(*[walk(a) for a in node.args])
+        kind = {
+            ast.Attribute: "attribute access",
+            ast.Subscript: "subscript",
+            ast.Lambda: "lambda",
+            ast.ListComp: "comprehension",
+            ast.GeneratorExp: "comprehension",
+            ast.SetComp: "comprehension",
+            ast.DictComp: "comprehension",
+            ast.Compare: "comparison",
+            ast.BoolOp: "boolean operator",
+            ast.IfExp: "conditional expression",
+            ast.NamedExpr: "assignment",
+        }.get(type(node), type(node).__name__)
+        raise ExpressionError(f"{kind} is not allowed: {seg(node)!r}")
+
+    expr = walk(tree)
+    if expr.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        raise ExpressionError(f"{text!r} is infinite or undefined (division by zero?)")
+    return expr
+
+
+def _token(op) -> str:
+    return {
+        ast.Mod: "%", ast.FloorDiv: "//", ast.MatMult: "@", ast.BitAnd: "&", ast.BitOr: "|", ast.BitXor: "^",
+        ast.LShift: "<<", ast.RShift: ">>", ast.Invert: "~", ast.Not: "not",
+    }.get(type(op), type(op).__name__)  # fmt: skip
+
+
+def evaluate(expr: sp.Expr, values: dict[sp.Symbol, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+    """Evaluate a sympy tree built by :func:`parse` (or its derivatives) with numpy.
+
+    Parameters
+    ----------
+    expr : sympy expression over the symbols in ``values``
+    values : dict
+        Symbol -> array (broadcastable to ``shape``) or float.
+    shape : tuple
+        Shape of the result.
+    """
+
+    def ev(e):
+        if e.is_Number or e in (sp.pi, sp.E):
+            return np.full(shape, float(e))
+        if e.is_Symbol:
+            return np.broadcast_to(np.asarray(values[e], dtype=float), shape)
+        if e.is_Add:
+            out = ev(e.args[0])
+            for a in e.args[1:]:
+                out = out + ev(a)
+            return out
+        if e.is_Mul:
+            out = ev(e.args[0])
+            for a in e.args[1:]:
+                out = out * ev(a)
+            return out
+        if e.is_Pow:
+            base, power = e.args
+            if power == sp.Rational(1, 2):
+                return np.sqrt(ev(base))
+            if power.is_Integer and int(power) == -1:
+                return 1.0 / ev(base)
+            if power.is_Integer and int(power) == 2:
+                b = ev(base)
+                return b * b
+            return np.power(ev(base), ev(power))
+        if isinstance(e, sp.atan2):
+            return np.arctan2(ev(e.args[0]), ev(e.args[1]))
+        if isinstance(e, sp.Min):
+            return np.minimum.reduce([ev(a) for a in e.args])
+        if isinstance(e, sp.Max):
+            return np.maximum.reduce([ev(a) for a in e.args])
+        func = _NUMPY.get(e.func)
+        if func is not None:
+            return func(ev(e.args[0]))
+        if isinstance(e, sp.Heaviside):
+            return np.heaviside(ev(e.args[0]), 0.5)
+        if isinstance(e, sp.DiracDelta):
+            return np.zeros(shape)
+        raise ExpressionError(f"cannot evaluate {e} ({e.func})")
+
+    with np.errstate(all="ignore"):
+        return np.asarray(ev(expr), dtype=float)

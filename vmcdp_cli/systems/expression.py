@@ -1,0 +1,90 @@
+"""A control-affine system defined by expressions in a config (no Python needed).
+
+F and G are whitelisted expressions (see :mod:`vmcdp_cli.expressions`) over the
+state names, parameter names, constants and ``T``; they may not depend on the
+controls, which keeps the system control-affine. ``dF/dtheta`` and
+``dG/dtheta`` are differentiated symbolically with sympy; ``du/dtheta`` of the
+ID law then follows from the derivative of the pseudo-inverse (Golub and
+Pereyra, 1973): ``d(G+) = -G+ dG G+ + G+ G+^T dG^T (I - G G+) + (I - G+ G) dG^T G+^T G+``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..expressions import evaluate, parse
+from .base import ControlAffineSystem
+
+
+class ExpressionSystem(ControlAffineSystem):
+    """``x+ = F(x, theta) + G(x, theta) u`` from expression strings."""
+
+    def __init__(
+        self,
+        states: list[str],
+        controls: list[str],
+        parameters: list[str],
+        constants: dict[str, float],
+        drift: list,
+        input_matrix: list[list],
+        u_lower,
+        u_upper,
+        dt: float,
+        angles: list[str] = (),
+    ):
+        self.state_names = tuple(states)
+        self.control_names = tuple(controls)
+        self.param_names = tuple(parameters)
+        self.dt = float(dt)
+        self.u_lower = np.asarray(u_lower, dtype=float)
+        self.u_upper = np.asarray(u_upper, dtype=float)
+        self.angle_dims = tuple(states.index(a) for a in angles)
+        self._x = [sp.Symbol(f"x_{i}") for i in range(len(states))]
+        self._theta = [sp.Symbol(f"theta_{k}") for k in range(len(parameters))]
+        symbols: dict[str, object] = {name: s for name, s in zip(states, self._x)}
+        symbols.update({name: s for name, s in zip(parameters, self._theta)})
+        symbols.update({name: sp.Float(v) for name, v in constants.items()})
+        symbols["T"] = sp.Float(self.dt)
+        self._f = [parse(e, symbols) for e in drift]
+        self._g = [[parse(e, symbols) for e in row] for row in input_matrix]
+        self._df = [[sp.diff(f, t) for t in self._theta] for f in self._f]
+        self._dg = [[[sp.diff(g, t) for t in self._theta] for g in row] for row in self._g]
+
+    def _values(self, x: np.ndarray, theta: np.ndarray) -> dict:
+        vals = {s: x[:, i] for i, s in enumerate(self._x)}
+        vals.update({s: float(theta[k]) for k, s in enumerate(self._theta)})
+        return vals
+
+    def drift(self, x, theta):
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        vals = self._values(x, np.asarray(theta, dtype=float))
+        return np.stack([evaluate(f, vals, (x.shape[0],)) for f in self._f], axis=-1)
+
+    def input_matrix(self, x, theta):
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        vals = self._values(x, np.asarray(theta, dtype=float))
+        shape = (x.shape[0],)
+        return np.stack([np.stack([evaluate(g, vals, shape) for g in row], axis=-1) for row in self._g], axis=-2)
+
+    def _param_derivatives(self, x: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
+        vals = self._values(x, theta)
+        df = np.array([[evaluate(d, vals, (1,))[0] for d in row] for row in self._df]).reshape(self.n, self.p)
+        dg = np.array([[[evaluate(d, vals, (1,))[0] for d in col] for col in row] for row in self._dg])
+        return df, dg.reshape(self.n, self.m, self.p)
+
+    def control_param_jacobian(self, x, z, theta):
+        x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
+        theta = np.asarray(theta, dtype=float)
+        g = self.input_matrix(x, theta)[0]
+        gp = np.linalg.pinv(g)
+        residual = self.state_difference(self.target_state(x, z)[0], self.drift(x, theta)[0])
+        df, dg = self._param_derivatives(x, theta)
+        eye_n, eye_m = np.eye(self.n), np.eye(self.m)
+        jac = np.zeros((self.m, self.p))
+        for k in range(self.p):
+            dgk = dg[:, :, k]
+            dgp = -gp @ dgk @ gp + gp @ gp.T @ dgk.T @ (eye_n - g @ gp) + (eye_m - gp @ g) @ dgk.T @ gp.T @ gp
+            jac[:, k] = dgp @ residual - gp @ df[:, k]
+        return jac
