@@ -46,6 +46,31 @@ def _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac):
     return out
 
 
+@njit(cache=True, inline="always")
+def _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty):
+    """Trilinear special case of :func:`_interp` (same result, unrolled)."""
+    p0 = (y0 - lower[0]) / spacing[0]
+    p1 = (y1 - lower[1]) / spacing[1]
+    p2 = (y2 - lower[2]) / spacing[2]
+    if p0 < -1e-9 or p0 > nodes[0] - 1 + 1e-9 or p1 < -1e-9 or p1 > nodes[1] - 1 + 1e-9:
+        return penalty
+    if p2 < -1e-9 or p2 > nodes[2] - 1 + 1e-9:
+        return penalty
+    b0 = min(max(int(np.floor(p0)), 0), nodes[0] - 2)
+    b1 = min(max(int(np.floor(p1)), 0), nodes[1] - 2)
+    b2 = min(max(int(np.floor(p2)), 0), nodes[2] - 2)
+    f0 = min(max(p0 - b0, 0.0), 1.0)
+    f1 = min(max(p1 - b1, 0.0), 1.0)
+    f2 = min(max(p2 - b2, 0.0), 1.0)
+    s0, s1, s2 = strides[0], strides[1], strides[2]
+    i = b0 * s0 + b1 * s1 + b2 * s2
+    c00 = value[i] * (1.0 - f2) + value[i + s2] * f2
+    c01 = value[i + s1] * (1.0 - f2) + value[i + s1 + s2] * f2
+    c10 = value[i + s0] * (1.0 - f2) + value[i + s0 + s2] * f2
+    c11 = value[i + s0 + s1] * (1.0 - f2) + value[i + s0 + s1 + s2] * f2
+    return (c00 * (1.0 - f1) + c01 * f1) * (1.0 - f0) + (c10 * (1.0 - f1) + c11 * f1) * f0
+
+
 @njit(cache=True, parallel=True)
 def vi_min_over_actions(
     value, drift, g, state_cost, actions, control_cost, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt
@@ -89,6 +114,59 @@ def vi_min_over_actions(
             else:
                 future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
             total = dt * (state_cost[i] + control_cost[a]) + future
+            if total < top:
+                top = total
+                arg = a
+        best[i] = top
+        best_action[i] = arg
+    return best, best_action
+
+
+@njit(cache=True, parallel=True)
+def vi_min_over_actions_const_g(
+    value, drift, displacement, state_cost, control_cost, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt
+):
+    """:func:`vi_min_over_actions` for a state-independent G, with ``displacement[a] = G u_a`` precomputed.
+
+    Actions are visited in order of increasing control cost, and the scan stops once
+    ``dt (s_i + c_a)`` alone (V >= 0) can no longer beat the best total: an admissible bound,
+    so the minimum is exactly that of the full scan.
+    """
+    rows, n = drift.shape
+    n_act = displacement.shape[0]
+    best = np.empty(rows)
+    best_action = np.zeros(rows, np.int64)
+    tol2 = reach_tol * reach_tol
+    for i in prange(rows):
+        y = np.empty(n)
+        base = np.empty(n, np.int64)
+        frac = np.empty(n)
+        top = np.inf
+        arg = 0
+        for a in range(n_act):
+            bound = dt * (state_cost[i] + control_cost[a])
+            if bound >= top:
+                break
+            if n == 3:
+                y0 = drift[i, 0] + displacement[a, 0]
+                y1 = drift[i, 1] + displacement[a, 1]
+                y2 = drift[i, 2] + displacement[a, 2]
+                dist2 = (y0 - z_d[0]) ** 2 + (y1 - z_d[1]) ** 2 + (y2 - z_d[2]) ** 2
+                if dist2 <= tol2:
+                    future = 0.0
+                else:
+                    future = _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty)
+            else:
+                dist2 = 0.0
+                for r in range(n):
+                    y[r] = drift[i, r] + displacement[a, r]
+                    diff = y[r] - z_d[r]
+                    dist2 += diff * diff
+                if dist2 <= tol2:
+                    future = 0.0
+                else:
+                    future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
+            total = bound + future
             if total < top:
                 top = total
                 arg = a

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..problem import Problem
 from .common import PlanInfo, Planner
-from .kernels import vi_min_over_actions
+from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
 
 #: Bytes of working memory per (state, action) pair inside one chunk.
 def _bytes_per_pair(n: int) -> int:
@@ -48,6 +48,8 @@ class VIPlanner(Planner):
         self.nodes = problem.state_grid.points()
         self.actions = problem.action_grid.points()
         self.control_cost = problem.cost.control_part(self.actions)
+        self.cost_order = np.argsort(self.control_cost, kind="stable")
+        self.actions_by_cost = self.actions[self.cost_order]
         self._value: np.ndarray | None = None
 
     @property
@@ -72,6 +74,14 @@ class VIPlanner(Planner):
         prob = self.problem
         grid, st, cons = prob.state_grid, prob.settings, prob.constraints
         dt = prob.system.dt
+        if st.backend == "numba" and not cons and g_rows.shape[0] > 0 and np.all(g_rows == g_rows[:1]):
+            # state-independent G (Example 1): precompute G u_a once, scan actions by increasing cost
+            disp = self.actions_by_cost @ g_rows[0].T
+            best, arg = vi_min_over_actions_const_g(
+                value, drift_rows, disp, state_cost_rows, self.control_cost[self.cost_order], grid.lower,
+                grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides, z_d, st.reach_tol, st.penalty, dt,
+            )  # fmt: skip
+            return best, self.cost_order[arg]
         if st.backend == "numba" and not cons:
             return vi_min_over_actions(
                 value, drift_rows, g_rows, state_cost_rows, self.actions, self.control_cost, grid.lower,
