@@ -2,6 +2,7 @@
 # around two circular obstacles, with an unknown turn-rate bias b_c = -3 deg/s.
 # Regenerate: vmcdp run configs/skid_steer.yaml
 name: skid_steer
+paper_reference: table2
 system:
   kind: skid_steer         # eq. 50; state (x, y, heading), control (V, omega), parameter b_c (rad/s)
   v_max: 2.0               # 0 <= V <= 2 m/s

@@ -3,6 +3,7 @@
 # Regenerate: vmcdp run configs/uav.yaml            (ID-VMC-VI and ID-VI)
 #             vmcdp run configs/uav.yaml --method vi (classical VI, 41^3 x 41^3; long)
 name: uav
+paper_reference: table1   # vmcdp compare shows configs/paper_tables.yaml:table1 beside our numbers
 system:
   kind: uav_rates          # eq. 47; parameters (Ixx, Iyy, Izz, Ixy, Ixz, Iyz), kg m^2
   u_max: 0.8

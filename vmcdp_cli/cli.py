@@ -106,17 +106,10 @@ def run(
         target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
         from .runner import run_experiment
 
-        with Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err
-        ) as bar:
-
-            def progress(name: str):
-                task = bar.add_task(name, total=scenario.steps)
-                return lambda step, total: bar.update(task, completed=step)
-
+        with _bar() as bar:
             rows = run_experiment(
                 scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=progress,
+                progress=_progress_factory(bar, scenario.steps),
             )  # fmt: skip
     except ConfigError as exc:
         _fail_config(exc)
@@ -129,6 +122,125 @@ def run(
         raise typer.Exit(1)
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
+
+
+def _progress_factory(bar, total):
+    def progress(name: str):
+        task = bar.add_task(name, total=total)
+        return lambda step, _total: bar.update(task, completed=step)
+
+    return progress
+
+
+def _bar():
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err)
+
+
+@app.command()
+def compare(
+    config: str = typer.Argument(..., help="YAML problem spec"),
+    methods: str = typer.Option("vi,id-vi,id-vmc-vi", "--methods", help="Comma-separated methods"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Compare directory [results/compare/<stem>-<time>]"),
+    sources: Optional[list[Path]] = typer.Option(None, "--from", help="Reuse methods from an existing run directory"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+) -> None:
+    """Run (or reuse) several methods and write the paper's table beside vmcdp's."""
+    from .compare import compare as run_compare
+
+    try:
+        spec = load_config(config, overrides or [])
+        chosen = _methods([m.strip() for m in methods.split(",") if m.strip()], spec)
+        scenario = build_scenario(spec)
+        check_memory({m: estimate_method(scenario, m) for m in chosen})
+        target = out_dir or Path("results/compare") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        with _bar() as bar:
+            result = run_compare(
+                scenario, Path(config), chosen, target, list(sources or []), overwrite, sys.argv,
+                progress=_progress_factory(bar, scenario.steps),
+            )  # fmt: skip
+    except ConfigError as exc:
+        _fail_config(exc)
+    except SimulationError as exc:
+        err.print(f"error: {exc}", markup=False)
+        raise typer.Exit(1)
+    out.print(result["table_md"], markup=False)
+    out.print(f"compare results written to {result['out']}", markup=False)
+
+
+@app.command()
+def plot(
+    run_dir: Path = typer.Argument(..., help="A run or compare directory"),
+    fmt: str = typer.Option("png", "--format", help="png, pdf or svg"),
+) -> None:
+    """Draw the figures of a run or compare directory from its CSV files (nothing is recomputed)."""
+    from .plotting import plot_directory
+
+    try:
+        written = plot_directory(run_dir, fmt)
+    except ConfigError as exc:
+        _fail_config(exc)
+    for path in written:
+        out.print(str(path), markup=False)
+
+
+@app.command()
+def bench(
+    config: str = typer.Argument(..., help="YAML problem spec"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods to time (repeatable)"),
+    steps: int = typer.Option(20, "--steps", min=2, help="Closed-loop steps per repeat (the first is discarded)"),
+    repeat: int = typer.Option(3, "--repeat", min=1, help="Repeats, each with a fresh planner"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Where bench.csv goes [results/bench/<stem>-<time>]"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+    scaling: bool = typer.Option(False, "--scaling", help="Sweep the node count per method instead"),
+) -> None:
+    """Time planning steps along the closed loop (or run the scaling study)."""
+    import pandas as pd
+
+    from .bench import bench_method, plot_scaling, scaling_study
+    from .results import prepare_directory
+
+    try:
+        spec = load_config(config, overrides or [])
+        chosen = _methods(method, spec)
+        scenario = build_scenario(spec)
+        check_memory({m: estimate_method(scenario, m) for m in chosen})
+        kind = "scaling" if scaling else "bench"
+        target = out_dir or Path(f"results/{kind}") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        prepare_directory(target, overwrite)
+        if scaling:
+            rows, slopes = scaling_study(spec, chosen, steps)
+            pd.DataFrame(rows).to_csv(target / "scaling.csv", index=False)
+            pd.DataFrame(slopes).to_csv(target / "slopes.csv", index=False)
+            plot_scaling(rows, slopes, target / "scaling.png")
+        else:
+            rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
+            pd.DataFrame(rows).to_csv(target / "bench.csv", index=False)
+    except ConfigError as exc:
+        _fail_config(exc)
+    except SimulationError as exc:
+        err.print(f"error: {exc}", markup=False)
+        raise typer.Exit(1)
+    table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
+    cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
+    for c in cols:
+        table.add_column(c)
+    for r in rows:
+        cells = [r["method"]] + ([str(r["nodes_per_axis"])] if scaling else [])
+        cells += [str(r["search_space_nodes"])]
+        cells += [f"{r[k] * 1e3:.4g} ms" for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
+        cells += [f"{r['realtime_factor']:.3g}", _fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["threads"])]
+        table.add_row(*cells)
+    out.print(table)
+    if scaling:
+        for s in slopes:
+            out.print(
+                f"{s['method']}: time ~ D^{s['time_slope']:.2f}, table bytes ~ D^{s['table_bytes_slope']:.2f}, "
+                f"peak ~ D^{s['peak_bytes_slope']:.2f}",
+                markup=False,
+            )
+    out.print(f"written to {target}", markup=False)
 
 
 @app.command()

@@ -242,6 +242,9 @@ class SimulationSpec(Strict):
 
 class ConfigSpec(Strict):
     name: str = "problem"
+    paper_reference: str | None = Field(
+        None, description="Key in configs/paper_tables.yaml of the paper's table this problem reproduces"
+    )
     system: SystemSpec
     cost: CostSpec
     constraints: ConstraintsSpec = ConstraintsSpec()
