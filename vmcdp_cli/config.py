@@ -205,6 +205,7 @@ class CommandSpec(Strict):
 class LookaheadSpec(Strict):
     max_steps: int = Field(60, ge=1)
     reach_tol: float = Field(1e-6, gt=0)
+    prune: bool = Field(True, description="Drop rollouts an admissible lower bound shows cannot win")
 
 
 class SolverSpec(Strict):
@@ -663,6 +664,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         penalty=sv.penalty,
         lookahead_max_steps=sv.lookahead.max_steps,
         reach_tol=sv.lookahead.reach_tol,
+        lookahead_prune=sv.lookahead.prune,
         chunk_bytes=int(sv.chunk_mib * 2**20),
         backend=sv.backend,
     )

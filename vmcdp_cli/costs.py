@@ -24,16 +24,17 @@ class QuadraticTrackingCost:
     r: np.ndarray
     dt: float
     plan_dims: tuple[int, ...]
+    nonnegative: bool = True  # Q, R are validated positive semi-definite
 
     def state_part(self, x: np.ndarray, z_d: np.ndarray) -> np.ndarray:
         """``l_x``, shape (N,), for x of shape (N, n)."""
         e = np.asarray(z_d) - np.atleast_2d(x)[:, list(self.plan_dims)]
-        return np.einsum("ki,ij,kj->k", e, self.q, e)
+        return np.sum((e @ self.q) * e, axis=1)
 
     def control_part(self, u: np.ndarray) -> np.ndarray:
         """``l_u``, shape (M,), for u of shape (M, m)."""
         u = np.atleast_2d(u)
-        return np.einsum("ki,ij,kj->k", u, self.r, u)
+        return np.sum((u @ self.r) * u, axis=1)
 
     def stage(self, x: np.ndarray, u: np.ndarray, z_d: np.ndarray) -> np.ndarray:
         """``L = T l`` for paired rows of x (N, n) and u (N, m), shape (N,)."""
@@ -46,6 +47,7 @@ class MinimumTimeCost:
 
     dt: float
     plan_dims: tuple[int, ...] = field(default=())
+    nonnegative: bool = True
 
     def state_part(self, x, z_d):
         return np.ones(np.atleast_2d(x).shape[0])
@@ -61,8 +63,11 @@ class ExpressionCost:
     """``l = l_x(x, z_d) + l_u(u)`` from two whitelisted expressions.
 
     ``l_x`` may use the state names and ``<name>_d`` for the command of each
-    planning coordinate; ``l_u`` may use the control names.
+    planning coordinate; ``l_u`` may use the control names. Its sign is not known,
+    so the lookahead never prunes with it.
     """
+
+    nonnegative = False
 
     def __init__(self, state_expr, control_expr, dt, plan_dims, state_names, control_names, constants):
         import sympy as sp

@@ -37,6 +37,8 @@ class SolverSettings:
         (value iteration) counts as having reached it.
     chunk_bytes : int
         Working-memory budget of one VI chunk of (state, action) pairs.
+    lookahead_prune : bool
+        Drop lookahead rollouts that an admissible bound shows cannot win.
     backend : {"numba", "numpy"}
         Compiled kernels where a solver has them, or the plain numpy reference.
     """
@@ -49,6 +51,7 @@ class SolverSettings:
     reach_tol: float = 1e-6
     chunk_bytes: int = 32 * 2**20
     backend: str = "numba"
+    lookahead_prune: bool = True
 
 
 @dataclass(frozen=True)

@@ -167,6 +167,7 @@ def lookahead(
     theta_hat: np.ndarray,
     candidates: np.ndarray,
     candidate_values: np.ndarray,
+    prune: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Score every candidate state-to-reach by an l-step ID rollout (eq. 9 / eq. 16).
 
@@ -180,17 +181,24 @@ def lookahead(
         Candidate planning points.
     candidate_values : ndarray, shape (K,)
         V at each candidate.
+    prune : bool, optional
+        Stop rollouts that an admissible lower bound shows cannot win (same argmin as the
+        exhaustive search). Defaults to ``settings.lookahead_prune``; only applied when the
+        stage cost is known to be non-negative.
 
     Returns
     -------
     score : ndarray, shape (K,)
-        Rollout cost plus V at the candidate; +inf if not reached or infeasible.
+        Rollout cost plus V at the candidate; +inf if not reached, infeasible or pruned.
     steps : ndarray of int, shape (K,)
         Steps l taken (the count at which the rollout stopped).
     """
     system, cost, cons = problem.system, problem.cost, problem.constraints
     settings = problem.settings
     k = candidates.shape[0]
+    if prune is None:
+        prune = settings.lookahead_prune
+    prune = prune and getattr(cost, "nonnegative", False) and bool(np.all(candidate_values >= 0))
     score = np.zeros(k)
     steps = np.zeros(k, dtype=np.int64)
     reached = np.zeros(k, dtype=bool)
@@ -218,6 +226,14 @@ def lookahead(
             done = np.linalg.norm(system.project(xn) - za, axis=-1) <= settings.reach_tol
             reached[active[done & ~hit]] = True
             active = active[~(done | hit)]
+            if prune and active.size and reached.any():
+                # admissible bound: with non-negative stage costs an unfinished rollout ends at
+                # score >= cost so far + V(candidate); one strictly above the best finished score
+                # can neither win nor tie, so dropping it leaves the argmin unchanged
+                best = np.min(score[reached] + candidate_values[reached])
+                keep = score[active] + candidate_values[active] <= best
+                score[active[~keep]] = np.inf
+                active = active[keep]
             if active.size == 0:
                 break
     score[~reached] = np.inf

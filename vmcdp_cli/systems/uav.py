@@ -16,6 +16,15 @@ for _k, (_i, _j) in enumerate([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]):
     _BASIS[_k, _i, _j] = _BASIS[_k, _j, _i] = 1.0
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (faster than np.cross for tall arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def inertia_matrix(theta: np.ndarray) -> np.ndarray:
     """Symmetric inertia (3, 3) from its six unique entries."""
     return np.tensordot(np.asarray(theta, dtype=float), _BASIS, axes=1)
@@ -42,8 +51,8 @@ class UAVRates(ControlAffineSystem):
     def drift(self, x, theta):
         x = np.atleast_2d(x)
         inertia = inertia_matrix(theta)
-        gyro = np.cross(x, x @ inertia)  # w x (I w); I symmetric so (I w)^T = w^T I
-        return x - self.dt * np.linalg.solve(inertia, gyro.T).T
+        inv = np.linalg.inv(inertia)  # symmetric, so row vectors can be multiplied on the right
+        return x - self.dt * (_cross(x, x @ inertia) @ inv)
 
     def input_matrix(self, x, theta):
         x = np.atleast_2d(x)
@@ -54,11 +63,18 @@ class UAVRates(ControlAffineSystem):
         x = np.atleast_2d(x)
         return np.broadcast_to(inertia_matrix(theta) / self.dt, (x.shape[0], 3, 3))
 
+    def step(self, x, u, theta):
+        # F + G u with the state-independent G = T I^-1, as one matrix product per batch
+        x = np.atleast_2d(x)
+        inertia = inertia_matrix(theta)
+        inv = np.linalg.inv(inertia)
+        return x + self.dt * ((np.atleast_2d(u) - _cross(x, x @ inertia)) @ inv)
+
     def inverse_dynamics(self, x, x_target, theta):
         # G^+ [x_t - F] = I (x_t - w) / T + w x (I w): exact, no solve needed.
         x = np.atleast_2d(x)
         inertia = inertia_matrix(theta)
-        return (np.asarray(x_target) - x) @ inertia / self.dt + np.cross(x, x @ inertia)
+        return (np.asarray(x_target) - x) @ inertia / self.dt + _cross(x, x @ inertia)
 
     def control_param_jacobian(self, x, z, theta):
         w = np.atleast_2d(x)[0]
