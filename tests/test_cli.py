@@ -114,8 +114,35 @@ def test_validate_and_schema(write_config):
     assert "grid" in schema["properties"]
 
 
-@pytest.mark.parametrize("name", ["uav.yaml"])
+@pytest.mark.parametrize("name", ["uav.yaml", "skid_steer.yaml", "drag_velocity.yaml"])
 def test_shipped_configs_validate(name):
     from .conftest import CONFIGS
 
     assert runner.invoke(app, ["validate", str(CONFIGS / name)]).exit_code == 0
+
+
+def test_expression_config_runs_all_methods_on_a_coarse_grid(write_config, tmp_path):
+    from .conftest import load_yaml
+
+    data = load_yaml("drag_velocity.yaml")
+    data["grid"]["nodes"] = 15  # [-1.5, 2] in steps of 0.25 keeps the commands as nodes
+    data["action_grid"]["nodes"] = 9
+    data["simulation"]["horizon"] = 1.0
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", str(write_config(data)), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    with (out / "summary.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["method"] for r in rows] == ["id-vmc-vi", "id-vi", "vi"]
+    assert all(float(r["param_error_final"]) < float(r["param_error_initial"]) for r in rows)
+
+
+def test_dry_run_prints_estimates_and_computes_nothing(tmp_path):
+    from .conftest import CONFIGS
+
+    out = tmp_path / "never"
+    result = runner.invoke(app, ["run", str(CONFIGS / "uav.yaml"), "-m", "vi", "--dry-run", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "vi: search space 68921 states x 68921 actions" in result.output
+    assert "name: uav" in result.output
+    assert not out.exists()

@@ -161,7 +161,15 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     line("Median CPU time per step", human_seconds, "cpu_time_per_step_median", paper_metric=False)
     line("Memory (tables, the paper's way)", human_bytes, "memory_table")
     line("Memory (measured peak, tracemalloc)", human_bytes, "memory_peak", paper_metric=False)
-    line("Performance index", lambda v: f"{v:.4g}", "performance_index")
+    pi = ["Performance index"]
+    for m in methods:
+        v = val(m, "performance_index", "vmcdp")
+        steps = int(by[m]["steps"])
+        partial = steps < scenario.steps and not scenario.spec.simulation.stop_at_target
+        pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
+        p = val(m, "performance_index", "paper")
+        pi.append(f"{p:.4g}" if p is not None else "—")
+    lines.append("| " + " | ".join(pi) + " |")
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
