@@ -9,9 +9,10 @@ At every step ``t_i``:
 3. ``L = T l(x, u)`` is added to the performance index;
 4. ``theta_hat`` takes one guarded eq. 40 step.
 
-Step 0 runs under ``tracemalloc`` to measure the planner's peak memory; because
-that slows it and absorbs one-time costs, the timing statistics exclude it
-whenever more than one step was run.
+Compiled kernels are warmed up before step 0. Step 0 runs under ``tracemalloc``
+to measure the planner's peak memory; because that slows it and absorbs the
+remaining one-time costs, the timing statistics exclude it whenever more than
+one step was run.
 """
 
 from __future__ import annotations
@@ -151,6 +152,7 @@ def simulate(
     max_rejections = scenario.spec.adaptation.max_consecutive_rejections
     for o in obstacles:
         summary.min_clearance[o.name] = float(o.clearance(x[None])[0])
+    planner.warm_up()  # JIT compilation stays out of the timed and traced steps
     for step in range(scenario.steps):
         t = step * system.dt
         z_d = scenario.command(t)

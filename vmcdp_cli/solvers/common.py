@@ -92,6 +92,9 @@ class Planner:
     def reset(self) -> None:
         """Forget warm-start state."""
 
+    def warm_up(self) -> None:
+        """Trigger one-time costs (JIT compilation) so that they fall outside measurements."""
+
 
 def evaluate_policy(
     stage_cost: np.ndarray,

@@ -63,6 +63,17 @@ class VIPlanner(Planner):
     def reset(self) -> None:
         self._value = None
 
+    def warm_up(self) -> None:
+        if self.problem.settings.backend != "numba":
+            return
+        n = self.problem.system.n
+        one = np.zeros((1, n))
+        args = (np.zeros(2**n), one, np.zeros(1), np.zeros(1))
+        grid = (np.zeros(n), np.ones(n), np.full(n, 2, dtype=np.int64), np.ones(n, dtype=np.int64))
+        vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], *grid, np.zeros(n), 0.0, 1.0, 1.0)
+        vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], np.zeros((1, 1)), args[3], *grid,
+                            np.zeros(n), 0.0, 1.0, 1.0)  # fmt: skip
+
     def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d):
         """min_u {L + V(next)} and its argmin for a block of states, streaming the actions.
 
