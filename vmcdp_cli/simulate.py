@@ -152,7 +152,7 @@ def simulate(
     max_rejections = scenario.spec.adaptation.max_consecutive_rejections
     for o in obstacles:
         summary.min_clearance[o.name] = float(o.clearance(x[None])[0])
-    planner.warm_up()  # JIT compilation stays out of the timed and traced steps
+    planner.warm_up(x, scenario.command(0.0), theta_hat)  # JIT compilation stays out of timed/traced steps
     for step in range(scenario.steps):
         t = step * system.dt
         z_d = scenario.command(t)

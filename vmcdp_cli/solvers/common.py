@@ -92,8 +92,11 @@ class Planner:
     def reset(self) -> None:
         """Forget warm-start state."""
 
-    def warm_up(self) -> None:
-        """Trigger one-time costs (JIT compilation) so that they fall outside measurements."""
+    def warm_up(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> None:
+        """Trigger one-time costs (JIT compilation) so that they fall outside measurements.
+
+        Runs compiled kernels once on the given inputs; the planner's state is left untouched.
+        """
 
 
 def evaluate_policy(

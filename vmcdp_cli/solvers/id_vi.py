@@ -16,6 +16,7 @@ import numpy as np
 
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+from .fastpath import CompiledModel, fast_lookahead, supports_fast_path
 
 
 class IDVIPlanner(Planner):
@@ -25,6 +26,12 @@ class IDVIPlanner(Planner):
         super().__init__(problem)
         self.nodes = problem.state_grid.points()
         self._value: np.ndarray | None = None
+        self.fast = CompiledModel(problem) if supports_fast_path(problem) else None
+
+    def warm_up(self, x, z_d, theta_hat) -> None:
+        if self.fast is not None:
+            x = np.asarray(x, dtype=float)
+            fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
 
     @property
     def search_space_nodes(self) -> int:
@@ -61,7 +68,10 @@ class IDVIPlanner(Planner):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
         value, sweeps, converged = self.value_function(z_d, theta_hat)
-        score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
+        if self.fast is not None:
+            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, self.nodes, value)
+        else:
+            score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
         best = choose(score)
         sysm = self.problem.system
         if best is None:

@@ -20,6 +20,7 @@ from ..grid import Grid
 from ..pcp import is_degenerate, pcp_parameter, pcp_point
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+from .fastpath import CompiledModel, fast_lookahead, fast_pcp_values, supports_fast_path
 
 
 class IDVMCVIPlanner(Planner):
@@ -30,6 +31,14 @@ class IDVMCVIPlanner(Planner):
         self.pcp_nodes = problem.pcp_values()
         self.pcp_grid = Grid.uniform([0.0], [problem.v_max], problem.pcp_nodes)
         self._value: np.ndarray | None = None
+        self.fast = CompiledModel(problem) if supports_fast_path(problem) else None
+
+    def warm_up(self, x, z_d, theta_hat) -> None:
+        if self.fast is not None:
+            x = np.asarray(x, dtype=float)
+            fast_pcp_values(self.fast, self.problem, self.problem.system.project(x) - 1.0, z_d, theta_hat,
+                            self.pcp_nodes, np.zeros(len(self.pcp_nodes)))  # fmt: skip
+            fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
 
     @property
     def search_space_nodes(self) -> int:
@@ -72,8 +81,18 @@ class IDVMCVIPlanner(Planner):
         if is_degenerate(reference_state, z_d):
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True)
-        points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
-        score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
+        if self.fast is not None:
+            initial = self._value if (self.problem.settings.warm_start and self._value is not None) else None
+            initial = np.zeros(len(self.pcp_nodes)) if initial is None else initial
+            points, value, sweeps, converged = fast_pcp_values(
+                self.fast, self.problem, reference_state, z_d, theta_hat, self.pcp_nodes, initial
+            )
+            self._value = value
+            self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 3 + 8)
+            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, points, value)
+        else:
+            points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
+            score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
         if best is None:
             u, _ = sysm.id_control(x[None], z_d, theta_hat)

@@ -63,7 +63,7 @@ class VIPlanner(Planner):
     def reset(self) -> None:
         self._value = None
 
-    def warm_up(self) -> None:
+    def warm_up(self, x, z_d, theta_hat) -> None:
         if self.problem.settings.backend != "numba":
             return
         n = self.problem.system.n

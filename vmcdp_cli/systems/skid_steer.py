@@ -10,8 +10,38 @@ re-aims at the point at every step.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .base import ControlAffineSystem
+
+
+@njit(cache=True)
+def _wrap(a):
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.pi if w == -np.pi else w
+
+
+@njit(cache=True)
+def _skid_id_step(x, z, aux, u, xn):
+    """Compiled ID law toward a planar point + saturation + eq. 50 step; aux = [T, V_max, omega_max, b]."""
+    dt, vmax, omax, b = aux[0], aux[1], aux[2], aux[3]
+    dx, dy = z[0] - x[0], z[1] - x[1]
+    head = x[2] if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
+    c, s = np.cos(x[2]), np.sin(x[2])
+    v_raw = (dx * c + dy * s) / dt
+    w_raw = _wrap(head - (x[2] + dt * b)) / dt
+    u[0] = min(max(v_raw, 0.0), vmax)
+    u[1] = min(max(w_raw, -omax), omax)
+    xn[0] = x[0] + dt * u[0] * c
+    xn[1] = x[1] + dt * u[0] * s
+    xn[2] = x[2] + dt * (u[1] + b)
+
+
+@njit(cache=True)
+def _skid_node_state(z, z_goal, aux, x):
+    x[0], x[1] = z[0], z[1]
+    dx, dy = z_goal[0] - z[0], z_goal[1] - z[1]
+    x[2] = 0.0 if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
 
 
 def bearing(frm: np.ndarray, to: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -61,6 +91,13 @@ class SkidSteer(ControlAffineSystem):
     def node_state(self, z, z_goal):
         z = np.atleast_2d(np.asarray(z, dtype=float))
         return np.column_stack([z, bearing(z, z_goal, np.zeros(len(z)))])
+
+    def compiled_kernels(self):
+        """Compiled ``(id_step, node_state)`` for the fast planning path."""
+        return _skid_id_step, _skid_node_state
+
+    def kernel_aux(self, theta):
+        return np.array([self.dt, self.u_upper[0], self.u_upper[1], float(np.asarray(theta).reshape(-1)[0])])
 
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.

@@ -7,8 +7,38 @@ The uncertain parameters are the six unique entries of the symmetric inertia
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .base import ControlAffineSystem
+
+
+@njit(cache=True)
+def _uav_id_step(x, z, aux, u, xn):
+    """Compiled eq. 7 + saturation + eq. 47 step; aux = [T, u_max (3), I (9), I^-1 (9)]."""
+    dt = aux[0]
+    iw0 = aux[4] * x[0] + aux[5] * x[1] + aux[6] * x[2]
+    iw1 = aux[7] * x[0] + aux[8] * x[1] + aux[9] * x[2]
+    iw2 = aux[10] * x[0] + aux[11] * x[1] + aux[12] * x[2]
+    g0 = x[1] * iw2 - x[2] * iw1
+    g1 = x[2] * iw0 - x[0] * iw2
+    g2 = x[0] * iw1 - x[1] * iw0
+    d0, d1, d2 = (z[0] - x[0]) / dt, (z[1] - x[1]) / dt, (z[2] - x[2]) / dt
+    raw0 = aux[4] * d0 + aux[5] * d1 + aux[6] * d2 + g0
+    raw1 = aux[7] * d0 + aux[8] * d1 + aux[9] * d2 + g1
+    raw2 = aux[10] * d0 + aux[11] * d1 + aux[12] * d2 + g2
+    u[0] = min(max(raw0, -aux[1]), aux[1])
+    u[1] = min(max(raw1, -aux[2]), aux[2])
+    u[2] = min(max(raw2, -aux[3]), aux[3])
+    r0, r1, r2 = u[0] - g0, u[1] - g1, u[2] - g2
+    xn[0] = x[0] + dt * (aux[13] * r0 + aux[14] * r1 + aux[15] * r2)
+    xn[1] = x[1] + dt * (aux[16] * r0 + aux[17] * r1 + aux[18] * r2)
+    xn[2] = x[2] + dt * (aux[19] * r0 + aux[20] * r1 + aux[21] * r2)
+
+
+@njit(cache=True)
+def _uav_node_state(z, z_goal, aux, x):
+    for a in range(3):
+        x[a] = z[a]
 
 #: Symmetric basis matrices E_k with I = sum_k theta_k E_k.
 _BASIS = np.zeros((6, 3, 3))
@@ -81,6 +111,14 @@ class UAVRates(ControlAffineSystem):
         z = np.asarray(z, dtype=float).reshape(-1)
         # u is linear in I: du/dtheta_k = E_k (z - w) / T + w x (E_k w)
         return (_BASIS @ (z - w)).T / self.dt + np.cross(w, _BASIS @ w).T
+
+    def compiled_kernels(self):
+        """Compiled ``(id_step, node_state)`` for the fast planning path."""
+        return _uav_id_step, _uav_node_state
+
+    def kernel_aux(self, theta):
+        inertia = inertia_matrix(theta)
+        return np.concatenate([[self.dt], self.u_upper, inertia.ravel(), np.linalg.inv(inertia).ravel()])
 
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)
