@@ -23,6 +23,8 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
         table = states * 8 * (2 + n + n * m + 1 + n)
         peak = table + prob.settings.chunk_bytes + actions * 8 * (m + 1)
         return {
+            "time_note": f"each sweep visits {states * actions:.3g} state-action pairs; "
+            "the number of sweeps is known only once it runs (measure with vmcdp bench)",
             "search_space": f"{states} states x {actions} actions",
             "search_space_nodes": states * actions,
             "table_bytes": table,
@@ -34,7 +36,10 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
     # lookahead: per candidate, the state, control, next state, score, steps and masks (with temporaries)
     peak = table + nodes * 8 * (6 * n + 4 * m + 2 * k + 6) + nodes * corners * 8 * 3
     label = f"{nodes} state nodes" if method == "id-vi" else f"{nodes} PCP nodes"
-    return {"search_space": label, "search_space_nodes": nodes, "table_bytes": table, "peak_bytes": peak}
+    note = "not estimated: it depends on the sweeps to convergence and the lookahead lengths (vmcdp bench measures it)"
+    return {
+        "search_space": label, "search_space_nodes": nodes, "table_bytes": table, "peak_bytes": peak, "time_note": note,
+    }  # fmt: skip
 
 
 def available_memory() -> int | None:
