@@ -36,8 +36,10 @@ class IDVMCVIPlanner(Planner):
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.fast is not None:
             x = np.asarray(x, dtype=float)
-            fast_pcp_values(self.fast, self.problem, self.problem.system.project(x) - 1.0, z_d, theta_hat,
-                            self.pcp_nodes, np.zeros(len(self.pcp_nodes)))  # fmt: skip
+            z_d = np.asarray(z_d, dtype=float)
+            # any reference away from z_d compiles the kernel; the result is discarded
+            fast_pcp_values(self.fast, self.problem, z_d + 1.0, z_d, theta_hat, self.pcp_nodes,
+                            np.zeros(len(self.pcp_nodes)))  # fmt: skip
             fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
 
     @property
@@ -88,7 +90,8 @@ class IDVMCVIPlanner(Planner):
                 self.fast, self.problem, reference_state, z_d, theta_hat, self.pcp_nodes, initial
             )
             self._value = value
-            self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 3 + 8)
+            # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
+            self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
             score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, points, value)
         else:
             points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
