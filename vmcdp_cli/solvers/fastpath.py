@@ -246,25 +246,37 @@ def pcp_value_kernel(
     return points, value, sweeps, converged
 
 
-def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates, values, prune=None):
-    """Compiled twin of :func:`..common.lookahead` (same arguments and results up to pruning)."""
+def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates, values, prune=None, aux=None):
+    """Compiled twin of :func:`..common.lookahead` (same arguments and results up to pruning).
+
+    ``aux`` is ``system.kernel_aux(theta_hat)`` when the caller already has it.
+    """
     st = problem.settings
+    aux = problem.system.kernel_aux(theta_hat) if aux is None else aux
     prune = st.lookahead_prune if prune is None else prune
     prune = bool(prune and getattr(problem.cost, "nonnegative", False) and np.all(values >= 0))
     return lookahead_kernel(
-        model.id_step, np.asarray(x0, float), np.asarray(z_d, float), problem.system.kernel_aux(theta_hat),
+        model.id_step, np.asarray(x0, float), np.asarray(z_d, float), aux,
         np.ascontiguousarray(candidates, dtype=float), np.asarray(values, float), st.lookahead_max_steps,
         st.reach_tol, model.plan_dims, model.cost_kind, model.q, model.r, problem.system.dt, model.centers,
         model.radii, model.cdims, model.n, model.m, prune,
     )  # fmt: skip
 
 
-def fast_pcp_values(model: CompiledModel, problem, reference_state, z_d, theta_hat, v_nodes, initial):
+def fast_pcp_values(model: CompiledModel, problem, reference_state, z_d, theta_hat, v_nodes, initial, aux=None):
     """Compiled twin of the eq. 15 value iteration of ID-VMC-VI."""
     st = problem.settings
+    aux = problem.system.kernel_aux(theta_hat) if aux is None else aux
     return pcp_value_kernel(
         model.id_step, model.node_state, np.asarray(reference_state, float), np.asarray(z_d, float),
-        problem.system.kernel_aux(theta_hat), v_nodes, float(problem.v_max), np.asarray(initial, float), st.tol,
+        aux, v_nodes, float(problem.v_max), np.asarray(initial, float), st.tol,
         st.max_sweeps, st.penalty, st.reach_tol, model.plan_dims, model.cost_kind, model.q, model.r,
         problem.system.dt, model.centers, model.radii, model.cdims, model.n, model.m,
     )  # fmt: skip
+
+
+def fast_control(model: CompiledModel, x, z, aux) -> np.ndarray:
+    """The saturated ID control toward ``z`` through the system's compiled kernel, shape (m,)."""
+    u = np.empty(model.m)
+    model.id_step(np.asarray(x, float), np.asarray(z, float), aux, u, np.empty(model.n))
+    return u

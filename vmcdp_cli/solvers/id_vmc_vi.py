@@ -20,7 +20,7 @@ from ..grid import Grid
 from ..pcp import is_degenerate, pcp_parameter, pcp_point
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, fast_lookahead, fast_pcp_values, supports_fast_path
+from .fastpath import CompiledModel, fast_control, fast_lookahead, fast_pcp_values, supports_fast_path
 
 
 class IDVMCVIPlanner(Planner):
@@ -84,15 +84,16 @@ class IDVMCVIPlanner(Planner):
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True)
         if self.fast is not None:
+            aux = sysm.kernel_aux(theta_hat)
             initial = self._value if (self.problem.settings.warm_start and self._value is not None) else None
             initial = np.zeros(len(self.pcp_nodes)) if initial is None else initial
             points, value, sweeps, converged = fast_pcp_values(
-                self.fast, self.problem, reference_state, z_d, theta_hat, self.pcp_nodes, initial
+                self.fast, self.problem, reference_state, z_d, theta_hat, self.pcp_nodes, initial, aux
             )
             self._value = value
             # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
             self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
-            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, points, value)
+            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, points, value, aux=aux)
         else:
             points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
             score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
@@ -100,5 +101,8 @@ class IDVMCVIPlanner(Planner):
         if best is None:
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(sweeps, converged, 0, z_d.copy(), feasible=False)
-        u, _ = sysm.id_control(x[None], points[best], theta_hat)
-        return u[0], PlanInfo(sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]))
+        if self.fast is not None:
+            u = fast_control(self.fast, x, points[best], aux)
+        else:
+            u = sysm.id_control(x[None], points[best], theta_hat)[0][0]
+        return u, PlanInfo(sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]))

@@ -117,8 +117,14 @@ class UAVRates(ControlAffineSystem):
         return _uav_id_step, _uav_node_state
 
     def kernel_aux(self, theta):
-        inertia = inertia_matrix(theta)
-        return np.concatenate([[self.dt], self.u_upper, inertia.ravel(), np.linalg.inv(inertia).ravel()])
+        t = [float(v) for v in theta]
+        inertia = np.array([[t[0], t[3], t[4]], [t[3], t[1], t[5]], [t[4], t[5], t[2]]])
+        aux = np.empty(22)
+        aux[0] = self.dt
+        aux[1:4] = self.u_upper
+        aux[4:13] = inertia.ravel()
+        aux[13:22] = np.linalg.inv(inertia).ravel()
+        return aux
 
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)
