@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 from typing import Optional
@@ -39,6 +41,23 @@ def _fail_config(exc: ConfigError) -> None:
     for path, message in exc.problems:
         err.print(f"{path}: {message}" if path else message, markup=False)
     raise typer.Exit(2)
+
+
+@contextmanager
+def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
+    """Map typed errors to exit codes: ConfigError -> 2, SimulationError or Ctrl-C -> 1.
+
+    ``kept`` names the directory whose partial results survive a runtime failure.
+    """
+    try:
+        yield
+    except ConfigError as exc:
+        _fail_config(exc)
+    except (SimulationError, KeyboardInterrupt) as exc:
+        err.print(f"error: {exc}" if isinstance(exc, SimulationError) else "interrupted", markup=False)
+        if kept() is not None:
+            err.print(f"partial results kept in {kept()}", markup=False)
+        raise typer.Exit(1) from None
 
 
 def _methods(requested: list[str] | None, spec: ConfigSpec) -> list[str]:
@@ -88,7 +107,7 @@ def run(
 ) -> None:
     """Run the closed loop for each method and write CSV results."""
     target: Path | None = None
-    try:
+    with _exit_codes(lambda: target):
         spec = load_config(config, overrides or [])
         methods = _methods(method, spec)
         scenario = build_scenario(spec)
@@ -112,15 +131,6 @@ def run(
                 scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
                 progress=_progress_factory(bar, scenario.steps),
             )  # fmt: skip
-    except ConfigError as exc:
-        _fail_config(exc)
-    except SimulationError as exc:
-        err.print(f"error: {exc}", markup=False)
-        err.print(f"partial results kept in {target}", markup=False)
-        raise typer.Exit(1)
-    except KeyboardInterrupt:
-        err.print(f"interrupted; partial results kept in {target}", markup=False)
-        raise typer.Exit(1)
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
 
@@ -149,7 +159,7 @@ def compare(
     """Run (or reuse) several methods and write the paper's table beside vmcdp's."""
     from .compare import compare as run_compare
 
-    try:
+    with _exit_codes():
         spec = load_config(config, overrides or [])
         chosen = _methods([m.strip() for m in methods.split(",") if m.strip()], spec)
         scenario = build_scenario(spec)
@@ -160,11 +170,6 @@ def compare(
                 scenario, Path(config), chosen, target, list(sources or []), overwrite, sys.argv,
                 progress=_progress_factory(bar, scenario.steps),
             )  # fmt: skip
-    except ConfigError as exc:
-        _fail_config(exc)
-    except SimulationError as exc:
-        err.print(f"error: {exc}", markup=False)
-        raise typer.Exit(1)
     out.print(result["table_md"], markup=False)
     out.print(f"compare results written to {result['out']}", markup=False)
 
@@ -177,10 +182,8 @@ def plot(
     """Draw the figures of a run or compare directory from its CSV files (nothing is recomputed)."""
     from .plotting import plot_directory
 
-    try:
+    with _exit_codes():
         written = plot_directory(run_dir, fmt)
-    except ConfigError as exc:
-        _fail_config(exc)
     for path in written:
         out.print(str(path), markup=False)
 
@@ -202,7 +205,7 @@ def bench(
     from .bench import bench_method, plot_scaling, scaling_study
     from .results import prepare_directory
 
-    try:
+    with _exit_codes():
         spec = load_config(config, overrides or [])
         chosen = _methods(method, spec)
         scenario = build_scenario(spec)
@@ -218,11 +221,6 @@ def bench(
         else:
             rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
             pd.DataFrame(rows).to_csv(target / "bench.csv", index=False)
-    except ConfigError as exc:
-        _fail_config(exc)
-    except SimulationError as exc:
-        err.print(f"error: {exc}", markup=False)
-        raise typer.Exit(1)
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
     cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
     for c in cols:
@@ -247,11 +245,9 @@ def bench(
 @app.command()
 def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> None:
     """Check a config and report every problem at once."""
-    try:
+    with _exit_codes():
         spec = load_config(config)
         build_scenario(spec)
-    except ConfigError as exc:
-        _fail_config(exc)
     out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
 
 
