@@ -345,7 +345,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> ConfigS
 
 
 # ----------------------------------------------------- cross-field rules
-def _matrix(value, size: int) -> np.ndarray:
+def _matrix(value) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     return np.diag(a) if a.ndim == 1 else a
 
@@ -471,7 +471,7 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             out.append(("cost", str(exc)))
     if isinstance(c, QuadraticCostSpec):
         for name, size in (("Q", k), ("R", m)):
-            mat = _matrix(getattr(c, name), size)
+            mat = _matrix(getattr(c, name))
             if mat.shape != (size, size):
                 out.append((f"cost.{name}", f"must be {size}x{size} (or a diagonal of {size}), got shape {mat.shape}"))
             elif not np.allclose(mat, mat.T):
@@ -596,7 +596,7 @@ def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     c = spec.cost
     k = len(system.plan_dims)
     if isinstance(c, QuadraticCostSpec):
-        return QuadraticTrackingCost(_matrix(c.Q, k), _matrix(c.R, system.m), system.dt, system.plan_dims)
+        return QuadraticTrackingCost(_matrix(c.Q), _matrix(c.R), system.dt, system.plan_dims)
     if isinstance(c, ExpressionCostSpec):
         consts = spec.system.constants if isinstance(spec.system, ExpressionSystemSpec) else {}
         return ExpressionCost(

@@ -279,3 +279,34 @@ def id_policy_step(problem: Problem, node_z: np.ndarray, z_d: np.ndarray, theta_
     else:
         node_bad = step_bad = np.zeros(len(node_z), dtype=bool)
     return IDPolicyStep(problem.cost.stage(x_nodes, u, z_d), next_z, terminal, node_bad, step_bad)
+
+
+def evaluate_id_policy(
+    problem: Problem,
+    step: IDPolicyStep,
+    index: np.ndarray,
+    weight: np.ndarray,
+    inside: np.ndarray,
+    at_target: np.ndarray,
+    initial: np.ndarray | None,
+) -> tuple[np.ndarray, int, bool, int]:
+    """Policy evaluation (eq. 8 / eq. 15) of one ID policy step on its interpolation stencil.
+
+    Maps the step's flags to :func:`evaluate_policy`: a step crossing a constraint or leaving
+    the table is penalised, a next state at the target ends the chain, the target nodes are
+    pinned to 0 and constraint-violating nodes to the penalty.
+    """
+    st = problem.settings
+    return evaluate_policy(
+        step.stage_cost,
+        index,
+        weight,
+        next_terminal=step.next_terminal & ~step.step_infeasible,
+        next_bad=~inside | step.step_infeasible,
+        pinned_zero=at_target,
+        pinned_penalty=step.node_infeasible & ~at_target,
+        penalty=st.penalty,
+        tol=st.tol,
+        max_sweeps=st.max_sweeps,
+        initial=initial,
+    )

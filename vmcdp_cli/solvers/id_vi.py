@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..problem import Problem
-from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
 from .fastpath import CompiledModel, fast_lookahead, supports_fast_path
 
 
@@ -47,19 +47,7 @@ class IDVIPlanner(Planner):
         index, weight, inside = grid.stencil(step.next_z)
         at_target = np.linalg.norm(self.nodes - z_d, axis=-1) <= st.reach_tol
         initial = self._value if (st.warm_start and self._value is not None) else None
-        value, sweeps, converged, nbytes = evaluate_policy(
-            step.stage_cost,
-            index,
-            weight,
-            next_terminal=step.next_terminal & ~step.step_infeasible,
-            next_bad=~inside | step.step_infeasible,
-            pinned_zero=at_target,
-            pinned_penalty=step.node_infeasible & ~at_target,
-            penalty=st.penalty,
-            tol=st.tol,
-            max_sweeps=st.max_sweeps,
-            initial=initial,
-        )
+        value, sweeps, converged, nbytes = evaluate_id_policy(prob, step, index, weight, inside, at_target, initial)
         self._value = value
         self._table_bytes = nbytes + self.nodes.nbytes
         return value, sweeps, converged

@@ -19,7 +19,7 @@ import numpy as np
 from ..grid import Grid
 from ..pcp import is_degenerate, pcp_parameter, pcp_point
 from ..problem import Problem
-from .common import PlanInfo, Planner, choose, evaluate_policy, id_policy_step, lookahead
+from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
 from .fastpath import CompiledModel, fast_control, fast_lookahead, fast_pcp_values, supports_fast_path
 
 
@@ -51,26 +51,14 @@ class IDVMCVIPlanner(Planner):
 
     def value_function(self, reference_state, z_d, theta_hat) -> tuple[np.ndarray, np.ndarray, int, bool]:
         """Eq. 15 over the PCP nodes; returns (points z(v) (K, k), V (K,), sweeps, converged)."""
-        st = self.problem.settings
+        prob, st = self.problem, self.problem.settings
         points = pcp_point(self.pcp_nodes, reference_state, z_d)
         step = id_policy_step(self.problem, points, z_d, theta_hat)
         v_next = pcp_parameter(step.next_z, reference_state, z_d)
         index, weight, inside = self.pcp_grid.stencil(v_next[:, None])
         at_target = np.linalg.norm(points - z_d, axis=-1) <= st.reach_tol
         initial = self._value if (st.warm_start and self._value is not None) else None
-        value, sweeps, converged, nbytes = evaluate_policy(
-            step.stage_cost,
-            index,
-            weight,
-            next_terminal=step.next_terminal & ~step.step_infeasible,
-            next_bad=~inside | step.step_infeasible,
-            pinned_zero=at_target,
-            pinned_penalty=step.node_infeasible & ~at_target,
-            penalty=st.penalty,
-            tol=st.tol,
-            max_sweeps=st.max_sweeps,
-            initial=initial,
-        )
+        value, sweeps, converged, nbytes = evaluate_id_policy(prob, step, index, weight, inside, at_target, initial)
         self._value = value
         self._table_bytes = nbytes + self.pcp_nodes.nbytes + points.nbytes
         return points, value, sweeps, converged

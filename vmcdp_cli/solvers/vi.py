@@ -27,8 +27,8 @@ from ..problem import Problem
 from .common import PlanInfo, Planner
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
 
-#: Bytes of working memory per (state, action) pair inside one chunk.
 def _bytes_per_pair(n: int) -> int:
+    """Bytes of working memory per (state, action) pair inside one numpy chunk."""
     corners = 2**n
     return 8 * (3 * n + 2 * corners + 6)
 
