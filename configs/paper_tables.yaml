@@ -1,5 +1,5 @@
 # The paper's reported numbers (Tables 1 and 2), read from the OCR text with its misreadings
-# corrected (see ../shared/paper/tables.md). Used by `vmcdp compare`; never by the solvers.
+# corrected (e.g. the VI memory "354GB" is 41^6 x 8 B = 35.4 GB). Used by `vmcdp compare`; never by the solvers.
 # Memory units are binary (1 KB = 1024 B), as Table 2 implies (234.375 KB = 10,000 x 24 B / 1024).
 table1:
   title: "Table 1, Example 1: UAV angular-rate tracking (paper: 3.7 GHz CPU, 64 GB RAM; T = 0.1 s; 200 steps)"

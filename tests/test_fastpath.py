@@ -40,7 +40,7 @@ def test_compiled_kernels_match_the_numpy_reference_on_random_inputs(name, rng):
     theta = sc.theta_initial
     for _ in range(8):
         x0 = _random_state(name, rng)
-        ref_state = prob.reference.reference(prob.system.project(x0))
+        ref_state = prob.reference.reference(prob.system.project(x0), z_d)
         pts_ref, v_ref, sw_ref, _ = reference.value_function(ref_state, z_d, theta)
         reference.reset()
         pts, v, sw, _ = fast_pcp_values(model, prob, ref_state, z_d, theta, reference.pcp_nodes, np.zeros(len(v_ref)))

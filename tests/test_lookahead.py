@@ -84,7 +84,7 @@ def test_pruned_lookahead_picks_the_same_candidate_as_exhaustive_search(config, 
                 cands = planner.nodes
                 values = planner.value_function(z_d, sc.theta_initial)[0]
             else:
-                ref = prob.reference.reference(prob.system.project(x0))
+                ref = prob.reference.reference(prob.system.project(x0), z_d)
                 cands, values, _, _ = planner.value_function(ref, z_d, sc.theta_initial)
             full, _ = lookahead(prob, x0, z_d, sc.theta_initial, cands, values, prune=False)
             pruned, _ = lookahead(prob, x0, z_d, sc.theta_initial, cands, values, prune=True)

@@ -69,7 +69,16 @@ class ReferenceRule:
     kind: str  # "current_state" or "point"
     point: np.ndarray | None = None
 
-    def reference(self, z_current: np.ndarray) -> np.ndarray:
+    def reference(self, z_current: np.ndarray, z_d: np.ndarray | None = None) -> np.ndarray:
+        """The reference state of the VMC line from ``z_current`` toward the command ``z_d``.
+
+        Parameters
+        ----------
+        z_current : ndarray, shape (k,)
+            Planning coordinates of the current state.
+        z_d : ndarray, shape (k,), optional
+            The command (the line's end at v = 1); rules that depend on it use it.
+        """
         if self.kind == "current_state":
             return np.asarray(z_current, dtype=float)
         return np.asarray(self.point, dtype=float)

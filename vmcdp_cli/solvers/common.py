@@ -92,6 +92,16 @@ class Planner:
     def reset(self) -> None:
         """Forget warm-start state."""
 
+    def infeasible_fallback(
+        self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray, sweeps: int, converged: bool
+    ) -> tuple[np.ndarray, PlanInfo]:
+        """The control applied when the lookahead found no feasible candidate.
+
+        Today: the saturated ID law toward the command, marked ``feasible = False``.
+        """
+        u, _ = self.problem.system.id_control(np.asarray(x, float)[None], z_d, theta_hat)
+        return u[0], PlanInfo(sweeps, converged, 0, np.asarray(z_d, float).copy(), feasible=False)
+
     def warm_up(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> None:
         """Trigger one-time costs (JIT compilation) so that they fall outside measurements.
 

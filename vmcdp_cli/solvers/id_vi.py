@@ -63,8 +63,7 @@ class IDVIPlanner(Planner):
         best = choose(score)
         sysm = self.problem.system
         if best is None:
-            u, _ = sysm.id_control(x[None], z_d, theta_hat)
-            return u[0], PlanInfo(sweeps, converged, 0, z_d.copy(), feasible=False)
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
         target = self.nodes[best]
         u, _ = sysm.id_control(x[None], target, theta_hat)
         return u[0], PlanInfo(sweeps, converged, int(steps[best]), target.copy())

@@ -67,7 +67,7 @@ class IDVMCVIPlanner(Planner):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
         sysm = self.problem.system
-        reference_state = self.problem.reference.reference(sysm.project(x))
+        reference_state = self.problem.reference.reference(sysm.project(x), z_d)
         if is_degenerate(reference_state, z_d):
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True)
@@ -87,8 +87,7 @@ class IDVMCVIPlanner(Planner):
             score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
         if best is None:
-            u, _ = sysm.id_control(x[None], z_d, theta_hat)
-            return u[0], PlanInfo(sweeps, converged, 0, z_d.copy(), feasible=False)
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
         if self.fast is not None:
             u = fast_control(self.fast, x, points[best], aux)
         else:
