@@ -56,6 +56,8 @@ class PlanInfo:
         Chosen PCP value (ID-VMC-VI), NaN otherwise.
     degenerate : bool
         ID-VMC-VI only: the VMC line had zero length.
+    reference : ndarray or None
+        ID-VMC-VI only: the VMC reference state used (planning coordinates).
     """
 
     sweeps: int = 0
@@ -65,6 +67,7 @@ class PlanInfo:
     feasible: bool = True
     pcp: float = float("nan")
     degenerate: bool = False
+    reference: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
 

@@ -70,7 +70,7 @@ class IDVMCVIPlanner(Planner):
         reference_state = self.problem.reference.reference(sysm.project(x), z_d)
         if is_degenerate(reference_state, z_d):
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
-            return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True)
+            return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)
         if self.fast is not None:
             aux = sysm.kernel_aux(theta_hat)
             initial = self._value if (self.problem.settings.warm_start and self._value is not None) else None
@@ -92,4 +92,7 @@ class IDVMCVIPlanner(Planner):
             u = fast_control(self.fast, x, points[best], aux)
         else:
             u = sysm.id_control(x[None], points[best], theta_hat)[0][0]
-        return u, PlanInfo(sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]))
+        return u, PlanInfo(
+            sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]),
+            reference=np.asarray(reference_state, float).copy(),
+        )
