@@ -27,8 +27,11 @@ from . import __version__
 from .config import Scenario, dump_config
 from .errors import ConfigError
 from .results import cpu_model, git_commit, prepare_directory
+from .solvers import BASELINES, PLANNERS
 
-LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI"}
+LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI", "lqr": "LQR", "nmpc": "NMPC"}
+#: Table order: the paper's methods, then the baselines outside the paper (no paper column).
+ORDER = ("vi", "id-vi", "id-vmc-vi", *BASELINES)
 _UNITS = {"B": 1, "KiB": 2**10, "MiB": 2**20, "GiB": 2**30}
 
 
@@ -94,7 +97,7 @@ def _describe(config: dict, summary_row: pd.Series) -> str:
 
 def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario):
     """Tidy rows and the markdown table."""
-    methods = [m for m in ("vi", "id-vi", "id-vmc-vi") if m in set(summary["method"])]
+    methods = [m for m in ORDER if m in set(summary["method"])]
     rows = []
     by = {m: summary[summary["method"] == m].iloc[-1] for m in methods}
     for m in methods:
@@ -142,7 +145,10 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         sel = table[(table["method"] == m) & (table["metric"] == metric) & (table["source"] == source)]
         return float(sel["value"].iloc[0]) if len(sel) else None
 
-    header = ["", *[f"{LABEL[m]} {src}" for m in methods for src in ("(vmcdp)", "(paper)")]]
+    def sources_of(m):
+        return ("(vmcdp)",) if m in BASELINES else ("(vmcdp)", "(paper)")
+
+    header = ["", *[f"{LABEL[m]} {src}" for m in methods for src in sources_of(m)]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
 
     def line(label, fmt, metric, paper_metric=True):
@@ -150,12 +156,16 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         for m in methods:
             v = val(m, metric, "vmcdp")
             p = val(m, metric, "paper") if paper_metric else None
-            cells += [fmt(v) if v is not None else "—", fmt(p) if p is not None else "—"]
+            cells += [fmt(v) if v is not None else "—"]
+            if m not in BASELINES:
+                cells += [fmt(p) if p is not None else "—"]
         lines.append("| " + " | ".join(cells) + " |")
 
     space = ["Search space"]
     for m in methods:
-        space += [_space(scenario, m), paper["methods"][m]["search_space"] if paper and m in paper["methods"] else "—"]
+        space += [_space(scenario, m)]
+        if m not in BASELINES:
+            space += [paper["methods"][m]["search_space"] if paper and m in paper["methods"] else "—"]
     lines.append("| " + " | ".join(space) + " |")
     line("Average CPU time per step", human_seconds, "cpu_time_per_step")
     line("Median CPU time per step", human_seconds, "cpu_time_per_step_median", paper_metric=False)
@@ -168,7 +178,8 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         partial = steps < scenario.steps and not scenario.spec.simulation.stop_at_target
         pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
         p = val(m, "performance_index", "paper")
-        pi.append(f"{p:.4g}" if p is not None else "—")
+        if m not in BASELINES:
+            pi.append(f"{p:.4g}" if p is not None else "—")
     lines.append("| " + " | ".join(pi) + " |")
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
@@ -192,6 +203,8 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
 
 def _space(scenario: Scenario, method: str) -> str:
     p = scenario.problem
+    if method in BASELINES:
+        return PLANNERS[method].estimate(p)["search_space"]
     if method == "id-vmc-vi":
         return f"{p.pcp_nodes} PCP nodes"
     g = " x ".join(str(n) for n in p.state_grid.nodes)

@@ -21,17 +21,18 @@ from .costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from .errors import ConfigError
 from .expressions import ExpressionError, check_name, parse
 from .grid import Grid
-from .problem import Problem, SolverSettings
+from .problem import NMPCSettings, Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
+from .solvers import METHODS, method_unavailable
 from .systems.expression import ExpressionSystem
 
 #: Larger config files are refused before parsing.
 MAX_CONFIG_BYTES = 1_000_000
 
-METHOD_NAMES = ("vi", "id-vi", "id-vmc-vi")
-Method = Literal["vi", "id-vi", "id-vmc-vi"]
+METHOD_NAMES = METHODS  # the registry in vmcdp_cli.solvers
+Method = Literal[METHODS]
 
 
 class Strict(BaseModel):
@@ -232,6 +233,21 @@ class AdaptationSpec(Strict):
     )
 
 
+class NMPCSpec(Strict):
+    """The nmpc baseline: direct multiple shooting on CasADi + IPOPT (see vmcdp_cli.solvers.nmpc)."""
+
+    horizon: int = Field(NMPCSettings.horizon, ge=1, le=1000, description="Prediction steps N")
+    terminal_weight: float = Field(
+        NMPCSettings.terminal_weight, ge=0, description="Terminal cost = terminal_weight * T * l_x(x_N)"
+    )
+    max_iter: int = Field(NMPCSettings.max_iter, ge=1, description="IPOPT iteration limit per planning step")
+    tol: float = Field(NMPCSettings.tol, gt=0, description="IPOPT convergence tolerance")
+    constraint_tol: float = Field(
+        NMPCSettings.constraint_tol, gt=0,
+        description="An uncertified IPOPT point is still used when its constraint violation is below this",
+    )  # fmt: skip
+
+
 class SimulationSpec(Strict):
     dt: float = Field(gt=0, description="Time step T, s")
     horizon: float = Field(gt=0, description="Simulated time, s")
@@ -257,6 +273,7 @@ class ConfigSpec(Strict):
     solver: SolverSpec = SolverSpec()
     adaptation: AdaptationSpec = AdaptationSpec()
     simulation: SimulationSpec
+    nmpc: NMPCSpec = NMPCSpec()
     methods: list[Method] = Field(default_factory=lambda: ["id-vmc-vi", "id-vi"], min_length=1)
 
 
@@ -588,6 +605,21 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
                 out.append(("adaptation.initial_estimate", why))
     elif ad.true_values or ad.initial_estimate:
         out.append(("adaptation", f"system {spec.system.kind} has no uncertain parameters"))
+    if not out:
+        out += _check_baselines(spec, system)
+    return out
+
+
+def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem) -> list[tuple[str, str]]:
+    """The listed baselines (lqr, nmpc) apply to this problem and their packages are installed."""
+    out: list[tuple[str, str]] = []
+    if not any(m in ("lqr", "nmpc") for m in spec.methods):
+        return out
+    cost = _make_cost(spec, system)
+    for i, method in enumerate(spec.methods):
+        why = method_unavailable(method, system, cost, None)
+        if why:
+            out.append((f"methods.{i}", why))
     return out
 
 
@@ -668,7 +700,11 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         chunk_bytes=int(sv.chunk_mib * 2**20),
         backend=sv.backend,
     )
-    problem = Problem(system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings)
+    nm = spec.nmpc
+    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol)
+    problem = Problem(
+        system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings, nmpc
+    )  # fmt: skip
     ad = spec.adaptation
     p = system.p
     rule_ad = AdaptationRule(

@@ -11,12 +11,18 @@ from pathlib import Path
 
 from .config import Scenario
 from .errors import ConfigError
+from .solvers import BASELINES, PLANNERS, method_unavailable
 
 
 def estimate_method(scenario: Scenario, method: str) -> dict:
     """Search-space size, estimated table bytes and estimated peak bytes of one method."""
     prob = scenario.problem
     system = prob.system
+    if method in BASELINES:  # lqr, nmpc: no grid; refuse up front when the method cannot apply
+        why = method_unavailable(method, system, prob.cost, prob.constraints)
+        if why:
+            raise ConfigError.single("methods", why)
+        return PLANNERS[method].estimate(prob)
     n, m, k = system.n, system.m, len(system.plan_dims)
     if method == "vi":
         states, actions = prob.state_grid.size, prob.action_grid.size if prob.action_grid else 0

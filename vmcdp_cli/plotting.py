@@ -2,7 +2,8 @@
 
 Nothing is recomputed: the config is read only for names, limits, obstacles
 and the reference point. Line styles follow the paper: ID-VI solid, ID-VMC-VI
-dashed, VI dotted, commands dash-dotted.
+dashed, VI dotted, commands dash-dotted; the baselines outside the paper: LQR dash-dot-dot (red),
+NMPC long dashes (purple).
 
 Figures, in ``DIR/plots/``:
 
@@ -30,8 +31,11 @@ METHOD_STYLE = {
     "id-vi": {"linestyle": "-", "color": "tab:blue"},
     "id-vmc-vi": {"linestyle": "--", "color": "tab:orange"},
     "vi": {"linestyle": ":", "color": "tab:green"},
+    "lqr": {"linestyle": (0, (3, 1, 1, 1)), "color": "tab:red"},
+    "nmpc": {"linestyle": (0, (6, 2)), "color": "tab:purple"},
 }
-METHOD_LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI"}
+METHOD_LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI", "lqr": "LQR", "nmpc": "NMPC"}
+METHOD_ORDER = ("vi", "id-vi", "id-vmc-vi", "lqr", "nmpc")
 COMMAND_STYLE = {"linestyle": "-.", "color": "0.3", "linewidth": 1.0}
 
 
@@ -64,7 +68,7 @@ def _units(kind: str) -> tuple[str, str, str]:
 
 
 def _methods(data: pd.DataFrame) -> list[str]:
-    order = ["vi", "id-vi", "id-vmc-vi"]
+    order = list(METHOD_ORDER)
     present = list(dict.fromkeys(data["method"]))
     return [m for m in order if m in present] + [m for m in present if m not in order]
 
@@ -211,7 +215,7 @@ def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
         (axes[1], "memory_table", "memory (bytes)"),
     ):
         sub = table[table["metric"] == metric]
-        methods = [m for m in ("vi", "id-vi", "id-vmc-vi") if m in set(sub["method"])]
+        methods = [m for m in METHOD_ORDER if m in set(sub["method"])]
         x = np.arange(len(methods))
         for off, source, color in ((-0.2, "vmcdp", "tab:blue"), (0.2, "paper", "0.6")):
             vals = [sub[(sub["method"] == m) & (sub["source"] == source)]["value"] for m in methods]
@@ -222,7 +226,7 @@ def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
             vals = [peak[peak["method"] == m]["value"] for m in methods]
             ax.scatter(x - 0.2, [float(v.iloc[0]) if len(v) else np.nan for v in vals], color="k", marker="_",
                        s=400, label="vmcdp measured peak", zorder=3)  # fmt: skip
-        ax.set_xticks(x, [METHOD_LABEL[m] for m in methods])
+        ax.set_xticks(x, [METHOD_LABEL.get(m, m) for m in methods])
         ax.set_yscale("log")
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3, which="both")

@@ -55,6 +55,32 @@ class SolverSettings:
 
 
 @dataclass(frozen=True)
+class NMPCSettings:
+    """Settings of the ``nmpc`` baseline (config section ``nmpc:``).
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction steps N of the multiple-shooting problem.
+    terminal_weight : float
+        Terminal cost ``terminal_weight * T * l_x(x_N)`` (the stage state cost, weighted).
+    max_iter : int
+        IPOPT iteration limit per planning step.
+    tol : float
+        IPOPT convergence tolerance.
+    constraint_tol : float
+        A solution IPOPT did not certify is still used when its largest constraint
+        violation is below this.
+    """
+
+    horizon: int = 10
+    terminal_weight: float = 1.0
+    max_iter: int = 100
+    tol: float = 1e-8
+    constraint_tol: float = 1e-6
+
+
+@dataclass(frozen=True)
 class Problem:
     """Everything that defines one planning problem.
 
@@ -73,6 +99,8 @@ class Problem:
     reference : ReferenceRule
         How the VMC reference state is chosen.
     settings : SolverSettings
+    nmpc : NMPCSettings
+        Settings of the nmpc baseline.
     """
 
     system: ControlAffineSystem
@@ -84,6 +112,7 @@ class Problem:
     v_max: float
     reference: ReferenceRule
     settings: SolverSettings = field(default_factory=SolverSettings)
+    nmpc: NMPCSettings = field(default_factory=NMPCSettings)
 
     def pcp_values(self) -> np.ndarray:
         """The PCP nodes, shape (pcp_nodes,)."""

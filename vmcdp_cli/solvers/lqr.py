@@ -1,0 +1,144 @@
+"""LQR baseline: the discrete-time LQR of the nominal model linearised about the command.
+
+At every planning step, with the current estimate ``theta_hat`` and the command ``z_d``:
+
+1. the command's full state ``x_d`` (the command itself: LQR needs the cost to weight
+   the whole state) and its steady control ``u_ss = G^+(x_d) (x_d - F(x_d))``;
+2. the analytic Jacobians ``A = d(F + G u)/dx`` and ``B = G`` at ``(x_d, u_ss)``
+   (:class:`vmcdp_cli.symbolic.Linearisation`);
+3. ``P`` from the discrete algebraic Riccati equation
+   (``scipy.linalg.solve_discrete_are``) with the stage weights scaled like every
+   other method's cost, ``T Q`` and ``T R`` (``L = T l``), and
+   ``K = (T R + B^T P B)^-1 B^T P A``;
+4. ``u = sat(u_ss - K (x - x_d))`` (angle components of ``x - x_d`` wrapped).
+
+``K`` and ``u_ss`` are kept while ``z_d`` and ``theta_hat`` stay the same, so with
+adaptation off they are computed once per command.
+
+When the command is not an equilibrium of the nominal model (``x_d - F(x_d)`` is not
+in the range of G, or ``u_ss`` lies outside the control box) no control holds the
+state at ``x_d``: the deviation dynamics keep the residual
+``r = F(x_d) + G u_ss - x_d`` as a constant disturbance that the law ignores, and the
+closed loop settles at an offset from the command. The residual is recorded in
+``PlanInfo.extra["equilibrium_residual"]``.
+
+Applicability: the cost must be quadratic (``cost.kind: quadratic``) over the whole
+state. A minimum-time cost (Example 2) has no quadratic weights, and planning over
+position only leaves the heading unweighted; both are refused with a ConfigError
+(use ``nmpc``, which has a tracking proxy for minimum-time problems). State constraints
+(obstacles) are not part of the LQR design; the closed loop reports any violation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ..costs import QuadraticTrackingCost
+from ..errors import ConfigError, SimulationError
+from ..problem import Problem
+from ..symbolic import Linearisation, symbolic_model
+from .common import PlanInfo, Planner
+
+
+class LQRPlanner(Planner):
+    name = "lqr"
+
+    @staticmethod
+    def unavailable(system, cost, constraints) -> str | None:
+        """Why LQR cannot be used on this problem, or None."""
+        if not isinstance(cost, QuadraticTrackingCost):
+            kind = "minimum-time" if type(cost).__name__ == "MinimumTimeCost" else "expression"
+            return (
+                f"lqr needs a quadratic cost (cost.kind: quadratic); a {kind} cost has no quadratic weights "
+                "to put in the Riccati equation (nmpc handles it)"
+            )
+        if len(system.plan_dims) != system.n:
+            return (
+                "lqr needs the cost to weight the whole state, but this system plans over "
+                f"{len(system.plan_dims)} of its {system.n} states (nmpc handles it)"
+            )
+        return None  # state constraints are not part of LQR: the closed loop reports any violation
+
+    @staticmethod
+    def estimate(problem: Problem) -> dict:
+        n, m = problem.system.n, problem.system.m
+        table = 8 * (3 * n * n + 2 * n * m + n + m)
+        return {
+            "search_space": f"Riccati equation of the {n}-state linearisation",
+            "search_space_nodes": 0,
+            "table_bytes": table,
+            "peak_bytes": 50 * table,
+            "time_note": "not estimated: one Riccati solve per change of command or estimate (vmcdp bench measures it)",
+        }
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem)
+        system = problem.system
+        why = self.unavailable(system, problem.cost, problem.constraints)
+        if why:
+            raise ConfigError.single("methods", why)
+        self.linearisation = Linearisation(symbolic_model(system))
+        dims = list(system.plan_dims)
+        q = np.zeros((system.n, system.n))
+        q[np.ix_(dims, dims)] = problem.cost.q
+        self.q = system.dt * q
+        self.r = system.dt * np.asarray(problem.cost.r, dtype=float)
+        self._key: tuple[bytes, bytes] | None = None
+        self._gain: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+
+    @property
+    def search_space_nodes(self) -> int:
+        return 0
+
+    def reset(self) -> None:
+        self._key = None
+        self._gain = None
+
+    def gain(self, x_d: np.ndarray, theta_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Feedback gain about the command.
+
+        Returns
+        -------
+        k : ndarray, shape (m, n)
+        u_ss : ndarray, shape (m,)
+            Steady control of eq. 7 at the command (unsaturated).
+        residual : float
+            ``|F(x_d) + G u_ss - x_d|``: zero when the command is an equilibrium.
+
+        Raises
+        ------
+        SimulationError
+            The Riccati equation has no stabilising solution for this linearisation.
+        """
+        system = self.problem.system
+        row = x_d[None]
+        u_ss = system.inverse_dynamics(row, row, theta_hat)[0]
+        residual = float(np.linalg.norm(system.state_difference(system.step(row, u_ss[None], theta_hat)[0], x_d)))
+        a, b = self.linearisation(x_d, u_ss, theta_hat)
+        try:
+            p = scipy.linalg.solve_discrete_are(a, b, self.q, self.r)
+            k = np.linalg.solve(self.r + b.T @ p @ b, b.T @ p @ a)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise SimulationError(
+                f"lqr: the Riccati equation has no stabilising solution at the command {np.round(x_d, 6).tolist()} "
+                f"(is the linearisation stabilisable, and R positive definite?): {exc}"
+            ) from None
+        self._table_bytes = p.nbytes + k.nbytes + a.nbytes + b.nbytes + self.q.nbytes + self.r.nbytes
+        return k, u_ss, residual
+
+    def plan(self, x, z_d, theta_hat):
+        system = self.problem.system
+        x = np.asarray(x, dtype=float)
+        theta_hat = np.asarray(theta_hat, dtype=float)
+        x_d = np.asarray(system.target_state(x[None], np.asarray(z_d, dtype=float))[0], dtype=float)
+        key = (x_d.tobytes(), theta_hat.tobytes())
+        if key != self._key or self._gain is None:
+            k, u_ss, residual = self.gain(x_d, theta_hat)
+            self._key, self._gain = key, (k, u_ss, x_d, residual)
+        k, u_ss, x_d, residual = self._gain
+        u = system.saturate(u_ss - k @ system.state_difference(x, x_d))
+        nxt = system.step(x[None], u[None], theta_hat)[0]
+        info = PlanInfo(0, True, 1, system.project(nxt), feasible=True)
+        info.extra["equilibrium_residual"] = residual
+        return u, info

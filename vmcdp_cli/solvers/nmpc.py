@@ -1,0 +1,234 @@
+"""NMPC baseline: direct multiple shooting on CasADi, solved by IPOPT at every step.
+
+The nonlinear program, built once per run (one ``casadi.nlpsol`` function whose
+parameters are the current state ``x0``, the estimate ``theta_hat`` and the command
+``z_d``)::
+
+    min   sum_{i<N} T l(X_i, U_i; z_d) + w_N T l_x(X_N; z_d)
+    s.t.  X_0 = x0,  X_{i+1} = F(X_i, theta_hat) + G(X_i, theta_hat) U_i   (i < N)
+          u_lower <= U_i <= u_upper
+          every segment X_i -> X_{i+1} outside every circular obstacle
+          state bounds on X_1 .. X_N
+
+with N = ``nmpc.horizon`` and w_N = ``nmpc.terminal_weight``. F and G come from
+:func:`vmcdp_cli.symbolic.symbolic_model` translated by
+:func:`vmcdp_cli.symbolic.to_casadi` (the same formulas the simulator steps).
+
+Stage cost: the problem's own. A quadratic cost is written directly; an expression
+cost is translated from its validated tree. A minimum-time cost (``l = 1``, Example 2)
+has no gradient toward the goal, so the NMPC uses a tracking proxy: the smoothed
+distance to the command ``l_x = sqrt(|z - z_d|^2 + eps^2)`` with ``eps = 0.01`` (units
+of the planning coordinates) and ``l_u = 0``: over a short horizon, going as fast as
+the constraints allow toward the goal is what minimum time asks for. The arrival time
+is measured by the closed loop, as for every method.
+
+Segments between samples: for a segment of length ``s`` whose end points are both at
+squared distance ``>= r^2 + s^2/4`` from a circle's centre, every point of the segment
+lies outside the circle (the squared distance along the segment is a parabola in the
+segment parameter with curvature ``2 s^2``, so it dips at most ``s^2/4`` below the
+smaller end value). NMPC therefore imposes, for each segment and obstacle, that
+constraint at both end points: smooth, exact at the samples, and conservative by at
+most ``s^2/4`` in the squared distance (0.01 m^2 at Example 2's 0.2 m steps).
+
+Warm start: the previous solution shifted by one step (last control and state
+repeated); the first step starts from a rollout of the saturated ID law (eq. 7)
+toward the command on the nominal model.
+
+When IPOPT does not report success: a returned point whose constraint violation is
+below ``nmpc.constraint_tol`` is used (``converged = False``); otherwise the next
+control of the previous plan is applied (``feasible = False``), for at most N steps
+in a row, after which (or on the first step) the run fails with a SimulationError.
+IPOPT's banner and iteration output are switched off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..constraints import CircleObstacle, StateBox
+from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
+from ..errors import ConfigError, SimulationError
+from ..problem import Problem
+from ..symbolic import casadi_available, symbolic_model, to_casadi
+from .common import PlanInfo, Planner
+
+INSTALL_HINT = "pip install -e '.[nmpc]' (or pip install casadi)"
+#: Smoothing of the distance proxy for minimum-time costs, in planning-coordinate units.
+PROXY_EPS = 1e-2
+
+
+class NMPCPlanner(Planner):
+    name = "nmpc"
+
+    @staticmethod
+    def unavailable(system, cost, constraints) -> str | None:
+        """Why NMPC cannot be used on this problem, or None."""
+        if not casadi_available():
+            return f"nmpc needs CasADi, which is not installed: {INSTALL_HINT}"
+        if not isinstance(cost, (QuadraticTrackingCost, MinimumTimeCost, ExpressionCost)):
+            return f"nmpc cannot express a {type(cost).__name__} in CasADi"
+        for c in constraints.items if constraints else ():
+            if not isinstance(c, (CircleObstacle, StateBox)):
+                return f"nmpc cannot express the constraint {type(c).__name__}"
+        return None
+
+    @staticmethod
+    def estimate(problem: Problem) -> dict:
+        n, m, horizon = problem.system.n, problem.system.m, problem.nmpc.horizon
+        variables = (horizon + 1) * n + horizon * m
+        table = 8 * variables * 6
+        return {
+            "search_space": f"{horizon}-step multiple-shooting NLP, {variables} variables",
+            "search_space_nodes": 0,
+            "table_bytes": table,
+            "peak_bytes": 2**20 + 100 * table,
+            "time_note": "not estimated: it depends on the IPOPT iterations per step (vmcdp bench measures it)",
+        }
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem)
+        system, cost, cons = problem.system, problem.cost, problem.constraints
+        why = self.unavailable(system, cost, cons)
+        if why:
+            raise ConfigError.single("methods", why)
+        import casadi as ca
+
+        st = problem.nmpc
+        n, m, p, k, horizon = system.n, system.m, system.p, len(system.plan_dims), st.horizon
+        self.horizon = horizon
+        model = symbolic_model(system)
+        xs, us, ts = ca.SX.sym("x", n), ca.SX.sym("u", m), ca.SX.sym("theta", p)
+        zs = ca.SX.sym("z_d", k)
+        mapping = {s: xs[i] for i, s in enumerate(model.x)} | {s: us[j] for j, s in enumerate(model.u)}
+        mapping |= {s: ts[i] for i, s in enumerate(model.theta)}
+        step = ca.Function("step", [xs, us, ts], [ca.vertcat(*[to_casadi(e, mapping) for e in model.next_state])])
+        lx, lu = self._cost_terms(ca, xs, us, zs)
+        state_cost = ca.Function("l_x", [xs, zs], [lx])
+        control_cost = ca.Function("l_u", [us], [lu])
+
+        big_x, big_u = ca.SX.sym("X", n, horizon + 1), ca.SX.sym("U", m, horizon)
+        x0 = ca.SX.sym("x0", n)
+        dt = system.dt
+        objective = 0
+        g = [big_x[:, 0] - x0]
+        lbg, ubg = [np.zeros(n)], [np.zeros(n)]
+        for i in range(horizon):
+            objective += dt * (state_cost(big_x[:, i], zs) + control_cost(big_u[:, i]))
+            g.append(big_x[:, i + 1] - step(big_x[:, i], big_u[:, i], ts))
+            lbg.append(np.zeros(n))
+            ubg.append(np.zeros(n))
+            for ob in cons.obstacles:
+                dims, centre = list(ob.dims), np.asarray(ob.center, dtype=float)
+                a, b = big_x[dims, i], big_x[dims, i + 1]
+                quarter = ca.sumsqr(b - a) / 4.0
+                for end in (a, b):
+                    g.append(ca.sumsqr(end - centre) - ob.radius**2 - quarter)
+                    lbg.append(np.zeros(1))
+                    ubg.append(np.full(1, np.inf))
+        objective += st.terminal_weight * dt * state_cost(big_x[:, horizon], zs)
+        w = ca.vertcat(ca.vec(big_x), ca.vec(big_u))
+        params = ca.vertcat(x0, ts, zs)
+        opts = {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.max_iter": int(st.max_iter),
+            "ipopt.tol": float(st.tol),
+            "error_on_fail": False,
+        }
+        self.solver = ca.nlpsol("nmpc", "ipopt", {"x": w, "p": params, "f": objective, "g": ca.vertcat(*g)}, opts)
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        lbx_x, ubx_x = np.full((horizon + 1, n), -np.inf), np.full((horizon + 1, n), np.inf)
+        for box in (c for c in cons.items if isinstance(c, StateBox)):
+            lbx_x[1:, list(box.dims)] = np.maximum(lbx_x[1:, list(box.dims)], box.lower)
+            ubx_x[1:, list(box.dims)] = np.minimum(ubx_x[1:, list(box.dims)], box.upper)
+        self.lbx = np.concatenate([lbx_x.ravel(), np.tile(system.u_lower, horizon)])
+        self.ubx = np.concatenate([ubx_x.ravel(), np.tile(system.u_upper, horizon)])
+        self._guess: np.ndarray | None = None
+        self._fallbacks = 0
+
+    def _cost_terms(self, ca, xs, us, zs):
+        """CasADi ``l_x(x, z_d)`` and ``l_u(u)`` of the problem's cost (the proxy for minimum time)."""
+        cost, dims = self.problem.cost, list(self.problem.system.plan_dims)
+        z = ca.vertcat(*[xs[d] for d in dims])
+        if isinstance(cost, QuadraticTrackingCost):
+            e = zs - z
+            return ca.mtimes([e.T, ca.DM(cost.q), e]), ca.mtimes([us.T, ca.DM(cost.r), us])
+        if isinstance(cost, MinimumTimeCost):
+            return ca.sqrt(ca.sumsqr(z - zs) + PROXY_EPS**2), ca.SX(0)
+        mapping = {s: xs[i] for i, s in enumerate(cost._x)} | {s: zs[i] for i, s in enumerate(cost._zd)}
+        return to_casadi(cost._lx, mapping), to_casadi(cost._lu, {s: us[j] for j, s in enumerate(cost._u)})
+
+    @property
+    def search_space_nodes(self) -> int:
+        return 0
+
+    def reset(self) -> None:
+        self._guess = None
+        self._fallbacks = 0
+
+    def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X (N+1, n), U (N, m)) from the decision vector."""
+        n, m, horizon = self.problem.system.n, self.problem.system.m, self.horizon
+        return w[: n * (horizon + 1)].reshape(horizon + 1, n), w[n * (horizon + 1) :].reshape(horizon, m)
+
+    def _initial_guess(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> np.ndarray:
+        """Rollout of the saturated ID law toward the command on the nominal model."""
+        system = self.problem.system
+        xs, us = [x], []
+        for _ in range(self.horizon):
+            u, _ = system.id_control(xs[-1][None], z_d, theta_hat)
+            us.append(u[0])
+            xs.append(system.step(xs[-1][None], u, theta_hat)[0])
+        return np.concatenate([np.ravel(xs), np.ravel(us)])
+
+    def _shifted(self, w: np.ndarray) -> np.ndarray:
+        big_x, big_u = self._split(w)
+        big_x = np.vstack([big_x[1:], big_x[-1:]])
+        big_u = np.vstack([big_u[1:], big_u[-1:]])
+        return np.concatenate([big_x.ravel(), big_u.ravel()])
+
+    def _violation(self, w: np.ndarray, g: np.ndarray) -> float:
+        over = np.concatenate([self.lbg - g, g - self.ubg, self.lbx - w, w - self.ubx])
+        return float(np.max(over, initial=0.0))
+
+    def plan(self, x, z_d, theta_hat):
+        system = self.problem.system
+        x = np.asarray(x, dtype=float)
+        z_d = np.asarray(z_d, dtype=float)
+        theta_hat = np.asarray(theta_hat, dtype=float)
+        guess = self._initial_guess(x, z_d, theta_hat) if self._guess is None else self._guess.copy()
+        guess[: system.n] = x
+        params = np.concatenate([x, theta_hat, z_d])
+        try:
+            sol = self.solver(x0=guess, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        except RuntimeError as exc:
+            raise SimulationError(f"nmpc: IPOPT stopped with an error: {exc}") from None
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        status = str(stats.get("return_status", "unknown"))
+        success = bool(stats.get("success", False))
+        iterations = int(stats.get("iter_count", 0))
+        usable = np.all(np.isfinite(w)) and (success or self._violation(w, g) <= self.problem.nmpc.constraint_tol)
+        if usable:
+            self._fallbacks = 0
+            self._guess = self._shifted(w)
+            u = system.saturate(self._split(w)[1][0])
+            feasible = True
+        else:
+            if self._guess is None or self._fallbacks >= self.horizon:
+                raise SimulationError(
+                    f"nmpc: IPOPT found no feasible plan ({status}) from state {np.round(x, 6).tolist()} "
+                    + ("with no previous plan to fall back on" if self._guess is None else
+                       f"for {self._fallbacks + 1} steps in a row")
+                )  # fmt: skip
+            self._fallbacks += 1
+            u = system.saturate(self._split(self._guess)[1][0])  # the previous plan's next control
+            self._guess = self._shifted(self._guess)
+            feasible = False
+        self._table_bytes = w.nbytes + g.nbytes + guess.nbytes + self.lbx.nbytes * 2 + self.lbg.nbytes * 2
+        nxt = system.step(x[None], u[None], theta_hat)[0]
+        info = PlanInfo(iterations, success, self.horizon, system.project(nxt), feasible=feasible)
+        info.extra["ipopt_status"] = status
+        return u, info
