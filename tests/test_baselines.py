@@ -20,7 +20,11 @@ from vmcdp_cli.systems.expression import ExpressionSystem
 
 from .conftest import coarse_uav, load_yaml
 
-casadi = pytest.importorskip("casadi")
+try:
+    import casadi
+except ImportError:  # the nmpc extra is not installed: the LQR tests still run
+    casadi = None
+needs_casadi = pytest.mark.skipif(casadi is None, reason="CasADi is not installed: pip install -e '.[nmpc]'")
 
 # a lightly damped oscillator, x+ = A x + B u (T = 0.1): open-loop unstable enough that the gain matters
 A = [[1.0, 0.1], [-0.1, 1.02]]
@@ -88,6 +92,7 @@ def test_lqr_holds_a_nonzero_equilibrium_command():
     assert abs(rows[-1]["x0"] - 1.0) < 1e-6 and abs(rows[-1]["x1"]) < 1e-6
 
 
+@needs_casadi
 def test_nmpc_matches_lqr_without_active_constraints():
     x0 = [0.3, -0.2]
     nmpc = {"horizon": 60, "terminal_weight": 1.0, "tol": 1e-10}
@@ -99,6 +104,17 @@ def test_nmpc_matches_lqr_without_active_constraints():
     np.testing.assert_allclose(x_mpc, x_lqr, atol=1e-6)
 
 
+@needs_casadi
+def test_nmpc_one_step_horizon_is_the_analytic_minimiser_with_its_terminal_weight():
+    # N = 1: min_u T (x'Qx + u'Ru) + w T (Ax + Bu)'Q(Ax + Bu)  =>  u = -(R + w B'QB)^-1 w B'QA x
+    x0 = np.array([0.3, -0.2])
+    a, b, q, r, w = np.array(A), np.array(B), np.eye(2), np.array([[0.1]]), 4.0
+    _, u, *_ = closed_loop(linear_config(x0, horizon=0.1, nmpc={"horizon": 1, "terminal_weight": w}), "nmpc")
+    want = -np.linalg.solve(r + w * b.T @ q @ b, w * b.T @ q @ a @ x0)
+    np.testing.assert_allclose(u[0], want, rtol=1e-7, atol=1e-10)
+
+
+@needs_casadi
 def test_nmpc_respects_an_active_control_bound():
     u_max = 0.5
     x, u, summary, _ = closed_loop(linear_config([3.0, -2.0], u_max=u_max, horizon=2.0), "nmpc")
@@ -108,6 +124,7 @@ def test_nmpc_respects_an_active_control_bound():
     assert np.max(np.abs(u_free)) > 2 * u_max  # without the bound the optimal control would exceed it
 
 
+@needs_casadi
 def test_nmpc_keeps_the_closed_loop_outside_an_obstacle():
     # planar single integrator from (0, 0) to (4, 0); a disc sits just off the straight line
     system = {"kind": "linear", "A": [[1, 0], [0, 1]], "B": [[0.1, 0], [0, 0.1]], "u_lower": [-2, -2],
@@ -122,6 +139,7 @@ def test_nmpc_keeps_the_closed_loop_outside_an_obstacle():
     assert np.min(np.hypot(x[:, 0] - 2.0, x[:, 1] - 0.1)) < 0.8 + 0.1
 
 
+@needs_casadi
 def test_nmpc_on_example_2_arrives_without_collision():
     data = load_yaml("skid_steer.yaml")
     data["methods"] = ["nmpc"]
@@ -131,6 +149,7 @@ def test_nmpc_on_example_2_arrives_without_collision():
     assert summary.infeasible_steps == 0
 
 
+@needs_casadi
 def test_target_is_the_predicted_next_state_for_adaptation(rng):
     scenario = build_scenario(parse_config(coarse_uav(methods=["lqr", "nmpc"])))
     system, theta = scenario.problem.system, scenario.theta_initial
@@ -141,6 +160,7 @@ def test_target_is_the_predicted_next_state_for_adaptation(rng):
         np.testing.assert_allclose(info.target, system.step(x[None], u[None], theta)[0], atol=1e-12)
 
 
+@needs_casadi
 def test_example_1_known_model_nmpc_is_at_least_as_good_as_lqr():
     data = coarse_uav(horizon=3.0, methods=["lqr", "nmpc"])
     data["adaptation"]["enabled"] = False
@@ -161,6 +181,7 @@ def _expression_system():
     )  # fmt: skip
 
 
+@needs_casadi
 def test_expression_cost_translation_equals_numpy(rng):
     cost = ExpressionCost(
         "(p - p_d)**2 + sin(h)**2 * exp(-abs(p)) + max(p, h) - min(p_d, 1) + atan2(h, 2) + sqrt(1 + p**2) / c",
@@ -179,6 +200,7 @@ def test_expression_cost_translation_equals_numpy(rng):
     np.testing.assert_allclose([float(lu(ui)) for ui in u], cost.control_part(u), rtol=1e-12, atol=1e-12)
 
 
+@needs_casadi
 def test_symbolic_models_equal_the_numpy_systems(rng, uav_scenario):
     skid = build_scenario(parse_config(load_yaml("skid_steer.yaml"))).problem.system
     cases = [
@@ -198,25 +220,28 @@ def test_symbolic_models_equal_the_numpy_systems(rng, uav_scenario):
             np.testing.assert_allclose(np.asarray(step(x, u, theta)).ravel(), want, rtol=1e-12, atol=1e-13)
 
 
+@needs_casadi
 def test_linearisation_backends_agree_with_finite_differences(rng, uav_scenario):
     for system, theta in ((uav_scenario.problem.system, uav_scenario.theta_true), (_expression_system(), [0.7])):
         theta = np.asarray(theta, dtype=float)
         model = symbolic_model(system)
         by_casadi, by_sympy = Linearisation(model, "casadi"), Linearisation(model, "sympy")
-        x, u = rng.uniform(0.2, 1.5, system.n), rng.uniform(-1, 1, system.m)
-        a_c, b_c = by_casadi(x, u, theta)
-        a_s, b_s = by_sympy(x, u, theta)
-        np.testing.assert_allclose(a_c, a_s, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(b_c, b_s, rtol=1e-12, atol=1e-12)
-        h = 1e-6
-        fd = np.column_stack([
-            (system.step((x + h * e)[None], u[None], theta)[0] - system.step((x - h * e)[None], u[None], theta)[0])
-            / (2 * h) for e in np.eye(system.n)
-        ])  # fmt: skip
-        np.testing.assert_allclose(a_c, fd, atol=1e-7)
-        np.testing.assert_allclose(b_c, system.input_matrix(x[None], theta)[0], atol=1e-14)
+        for _ in range(12):  # both sides of the min/max kinks of the expression system
+            x, u = rng.uniform(-1.5, 2.5, system.n), rng.uniform(-1, 1, system.m)
+            a_c, b_c = by_casadi(x, u, theta)
+            a_s, b_s = by_sympy(x, u, theta)
+            np.testing.assert_allclose(a_c, a_s, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(b_c, b_s, rtol=1e-12, atol=1e-12)
+            h = 1e-6
+            fd = np.column_stack([
+                (system.step((x + h * e)[None], u[None], theta)[0] - system.step((x - h * e)[None], u[None], theta)[0])
+                / (2 * h) for e in np.eye(system.n)
+            ])  # fmt: skip
+            np.testing.assert_allclose(a_c, fd, atol=1e-6)
+            np.testing.assert_allclose(b_c, system.input_matrix(x[None], theta)[0], atol=1e-14)
 
 
+@needs_casadi
 def test_translation_refuses_nodes_outside_the_allow_list():
     from vmcdp_cli.symbolic import TranslationError
 
