@@ -276,3 +276,36 @@ def test_nmpc_without_casadi_is_a_clear_config_error(monkeypatch, write_config, 
     result = CliRunner().invoke(app, ["run", str(write_config(coarse_uav())), "-m", "nmpc",
                                       "--out", str(tmp_path / "r")])  # fmt: skip
     assert result.exit_code == 2 and ".[nmpc]" in result.output and "Traceback" not in result.output
+
+
+# ------------------------------------------------------------------ reports
+@needs_casadi
+def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_path):
+    import pandas as pd
+
+    from vmcdp_cli.compare import build_table, load_paper
+    from vmcdp_cli.plotting import plot_directory
+    from vmcdp_cli.runner import run_experiment
+
+    from .conftest import CONFIGS
+
+    scenario = build_scenario(parse_config(coarse_uav(horizon=0.5, methods=["lqr", "nmpc"])))
+    run_experiment(scenario, ["lqr", "nmpc"], tmp_path / "run")
+    summary = pd.read_csv(tmp_path / "run" / "summary.csv")
+    # an ID-VMC-VI row to take ratios against (its numbers are not under test here)
+    ref = summary.iloc[[0]].assign(method="id-vmc-vi", plan_s_mean=2e-5, table_bytes=1000, peak_bytes=2000)
+    summary = pd.concat([ref, summary], ignore_index=True)
+    paper = load_paper(CONFIGS / "uav.yaml", "table1")
+    table, lines, _ = build_table(summary, {m: "test" for m in summary["method"]}, paper, scenario)
+    header = lines[0]
+    assert "ID-VMC-VI (paper)" in header and "NMPC (vmcdp)" in header and "LQR (vmcdp)" in header
+    assert "NMPC (paper)" not in header and "LQR (paper)" not in header
+    assert all(line.count("|") == header.count("|") for line in lines)  # every row has one cell per column
+    by = summary.set_index("method")
+    for m in ("lqr", "nmpc"):
+        sel = table[(table["method"] == m) & (table["metric"] == "time_ratio_to_id-vmc-vi")]
+        assert list(sel["source"]) == ["vmcdp"]
+        assert sel["value"].iloc[0] == pytest.approx(by.loc[m, "plan_s_mean"] / 2e-5, rel=1e-12)
+    assert not ((table["method"].isin(["lqr", "nmpc"])) & (table["source"] == "paper")).any()
+    written = plot_directory(tmp_path / "run")
+    assert {p.name for p in written} >= {"fig1_states.png", "fig2_controls.png", "fig3_param_error.png"}
