@@ -309,3 +309,10 @@ def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_pa
     assert not ((table["method"].isin(["lqr", "nmpc"])) & (table["source"] == "paper")).any()
     written = plot_directory(tmp_path / "run")
     assert {p.name for p in written} >= {"fig1_states.png", "fig2_controls.png", "fig3_param_error.png"}
+
+
+def test_scaling_study_refuses_the_baselines_cleanly():
+    from vmcdp_cli.bench import scaling_study
+
+    with pytest.raises(ConfigError, match="no grid"):
+        scaling_study(parse_config(coarse_uav()), ["id-vmc-vi", "lqr"], steps=2)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigSpec, Scenario, build_scenario
+from .errors import ConfigError
 from .results import cpu_model
 from .simulate import simulate
 
@@ -90,6 +91,9 @@ def fitted_slope(d: np.ndarray, y: np.ndarray) -> float:
 def scaling_study(spec: ConfigSpec, methods: list[str], steps: int, nodes: dict[str, list[int]] | None = None):
     """Rows (method, D, ...) of the scaling study, and the fitted slopes per method."""
     nodes = nodes or SCALING_NODES
+    for method in methods:
+        if method not in nodes:
+            raise ConfigError.single("--method", f"{method} has no grid whose node count could be scaled")
     rows = []
     for method in methods:
         for d in nodes[method]:
