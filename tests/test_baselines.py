@@ -92,6 +92,21 @@ def test_lqr_holds_a_nonzero_equilibrium_command():
     assert abs(rows[-1]["x0"] - 1.0) < 1e-6 and abs(rows[-1]["x1"]) < 1e-6
 
 
+def test_lqr_reads_the_weights_of_a_quadratic_expression_cost():
+    data = linear_config([0.3, -0.2], q=(2.0, 0.5), r=(0.1,))
+    x_ref, u_ref, *_ = closed_loop(data, "lqr")
+    data["cost"] = {"kind": "expression", "state": "2 * (x0_d - x0)**2 + 0.5 * (x1 - x1_d)**2 + 3",
+                    "control": "0.1 * u0**2"}  # fmt: skip
+    x, u, *_ = closed_loop(data, "lqr")
+    np.testing.assert_allclose(x, x_ref, atol=1e-12)
+    np.testing.assert_allclose(u, u_ref, atol=1e-12)
+    for state, control in (("(x0_d - x0)**2 + x1**2", "u0**2"), ("(x0_d - x0)**4", "u0**2"),
+                           ("(x0_d - x0)**2", "(u0 - 1)**2"), ("abs(x0_d - x0)", "u0**2")):  # fmt: skip
+        data["cost"] = {"kind": "expression", "state": state, "control": control}
+        with pytest.raises(ConfigError, match="quadratic in the state error and the control"):
+            parse_config(data)
+
+
 @needs_casadi
 def test_nmpc_matches_lqr_without_active_constraints():
     x0 = [0.3, -0.2]

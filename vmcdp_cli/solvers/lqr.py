@@ -22,8 +22,8 @@ state at ``x_d``: the deviation dynamics keep the residual
 closed loop settles at an offset from the command. The residual is recorded in
 ``PlanInfo.extra["equilibrium_residual"]``.
 
-Applicability: the cost must be quadratic (``cost.kind: quadratic``) over the whole
-state. A minimum-time cost (Example 2) has no quadratic weights, and planning over
+Applicability: the cost must be quadratic over the whole state: ``cost.kind: quadratic``,
+or an expression cost of that form (:func:`quadratic_weights`). A minimum-time cost (Example 2) has no quadratic weights, and planning over
 position only leaves the heading unweighted; both are refused with a ConfigError
 (use ``nmpc``, which has a tracking proxy for minimum-time problems). State constraints
 (obstacles) are not part of the LQR design; the closed loop reports any violation.
@@ -33,12 +33,56 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import sympy as sp
 
-from ..costs import QuadraticTrackingCost
+from ..costs import ExpressionCost, QuadraticTrackingCost
 from ..errors import ConfigError, SimulationError
 from ..problem import Problem
 from ..symbolic import Linearisation, symbolic_model
 from .common import PlanInfo, Planner
+
+
+def quadratic_weights(cost, system) -> tuple[np.ndarray | None, np.ndarray | None, str | None]:
+    """The weights ``Q`` (n, n) and ``R`` (m, m) of ``l = (x_d - x)^T Q (x_d - x) + u^T R u``.
+
+    A quadratic cost gives them directly. An expression cost qualifies when ``l_x`` is a
+    polynomial of degree <= 2 in the states whose gradient vanishes at the command for every
+    command, and ``l_u`` one of degree <= 2 in the controls whose gradient vanishes at u = 0;
+    then ``Q`` and ``R`` are half their (constant) Hessians, by sympy.
+
+    Returns
+    -------
+    q, r : ndarray or None
+    reason : str or None
+        Why the cost has no such weights (then q and r are None).
+    """
+    if isinstance(cost, QuadraticTrackingCost):
+        dims = list(system.plan_dims)
+        q = np.zeros((system.n, system.n))
+        q[np.ix_(dims, dims)] = cost.q
+        return q, np.asarray(cost.r, dtype=float), None
+    if not isinstance(cost, ExpressionCost):
+        return None, None, (
+            "lqr needs a quadratic cost (cost.kind: quadratic); a minimum-time cost has no quadratic weights "
+            "to put in the Riccati equation (nmpc handles it)"
+        )
+    at_command = {x: cost._zd[list(cost.plan_dims).index(i)] for i, x in enumerate(cost._x)}
+    weights = []
+    for expr, variables, where, what in (
+        (cost._lx, cost._x, at_command, "state"), (cost._lu, cost._u, {u: 0 for u in cost._u}, "control"),
+    ):  # fmt: skip
+        try:
+            degree = sp.Poly(expr, *variables).total_degree() if expr.free_symbols & set(variables) else 0
+        except sp.PolynomialError:
+            degree = None
+        gradient = [sp.diff(expr, v) for v in variables]
+        if degree is None or degree > 2 or any(sp.simplify(g.xreplace(where)) != 0 for g in gradient):
+            return None, None, (
+                f"lqr needs a cost quadratic in the state error and the control; the {what} part of this "
+                f"expression cost is not of the form (x_d - x)^T Q (x_d - x) + u^T R u (nmpc handles it)"
+            )
+        weights.append(np.array([[float(sp.diff(g, v)) / 2 for v in variables] for g in gradient], dtype=float))
+    return weights[0], weights[1], None
 
 
 class LQRPlanner(Planner):
@@ -47,18 +91,14 @@ class LQRPlanner(Planner):
     @staticmethod
     def unavailable(system, cost, constraints) -> str | None:
         """Why LQR cannot be used on this problem, or None."""
-        if not isinstance(cost, QuadraticTrackingCost):
-            kind = "minimum-time" if type(cost).__name__ == "MinimumTimeCost" else "expression"
-            return (
-                f"lqr needs a quadratic cost (cost.kind: quadratic); a {kind} cost has no quadratic weights "
-                "to put in the Riccati equation (nmpc handles it)"
-            )
+        if not isinstance(cost, (QuadraticTrackingCost, ExpressionCost)):
+            return quadratic_weights(cost, system)[2]
         if len(system.plan_dims) != system.n:
             return (
                 "lqr needs the cost to weight the whole state, but this system plans over "
                 f"{len(system.plan_dims)} of its {system.n} states (nmpc handles it)"
             )
-        return None  # state constraints are not part of LQR: the closed loop reports any violation
+        return quadratic_weights(cost, system)[2]  # state constraints are not part of LQR
 
     @staticmethod
     def estimate(problem: Problem) -> dict:
@@ -79,11 +119,9 @@ class LQRPlanner(Planner):
         if why:
             raise ConfigError.single("methods", why)
         self.linearisation = Linearisation(symbolic_model(system))
-        dims = list(system.plan_dims)
-        q = np.zeros((system.n, system.n))
-        q[np.ix_(dims, dims)] = problem.cost.q
+        q, r, _ = quadratic_weights(problem.cost, system)
         self.q = system.dt * q
-        self.r = system.dt * np.asarray(problem.cost.r, dtype=float)
+        self.r = system.dt * r
         self._key: tuple[bytes, bytes] | None = None
         self._gain: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
 
