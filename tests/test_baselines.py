@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from vmcdp_cli.cli import app
 from vmcdp_cli.config import build_scenario, parse_config
 from vmcdp_cli.costs import ExpressionCost
-from vmcdp_cli.errors import ConfigError
+from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.simulate import simulate
 from vmcdp_cli.solvers import make_planner
 from vmcdp_cli.symbolic import Linearisation, symbolic_model, to_casadi
@@ -331,3 +331,42 @@ def test_scaling_study_refuses_the_baselines_cleanly():
 
     with pytest.raises(ConfigError, match="no grid"):
         scaling_study(parse_config(coarse_uav()), ["id-vmc-vi", "lqr"], steps=2)
+
+
+@needs_casadi
+def test_nmpc_falls_back_on_the_previous_plan_then_fails_cleanly():
+    scenario = build_scenario(parse_config(linear_config([0.3, -0.2], nmpc={"horizon": 3})))
+    planner = make_planner("nmpc", scenario.problem)
+    x, z_d, theta = np.array([0.3, -0.2]), np.zeros(2), np.zeros(0)
+    u0, info = planner.plan(x, z_d, theta)
+    assert info.feasible and info.converged
+    plan_u = planner._split(planner._guess)[1]  # the previous plan, shifted: its next controls first
+    real = planner.solver
+
+    class Failing:  # IPOPT giving up with a point that violates the dynamics
+        def __call__(self, **kw):
+            out = real(**kw)
+            return {"x": out["x"] * np.nan, "g": out["g"]}
+
+        def stats(self):
+            return {"success": False, "return_status": "Restoration_Failed", "iter_count": 7}
+
+    planner.solver = Failing()
+    for i in range(3):
+        u, info = planner.plan(x, z_d, theta)
+        assert not info.feasible and info.extra["ipopt_status"] == "Restoration_Failed"
+        np.testing.assert_allclose(u, plan_u[min(i, 2)], atol=1e-12)
+    with pytest.raises(SimulationError, match="no feasible plan .*4 steps in a row"):
+        planner.plan(x, z_d, theta)
+
+
+@needs_casadi
+def test_nmpc_failing_at_the_first_step_exits_1_without_a_traceback(write_config, tmp_path):
+    system = {"kind": "linear", "A": [[1, 0], [0, 1]], "B": [[0.1, 0], [0, 0.1]], "u_lower": [-2, -2],
+              "u_upper": [2, 2]}  # fmt: skip
+    data = linear_config([0.0, 0.0], system=system, obstacles=[{"center": [2.0, 0.1], "radius": 0.8}],
+                         command=(4.0, 0.0), r=(0.01, 0.01), nmpc={"horizon": 40, "max_iter": 1},
+                         methods=["nmpc"])  # fmt: skip
+    result = CliRunner().invoke(app, ["run", str(write_config(data)), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 1, result.output
+    assert "nmpc: IPOPT found no feasible plan" in result.output and "Traceback" not in result.output
