@@ -370,3 +370,18 @@ def test_nmpc_failing_at_the_first_step_exits_1_without_a_traceback(write_config
     result = CliRunner().invoke(app, ["run", str(write_config(data)), "--out", str(tmp_path / "r")])
     assert result.exit_code == 1, result.output
     assert "nmpc: IPOPT found no feasible plan" in result.output and "Traceback" not in result.output
+
+
+def test_every_registered_method_has_a_label_and_a_line_style():
+    from vmcdp_cli import compare, plotting
+    from vmcdp_cli.config import ConfigSpec
+    from vmcdp_cli.solvers import METHODS
+
+    assert {"lqr", "nmpc"} <= set(METHODS)
+    for m in METHODS:
+        assert m in compare.LABEL and m in compare.ORDER
+        assert m in plotting.METHOD_STYLE and m in plotting.METHOD_LABEL and m in plotting.METHOD_ORDER
+    styles = [repr(sorted(plotting.METHOD_STYLE[m].items())) for m in METHODS]
+    assert len(set(styles)) == len(styles)  # distinguishable lines
+    # the config's methods follow the registry
+    assert ConfigSpec.model_json_schema()["properties"]["methods"]["items"]["enum"] == list(METHODS)
