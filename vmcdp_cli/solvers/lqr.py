@@ -23,8 +23,9 @@ closed loop settles at an offset from the command. The residual is recorded in
 ``PlanInfo.extra["equilibrium_residual"]``.
 
 Applicability: the cost must be quadratic over the whole state: ``cost.kind: quadratic``,
-or an expression cost of that form (:func:`quadratic_weights`). A minimum-time cost (Example 2) has no quadratic weights, and planning over
-position only leaves the heading unweighted; both are refused with a ConfigError
+or an expression cost of that form (:func:`quadratic_weights`). A minimum-time cost
+(Example 2) has no quadratic weights, and planning over position only leaves the heading
+unweighted; both are refused with a ConfigError
 (use ``nmpc``, which has a tracking proxy for minimum-time problems). State constraints
 (obstacles) are not part of the LQR design; the closed loop reports any violation.
 """
