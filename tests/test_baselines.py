@@ -152,6 +152,9 @@ def test_nmpc_keeps_the_closed_loop_outside_an_obstacle():
     assert np.linalg.norm(x[-1] - [4.0, 0.0]) < 0.05  # and it still gets there
     # the straight line would have crossed the disc: the constraint did the work
     assert np.min(np.hypot(x[:, 0] - 2.0, x[:, 1] - 0.1)) < 0.8 + 0.1
+    data["nmpc"]["obstacle_margin"] = 0.25
+    x, _, summary, _ = closed_loop(data, "nmpc")
+    assert 0.25 <= summary.min_clearance["D"] < 0.25 + 0.1  # the margin is kept, and used
 
 
 @needs_casadi

@@ -246,6 +246,9 @@ class NMPCSpec(Strict):
         NMPCSettings.constraint_tol, gt=0,
         description="An uncertified IPOPT point is still used when its constraint violation is below this",
     )  # fmt: skip
+    obstacle_margin: float = Field(
+        NMPCSettings.obstacle_margin, ge=0, description="Clearance added to every obstacle radius in the predictions"
+    )
 
 
 class SimulationSpec(Strict):
@@ -701,7 +704,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         backend=sv.backend,
     )
     nm = spec.nmpc
-    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol)
+    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol, nm.obstacle_margin)
     problem = Problem(
         system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings, nmpc
     )  # fmt: skip

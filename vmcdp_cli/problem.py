@@ -71,6 +71,8 @@ class NMPCSettings:
     constraint_tol : float
         A solution IPOPT did not certify is still used when its largest constraint
         violation is below this.
+    obstacle_margin : float
+        Clearance added to every obstacle radius in the predictions (room for model error).
     """
 
     horizon: int = 10
@@ -78,6 +80,7 @@ class NMPCSettings:
     max_iter: int = 100
     tol: float = 1e-8
     constraint_tol: float = 1e-6
+    obstacle_margin: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ parameters are the current state ``x0``, the estimate ``theta_hat`` and the comm
     min   sum_{i<N} T l(X_i, U_i; z_d) + w_N T l_x(X_N; z_d)
     s.t.  X_0 = x0,  X_{i+1} = F(X_i, theta_hat) + G(X_i, theta_hat) U_i   (i < N)
           u_lower <= U_i <= u_upper
-          every segment X_i -> X_{i+1} outside every circular obstacle
+          every segment X_i -> X_{i+1} outside every circular obstacle (radius + nmpc.obstacle_margin)
           state bounds on X_1 .. X_N
 
 with N = ``nmpc.horizon`` and w_N = ``nmpc.terminal_weight``. F and G come from
@@ -122,7 +122,7 @@ class NMPCPlanner(Planner):
                 a, b = big_x[dims, i], big_x[dims, i + 1]
                 quarter = ca.sumsqr(b - a) / 4.0
                 for end in (a, b):
-                    g.append(ca.sumsqr(end - centre) - ob.radius**2 - quarter)
+                    g.append(ca.sumsqr(end - centre) - (ob.radius + st.obstacle_margin) ** 2 - quarter)
                     lbg.append(np.zeros(1))
                     ubg.append(np.full(1, np.inf))
         objective += st.terminal_weight * dt * state_cost(big_x[:, horizon], zs)
