@@ -77,22 +77,36 @@ def _fmt_bytes(n: float) -> str:
     return str(n)
 
 
+def _fmt_ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.4g} ms"
+
+
 def _print_summary(rows: list[dict]) -> None:
+    """The per-method table printed after ``run``: status, arrival, clearance, infeasible steps, times."""
+    clearance_cols = sorted({c for r in rows for c in r if c.startswith("min_clearance_")})
     table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
-    for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
+    cols = ["method", "status", "steps", "PI", "arrival", "final error"]
+    cols += (["min clearance"] if clearance_cols else []) + ["infeasible", "violating"]
+    cols += ["plan first", "plan median", "plan mean", "table", "peak", "converged"]
+    for col in cols:
         table.add_column(col)
     for r in rows:
-        table.add_row(
+        arrival = r.get("arrival_time", float("nan"))
+        clearances = [r[c] for c in clearance_cols if c in r]
+        cells = [
             r["method"],
+            str(r.get("status", "")),
             str(r["steps"]),
             f"{r['performance_index']:.4g}",
-            f"{r['plan_s_median'] * 1e3:.3g} ms",
-            f"{r['plan_s_mean'] * 1e3:.3g} ms",
-            _fmt_bytes(r["table_bytes"]),
-            _fmt_bytes(r["peak_bytes"]),
+            "-" if arrival != arrival else f"{arrival:.4g} s",
             f"{r['final_error']:.3g}",
-            str(r["converged"]),
-        )
+        ]
+        if clearance_cols:
+            cells.append(f"{min(clearances):.3g}" if clearances else "-")
+        cells += [str(r.get("infeasible_steps", 0)), str(r.get("violating_steps", 0))]
+        cells += [_fmt_ms(r["plan_s_first"]), _fmt_ms(r["plan_s_median"]), _fmt_ms(r["plan_s_mean"])]
+        cells += [_fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["converged"])]
+        table.add_row(*cells)
     out.print(table)
 
 
@@ -126,11 +140,16 @@ def run(
         target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
         from .runner import run_experiment
 
-        with _bar() as bar:
-            rows = run_experiment(
-                scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps),
-            )  # fmt: skip
+        try:
+            with _bar() as bar:
+                rows = run_experiment(
+                    scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
+                    progress=_progress_factory(bar, scenario.steps),
+                )  # fmt: skip
+        except SimulationError as exc:
+            if getattr(exc, "rows", None):
+                _print_summary(exc.rows)  # every method finished, one with a non-complete status
+            raise
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
 
@@ -247,7 +266,13 @@ def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> Non
     """Check a config and report every problem at once."""
     with _exit_codes():
         spec = load_config(config)
-        build_scenario(spec)
+        scenario = build_scenario(spec)
+    if "id-vmc-vi" in spec.methods:
+        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+        z0 = scenario.problem.system.project(scenario.initial_state)
+        warning = scenario.problem.reference.line_warning(z0, first)
+        if warning:
+            err.print(f"warning: {warning}", markup=False)
     out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
 
 

@@ -87,9 +87,10 @@ def _read_run(run_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
 
 def _describe(config: dict, summary_row: pd.Series) -> str:
     steps = int(summary_row["steps"])
-    timed = int(summary_row.get("timed_steps", steps - 1))
+    timed = int(summary_row.get("timed_steps", steps))
     horizon = config["simulation"]["horizon"]
-    return f"{steps} steps run ({horizon:g} s horizon); CPU time over {timed} steps (steps 1-{steps - 1})"
+    first = steps - timed
+    return f"{steps} steps run ({horizon:g} s horizon); CPU time over {timed} steps (steps {first}-{steps - 1})"
 
 
 def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario):
@@ -102,6 +103,8 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         rows += [
             {"method": m, "metric": "cpu_time_per_step", "source": "vmcdp", "value": r["plan_s_mean"], "unit": "s"},
             {"method": m, "metric": "cpu_time_per_step_median", "source": "vmcdp", "value": r["plan_s_median"],
+             "unit": "s"},
+            {"method": m, "metric": "cpu_time_first_step", "source": "vmcdp", "value": r["plan_s_first"],
              "unit": "s"},
             {"method": m, "metric": "memory_table", "source": "vmcdp", "value": r["table_bytes"], "unit": "B"},
             {"method": m, "metric": "memory_peak", "source": "vmcdp", "value": r["peak_bytes"], "unit": "B"},
@@ -159,6 +162,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     lines.append("| " + " | ".join(space) + " |")
     line("Average CPU time per step", human_seconds, "cpu_time_per_step")
     line("Median CPU time per step", human_seconds, "cpu_time_per_step_median", paper_metric=False)
+    line("CPU time of the first step", human_seconds, "cpu_time_first_step", paper_metric=False)
     line("Memory (tables, the paper's way)", human_bytes, "memory_table")
     line("Memory (measured peak, tracemalloc)", human_bytes, "memory_peak", paper_metric=False)
     pi = ["Performance index"]
@@ -183,9 +187,10 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
             notes.append("- The paper's text states that ID-VMC-VI is " + "; ".join(stated) + ".")
         notes += [f"- {f}" for f in paper.get("footnotes", [])]
     notes.append(
-        "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps. "
+        "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps "
+        "(step 0 included; JIT compilation is warmed up before it). "
         "Memory (tables) counts the arrays that scale with the search space; the measured peak is the "
-        "tracemalloc peak of step 0. Ratios are method / ID-VMC-VI."
+        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI."
     )
     return table, lines, notes
 

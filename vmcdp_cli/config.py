@@ -7,7 +7,7 @@ message`` through :class:`~vmcdp_cli.errors.ConfigError`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -23,6 +23,7 @@ from .expressions import ExpressionError, check_name, parse
 from .grid import Grid
 from .problem import Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
+from .tracking import cost_tracked_dims
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
 from .systems.expression import ExpressionSystem
@@ -189,6 +190,12 @@ class ReferenceSpec(Strict):
     line_dim: int = Field(1, ge=0, le=1)
     line_value: float = 0.0
     side: Literal["upper", "lower"] = "upper"
+    keep_clear: bool = Field(
+        True,
+        description="When the line from the reference to the command crosses an obstacle, re-choose the reference "
+        "on a tangent from the command (docs/method.md)",
+    )
+    margin: float = Field(0.01, ge=0, description="Relative inflation of obstacle radii for those tangent lines")
 
 
 class CommandStepSpec(Strict):
@@ -197,9 +204,14 @@ class CommandStepSpec(Strict):
 
 
 class CommandSpec(Strict):
-    """Piecewise-constant command: each step holds from its time until the next step."""
+    """Piecewise-constant command: each step holds from its time until the next step.
+
+    ``waypoints`` are states-to-go (planning coordinates) reached in order from t = 0, each
+    within ``simulation.target_tol``, before the command steps take over.
+    """
 
     steps: list[CommandStepSpec] = Field(min_length=1)
+    waypoints: list[list[float]] = Field([], description="States-to-go reached in order before the command")
 
 
 class LookaheadSpec(Strict):
@@ -239,6 +251,11 @@ class SimulationSpec(Strict):
     stop_at_target: bool = False
     target_tol: float = Field(0.1, gt=0, description="Distance to the command that counts as arrival")
     max_off_grid_steps: int = Field(20, ge=1, description="Fail after this many consecutive steps off the grid")
+    error_dims: list[int] | None = Field(
+        None,
+        description="Command components (planning-coordinate indices) that errors and arrival use; "
+        "default: those the cost tracks",
+    )
 
 
 class ConfigSpec(Strict):
@@ -555,6 +572,7 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
                     pt = np.asarray(st.value)[[plan.index(d) for d in ob.dims]]
                     if np.hypot(*(pt - np.asarray(ob.center))) < ob.radius:
                         out.append((f"constraints.obstacles.{i}", f"covers the target of command step {j}"))
+    out += _check_waypoints_and_error_dims(spec, system)
     sb = spec.constraints.state_bounds
     if sb is not None:
         if not (len(sb.lower) == len(sb.upper) == len(sb.dims)):
@@ -591,6 +609,46 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
     return out
 
 
+def _check_waypoints_and_error_dims(spec: ConfigSpec, system: ControlAffineSystem) -> list[tuple[str, str]]:
+    """``command.waypoints`` (length, inside the grid, a grid node for vi, not inside an obstacle)
+    and ``simulation.error_dims`` (valid, distinct planning-coordinate indices)."""
+    out: list[tuple[str, str]] = []
+    k = len(system.plan_dims)
+    plan = list(system.plan_dims)
+    g = spec.grid
+    grid_ok = len(g.lower) == k and len(g.upper) == k and np.all(np.asarray(g.upper) > np.asarray(g.lower))
+    grid_ok = grid_ok and (not isinstance(g.nodes, list) or len(g.nodes) == k)
+    for i, wp in enumerate(spec.command.waypoints):
+        path = f"command.waypoints.{i}"
+        if len(wp) != k:
+            out.append((path, f"must have {k} entries (planning coordinates)"))
+            continue
+        z = np.asarray(wp, dtype=float)
+        if grid_ok:
+            if np.any(z < np.asarray(g.lower)) or np.any(z > np.asarray(g.upper)):
+                out.append((path, "waypoint lies outside the grid"))
+                continue
+            if "vi" in spec.methods:
+                nearest = Grid.uniform(g.lower, g.upper, g.nodes).nearest_node(z)
+                if np.linalg.norm(nearest - z) > max(spec.solver.lookahead.reach_tol, 1e-9):
+                    out.append((path, f"vi needs every waypoint to be a grid node; the nearest node is "
+                                      f"{np.round(nearest, 6).tolist()}"))  # fmt: skip
+        for j, ob in enumerate(spec.constraints.obstacles):
+            if all(d in plan for d in ob.dims):
+                pt = z[[plan.index(d) for d in ob.dims]]
+                if np.hypot(*(pt - np.asarray(ob.center))) < ob.radius:
+                    out.append((path, f"waypoint lies inside constraints.obstacles.{j}"))
+    dims = spec.simulation.error_dims
+    if dims is not None:
+        if not dims:
+            out.append(("simulation.error_dims", "must name at least one component"))
+        elif any(d < 0 or d >= k for d in dims):
+            out.append(("simulation.error_dims", f"must index the command's components 0..{k - 1}"))
+        elif len(set(dims)) != len(dims):
+            out.append(("simulation.error_dims", "must not repeat a component"))
+    return out
+
+
 # ------------------------------------------------------------ building
 def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     c = spec.cost
@@ -619,6 +677,8 @@ class Scenario:
     initial_state: np.ndarray
     steps: int
     reference_point: np.ndarray | None
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (W, k) states-to-go, in order
+    error_dims: tuple[int, ...] = ()  # tracked planning coordinates (errors, arrival); empty means all
 
     def command(self, t: float) -> np.ndarray:
         j = int(np.searchsorted(self.command_times, t + 1e-12, side="right") - 1)
@@ -655,7 +715,19 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
             ref_point = tangent_to_obstacle(target, np.asarray(ob.center), ob.radius, ref.line_dim, ref.line_value, ref.side)
         except ValueError as exc:
             raise ConfigError.single("reference", str(exc)) from None
-    rule = ReferenceRule("current_state") if ref.rule == "current_state" else ReferenceRule("point", ref_point)
+    plan = list(system.plan_dims)
+    plan_obstacles = tuple(
+        CircleObstacle(o.center, o.radius, tuple(plan.index(d) for d in o.dims), o.name)
+        for o in items
+        if isinstance(o, CircleObstacle) and all(d in plan for d in o.dims)
+    )  # the obstacles in planning coordinates, for the VMC line
+    rule = ReferenceRule(
+        "current_state" if ref.rule == "current_state" else "point",
+        None if ref.rule == "current_state" else ref_point,
+        obstacles=plan_obstacles,
+        keep_clear=ref.keep_clear,
+        margin=ref.margin,
+    )
     sv = spec.solver
     settings = SolverSettings(
         tol=sv.tol,
@@ -692,6 +764,8 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         initial_state=np.asarray(sim.initial_state, dtype=float),
         steps=max(steps, 1),
         reference_point=ref_point,
+        waypoints=np.asarray(spec.command.waypoints, dtype=float).reshape(-1, len(system.plan_dims)),
+        error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
     )
 
 

@@ -18,7 +18,7 @@ from .simulate import MethodSummary, simulate, trajectory_columns
 SUMMARY_COLUMNS = [
     "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
     "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
-    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "reached",
+    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps", "reached",
     "arrival_time", "param_error_initial", "param_error_final", "warm_start",
 ]  # fmt: skip
 
@@ -54,6 +54,9 @@ def run_experiment(
         ``out_dir`` holds results and ``overwrite`` is False.
     SimulationError
         A closed loop failed; the rows computed so far and the partial summary stay on disk.
+        Also raised after every method has run when one ended with a status other than
+        ``complete`` (a constraint crossed by an executed step); its ``rows`` attribute then
+        holds every method's summary row.
     """
     out = Path(out_dir)
     prepare_directory(out, overwrite)
@@ -62,6 +65,7 @@ def run_experiment(
     trajectory = CsvAppender(out / "trajectory.csv", trajectory_columns(scenario))
     summaries = CsvAppender(out / "summary.csv", summary_columns(scenario))
     rows: list[dict] = []
+    failures: list[str] = []
     try:
         for method in methods:
             on_step = progress(method) if progress else None
@@ -70,10 +74,19 @@ def run_experiment(
             except SimulationError as exc:
                 if exc.summary is not None:
                     summaries.write(exc.summary.row())
+                    manifest.data.setdefault("method_status", {})[method] = exc.summary.status
                 raise
             row = summary.row()
             summaries.write(row)
             rows.append(row)
+            manifest.data.setdefault("method_status", {})[method] = summary.status
+            if summary.status != "complete":
+                failures.append(f"{method}: {summary.status} ({summary.first_violation or 'see summary.csv'})")
+        if failures:
+            # every method has finished; a run with a violated constraint is still a failure (exit 1)
+            error = SimulationError("; ".join(failures))
+            error.rows = rows
+            raise error
     except KeyboardInterrupt:
         manifest.finish("interrupted", "interrupted by the user")
         raise

@@ -3,16 +3,20 @@
 At every step ``t_i``:
 
 1. ``u, info = planner.plan(x, z_d(t_i), theta_hat)`` (timed with ``perf_counter``
-   around the planner only);
+   around the planner only), with ``z_d`` the first waypoint not yet reached
+   (``command.waypoints``), then the command;
 2. ``x_pred = F(x, theta_hat) + G(x, theta_hat) u`` and ``x_next`` from the true
    parameters;
-3. ``L = T l(x, u)`` is added to the performance index;
-4. ``theta_hat`` takes one guarded eq. 40 step.
+3. the executed segment ``x -> x_next`` is checked against every state
+   constraint: a crossing sets the status ``constraint_violated`` (the run goes
+   on, is never ``reached``, and the CLI exits 1);
+4. ``L = T l(x, u)`` is added to the performance index;
+5. ``theta_hat`` takes one guarded eq. 40 step.
 
-Compiled kernels are warmed up before step 0. Step 0 runs under ``tracemalloc``
-to measure the planner's peak memory; because that slows it and absorbs the
-remaining one-time costs, the timing statistics exclude it whenever more than
-one step was run.
+Compiled kernels are warmed up before step 0. The planner's peak memory is
+measured under ``tracemalloc`` in a separate, untimed call on the step-0 inputs,
+after which the planner is reset; every step, step 0 included, is then timed
+without tracing (``plan_s_first`` reports step 0 on its own).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ import numpy as np
 from .config import Scenario
 from .errors import SimulationError
 from .solvers import make_planner
+from .solvers.fallback import NoSafeControlError
+from .tracking import tracking_error
 
 
 def trajectory_columns(scenario: Scenario) -> list[str]:
@@ -43,6 +49,8 @@ def trajectory_columns(scenario: Scenario) -> list[str]:
     cols += [f"target{i}" for i in range(k)]
     cols += ["pcp", "plan_s", "sweeps", "converged", "lookahead_steps", "feasible", "stage_cost", "cost_to_date"]
     cols += ["error_norm", "param_error", "adapt_rejected"]
+    cols += [f"reference{i}" for i in range(k)]
+    cols += ["waypoint", "fallback", "violated"]
     cols += [f"clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
     return cols
 
@@ -64,6 +72,8 @@ class MethodSummary:
     sweeps_total: int = 0
     rejected_updates: int = 0
     infeasible_steps: int = 0
+    violating_steps: int = 0
+    first_violation: str = ""
     reached: bool = False
     arrival_time: float = float("nan")
     param_error_initial: float = float("nan")
@@ -74,7 +84,7 @@ class MethodSummary:
 
     def row(self) -> dict:
         times = np.asarray(self.plan_times)
-        timed = times[1:] if len(times) > 1 else times
+        timed = times  # step 0 included: compilation is warmed up and tracing is done before it
         out = {
             "method": self.method,
             "status": self.status,
@@ -94,6 +104,7 @@ class MethodSummary:
             "sweeps_mean": self.sweeps_total / max(self.steps, 1),
             "rejected_updates": self.rejected_updates,
             "infeasible_steps": self.infeasible_steps,
+            "violating_steps": self.violating_steps,
             "reached": self.reached,
             "arrival_time": self.arrival_time,
             "param_error_initial": self.param_error_initial,
@@ -129,14 +140,17 @@ def simulate(
     Raises
     ------
     SimulationError
-        Non-finite state, control or cost, or a state that stays off the grid.
-        Rows written before the failure are kept.
+        Non-finite state, control or cost, a state that stays off the grid, or no control
+        whose nominal step is constraint-free (nothing violating is executed). Rows
+        written before the failure are kept. A constraint crossed by an executed step is
+        no exception: the summary's status says ``constraint_violated``.
     """
     problem = scenario.problem
     system, cost = problem.system, problem.cost
     planner = make_planner(method, problem)
     spec = scenario.spec.simulation
-    obstacles = problem.constraints.obstacles
+    constraints = problem.constraints
+    obstacles = constraints.obstacles
     summary = MethodSummary(method=method, search_space_nodes=planner.search_space_nodes)
     summary.warm_start = problem.settings.warm_start
     summary.min_clearance = {o.name: float("inf") for o in obstacles}
@@ -145,6 +159,11 @@ def simulate(
     theta_hat.flags.writeable = False
     theta_true = scenario.theta_true
     has_params = system.p > 0
+    k = len(system.plan_dims)
+    dims = scenario.error_dims or tuple(range(k))
+    waypoints = scenario.waypoints.reshape(-1, k)
+    next_waypoint = 0
+    last_command_time = float(scenario.command_times[-1])
     summary.param_error_initial = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
     total = 0.0
     off_grid = 0
@@ -152,19 +171,37 @@ def simulate(
     max_rejections = scenario.spec.adaptation.max_consecutive_rejections
     for o in obstacles:
         summary.min_clearance[o.name] = float(o.clearance(x[None])[0])
-    planner.warm_up(x, scenario.command(0.0), theta_hat)  # JIT compilation stays out of timed/traced steps
+
+    def fail(message: str) -> SimulationError:
+        summary.status = "failed"
+        summary.performance_index = total
+        return SimulationError(f"{method}: {message}", summary)
+
+    def goal(step_time: float) -> np.ndarray:
+        return waypoints[next_waypoint] if next_waypoint < len(waypoints) else scenario.command(step_time)
+
+    z_first = goal(0.0)
+    planner.warm_up(x, z_first, theta_hat)  # JIT compilation stays out of timed/traced steps
+    # peak memory of one planning step, measured untimed; reset() returns the planner to its fresh state
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    try:
+        planner.plan(x, z_first, theta_hat)
+        summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
+    except NoSafeControlError:
+        summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
+    finally:
+        tracemalloc.stop()
+    planner.reset()
     for step in range(scenario.steps):
         t = step * system.dt
-        z_d = scenario.command(t)
-        if step == 0:
-            tracemalloc.start()
-            tracemalloc.reset_peak()
+        z_d = goal(t)
         start = time.perf_counter()
-        u, info = planner.plan(x, z_d, theta_hat)
+        try:
+            u, info = planner.plan(x, z_d, theta_hat)
+        except NoSafeControlError as exc:
+            raise fail(f"step {step} (t = {t:.3f} s): {exc}; the run stops before executing a violating step") from None
         elapsed = time.perf_counter() - start
-        if step == 0:
-            summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
-            tracemalloc.stop()
         summary.plan_times.append(elapsed)
         summary.table_bytes = max(summary.table_bytes, planner.table_bytes)
         u = np.asarray(u, dtype=float)
@@ -172,11 +209,17 @@ def simulate(
         x_next = system.step(x[None], u[None], theta_true)[0]
         stage = float(cost.stage(x[None], u[None], z_d)[0])
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x_next)) and np.isfinite(stage)):
-            summary.status = "failed"
-            summary.performance_index = total
-            raise SimulationError(f"{method}: non-finite state or control at step {step} (t = {t:.3f} s)", summary)
+            raise fail(f"non-finite state or control at step {step} (t = {t:.3f} s)")
         total += stage
         theta_new, rejected = scenario.adaptation.update(system, theta_hat, x, info.target, x_next, x_pred)
+        violated = [c.name for c in constraints.items if c.segment_violated(x[None], x_next[None])[0]]
+        if violated:
+            summary.violating_steps += 1
+            if summary.status == "complete":
+                summary.status = "constraint_violated"
+                summary.first_violation = (
+                    f"the executed step {step} (t = {t:.3f} s) crossed {', '.join(violated)}"
+                )
         row = {"method": method, "step": step, "t": t}
         row.update({f"x{i}": v for i, v in enumerate(x)})
         row.update({f"xd{i}": v for i, v in enumerate(z_d)})
@@ -185,7 +228,9 @@ def simulate(
         row.update({f"theta_err{i}": v for i, v in enumerate(theta_hat - theta_true)})
         target = info.target if info.target is not None else np.full(len(z_d), np.nan)
         row.update({f"target{i}": v for i, v in enumerate(target)})
-        error = float(np.linalg.norm(system.project(x) - z_d))
+        reference = info.reference if info.reference is not None else np.full(k, np.nan)
+        row.update({f"reference{i}": v for i, v in enumerate(reference)})
+        error = float(tracking_error(system, system.project(x), z_d, dims))
         row.update(
             pcp=info.pcp,
             plan_s=elapsed,
@@ -198,6 +243,9 @@ def simulate(
             error_norm=error,
             param_error=float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan"),
             adapt_rejected=rejected,
+            waypoint=next_waypoint if next_waypoint < len(waypoints) else -1,
+            fallback=info.extra.get("fallback", ""),
+            violated=";".join(violated),
         )
         for o in obstacles:
             c = float(o.segment_clearance(x[None], x_next[None])[0])
@@ -214,12 +262,9 @@ def simulate(
         x = x_next
         rejected_run = rejected_run + 1 if rejected else 0
         if rejected_run >= max_rejections:
-            summary.status = "failed"
-            summary.performance_index = total
-            raise SimulationError(
-                f"{method}: the parameter estimate diverged: {rejected_run} updates in a row were refused "
-                f"(last: {rejected}) at step {step}",
-                summary,
+            raise fail(
+                f"the parameter estimate diverged: {rejected_run} updates in a row were refused "
+                f"(last: {rejected}) at step {step}"
             )
         if on_step is not None:
             on_step(step + 1, scenario.steps)
@@ -228,22 +273,28 @@ def simulate(
         else:
             off_grid += 1
             if off_grid >= spec.max_off_grid_steps:
-                summary.status = "failed"
-                summary.performance_index = total
-                raise SimulationError(
-                    f"{method}: the state left the grid at step {step + 2 - off_grid} and did not come back "
-                    f"within {spec.max_off_grid_steps} steps",
-                    summary,
+                raise fail(
+                    f"the state left the grid at step {step + 2 - off_grid} and did not come back "
+                    f"within {spec.max_off_grid_steps} steps"
                 )
-        if np.linalg.norm(system.project(x) - z_d) <= spec.target_tol and not summary.reached:
+        within = float(tracking_error(system, system.project(x), z_d, dims)) <= spec.target_tol
+        if next_waypoint < len(waypoints):
+            if within:
+                next_waypoint += 1
+        elif within and t + 1e-12 >= last_command_time and np.isnan(summary.arrival_time):
+            # first arrival at the final command, recorded whether or not the run stops there
+            summary.arrival_time = (step + 1) * system.dt
             if spec.stop_at_target:
-                summary.reached = True
-                summary.arrival_time = (step + 1) * system.dt
                 break
     summary.performance_index = total
     z_final = system.project(x)
-    summary.final_error = float(np.linalg.norm(z_final - scenario.command((summary.steps) * system.dt)))
-    if not spec.stop_at_target:
-        summary.reached = summary.final_error <= spec.target_tol
+    summary.final_error = float(tracking_error(system, z_final, scenario.command(summary.steps * system.dt), dims))
+    arrived = not np.isnan(summary.arrival_time)
+    if spec.stop_at_target:
+        summary.reached = arrived
+    else:
+        summary.reached = arrived and summary.final_error <= spec.target_tol
+    if summary.status == "constraint_violated":
+        summary.reached = False
     summary.param_error_final = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
     return summary

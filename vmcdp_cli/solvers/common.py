@@ -50,8 +50,8 @@ class PlanInfo:
     target : ndarray or None
         Chosen state-to-reach (planning coordinates).
     feasible : bool
-        False when no candidate was reachable and the ID law toward the
-        command was applied instead.
+        False when no candidate was reachable and the constraint-safe
+        fallback chose the control instead.
     pcp : float
         Chosen PCP value (ID-VMC-VI), NaN otherwise.
     degenerate : bool
@@ -96,14 +96,23 @@ class Planner:
         """Forget warm-start state."""
 
     def infeasible_fallback(
-        self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray, sweeps: int, converged: bool
-    ) -> tuple[np.ndarray, PlanInfo]:
+        self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray, sweeps: int, converged: bool,
+        reference: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, PlanInfo]:  # fmt: skip
         """The control applied when the lookahead found no feasible candidate.
 
-        Today: the saturated ID law toward the command, marked ``feasible = False``.
+        The constraint-safe fallback of :func:`.fallback.safe_fallback`: among admissible
+        controls, the one whose nominal step crosses no constraint and makes the most progress
+        toward ``z_d``; marked ``feasible = False``.
+
+        Raises
+        ------
+        NoSafeControlError
+            Every admissible control's nominal step crosses a constraint.
         """
-        u, _ = self.problem.system.id_control(np.asarray(x, float)[None], z_d, theta_hat)
-        return u[0], PlanInfo(sweeps, converged, 0, np.asarray(z_d, float).copy(), feasible=False)
+        from .fallback import safe_fallback
+
+        return safe_fallback(self.problem, x, z_d, theta_hat, sweeps, converged, reference)
 
     def warm_up(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> None:
         """Trigger one-time costs (JIT compilation) so that they fall outside measurements.

@@ -87,7 +87,7 @@ class IDVMCVIPlanner(Planner):
             score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
         if best is None:
-            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged, reference=reference_state)
         if self.fast is not None:
             u = fast_control(self.fast, x, points[best], aux)
         else:
