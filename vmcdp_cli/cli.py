@@ -82,31 +82,48 @@ def _fmt_ms(seconds: float) -> str:
 
 
 def _print_summary(rows: list[dict]) -> None:
-    """The per-method table printed after ``run``: status, arrival, clearance, infeasible steps, times."""
+    """The table printed after ``run``: one column per method, one line per quantity.
+
+    Status, arrival, final error, the smallest clearance to any obstacle, infeasible steps
+    (the lookahead found no feasible candidate), violating steps (an executed step crossed a
+    constraint), and the per-step planning time: first step, median and mean over every step.
+    """
     clearance_cols = sorted({c for r in rows for c in r if c.startswith("min_clearance_")})
+
+    def arrival(r):
+        a = r.get("arrival_time", float("nan"))
+        return "-" if a != a else f"{a:.4g} s"
+
+    def clearance(r):
+        values = [r[c] for c in clearance_cols if c in r]
+        return f"{min(values):.4g}" if values else "-"
+
+    lines: list[tuple[str, Callable[[dict], str]]] = [
+        ("status", lambda r: str(r.get("status", ""))),
+        ("steps", lambda r: str(r["steps"])),
+        ("performance index", lambda r: f"{r['performance_index']:.4g}"),
+        ("reached", lambda r: str(r.get("reached", ""))),
+        ("arrival", arrival),
+        ("final error", lambda r: f"{r['final_error']:.3g}"),
+    ]
+    if clearance_cols:
+        lines.append(("min clearance", clearance))
+    lines += [
+        ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("violating steps", lambda r: str(r.get("violating_steps", 0))),
+        ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
+        ("plan median", lambda r: _fmt_ms(r["plan_s_median"])),
+        ("plan mean", lambda r: _fmt_ms(r["plan_s_mean"])),
+        ("table", lambda r: _fmt_bytes(r["table_bytes"])),
+        ("peak", lambda r: _fmt_bytes(r["peak_bytes"])),
+        ("converged", lambda r: str(r["converged"])),
+    ]
     table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
-    cols = ["method", "status", "steps", "PI", "arrival", "final error"]
-    cols += (["min clearance"] if clearance_cols else []) + ["infeasible", "violating"]
-    cols += ["plan first", "plan median", "plan mean", "table", "peak", "converged"]
-    for col in cols:
-        table.add_column(col)
+    table.add_column("")
     for r in rows:
-        arrival = r.get("arrival_time", float("nan"))
-        clearances = [r[c] for c in clearance_cols if c in r]
-        cells = [
-            r["method"],
-            str(r.get("status", "")),
-            str(r["steps"]),
-            f"{r['performance_index']:.4g}",
-            "-" if arrival != arrival else f"{arrival:.4g} s",
-            f"{r['final_error']:.3g}",
-        ]
-        if clearance_cols:
-            cells.append(f"{min(clearances):.3g}" if clearances else "-")
-        cells += [str(r.get("infeasible_steps", 0)), str(r.get("violating_steps", 0))]
-        cells += [_fmt_ms(r["plan_s_first"]), _fmt_ms(r["plan_s_median"]), _fmt_ms(r["plan_s_mean"])]
-        cells += [_fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["converged"])]
-        table.add_row(*cells)
+        table.add_column(r["method"], justify="right")
+    for label, cell in lines:
+        table.add_row(label, *[cell(r) for r in rows])
     out.print(table)
 
 

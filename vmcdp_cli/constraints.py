@@ -29,6 +29,10 @@ class CircleObstacle:
     def violated(self, x: np.ndarray) -> np.ndarray:
         return self.clearance(x) < 0.0
 
+    def depth(self, x: np.ndarray) -> np.ndarray:
+        """How far inside the disc each point is (0 outside), shape (N,)."""
+        return np.maximum(-self.clearance(x), 0.0)
+
     def segment_clearance(self, xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
         """Smallest clearance along the segments from rows of ``xa`` to rows of ``xb``."""
         a = np.atleast_2d(xa)[:, list(self.dims)]
@@ -56,6 +60,13 @@ class StateBox:
     def violated(self, x: np.ndarray) -> np.ndarray:
         p = np.atleast_2d(x)[:, list(self.dims)]
         return np.any((p < np.asarray(self.lower)) | (p > np.asarray(self.upper)), axis=-1)
+
+    def depth(self, x: np.ndarray) -> np.ndarray:
+        """Largest excursion of ``x[dims]`` beyond the box (0 inside), shape (N,)."""
+        p = np.atleast_2d(x)[:, list(self.dims)]
+        below = np.asarray(self.lower) - p
+        above = p - np.asarray(self.upper)
+        return np.maximum(np.max(np.maximum(below, above), axis=-1), 0.0)
 
     def segment_violated(self, xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
         return self.violated(xa) | self.violated(xb)

@@ -12,7 +12,8 @@ Admissible controls, in this order of preference on ties:
 Every control's nominal step ``F(x, theta_hat) + G(x, theta_hat) u`` is checked
 against every state constraint along the segment from ``x``; controls whose step
 crosses one, or is non-finite, are dropped. (When the true plant has already
-left a constraint's set, a step that ends back inside it counts as safe for it.) *Progress* is the decrease of the
+left a constraint's set, a step counts as safe for it when it reduces the
+violation depth: ``CircleObstacle.depth``, ``StateBox.depth``.) *Progress* is the decrease of the
 distance to go (:func:`distance_to_go`): the length, over the tracked planning
 coordinates, of the path from the planning point to the command via the
 reference that :func:`vmcdp_cli.reference.clear_reference` would choose there,
@@ -169,8 +170,10 @@ def safe_fallback(
     if cons:
         for c in cons.items:
             ends = np.where(ok[:, None], x_next, xs)
-            if c.violated(x[None])[0]:
-                bad = ok & c.violated(ends)  # already violating (the true plant left the set): steps that end back inside
+            start_depth = c.depth(x[None])[0]
+            if start_depth > 0.0:
+                # already violating (the true plant left the set): a step must reduce the violation
+                bad = ok & (c.depth(ends) >= start_depth)
             else:
                 bad = ok & c.segment_violated(xs, ends)
             if bad.any():
