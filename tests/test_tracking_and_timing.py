@@ -133,3 +133,16 @@ def test_the_untimed_peak_call_leaves_the_trajectory_unchanged(monkeypatch):
     _, without, _ = _run(data, "id-vi")
     keys = [k for k in with_peak[0] if k != "plan_s"]
     assert [[repr(r[k]) for k in keys] for r in with_peak] == [[repr(r[k]) for k in keys] for r in without]
+
+
+def test_tracking_error_wraps_angles_and_keeps_only_tracked_components():
+    from vmcdp_cli.systems.expression import ExpressionSystem
+    from vmcdp_cli.tracking import tracking_error
+
+    s = ExpressionSystem(["px", "th"], ["v", "w"], [], {}, ["px", "th"], [["T", 0], [0, "T"]], [-1, -1], [1, 1],
+                         0.1, ["th"])  # fmt: skip
+    z = np.array([[1.0, np.pi - 0.1], [0.0, 0.0]])
+    z_d = np.array([0.0, -np.pi + 0.1])
+    np.testing.assert_allclose(tracking_error(s, z, z_d, (0, 1)), [np.hypot(1.0, 0.2), np.hypot(0.0, np.pi - 0.1)])
+    np.testing.assert_allclose(tracking_error(s, z, z_d, (1,)), [0.2, np.pi - 0.1])
+    assert tracking_error(s, z[0], z_d, (0,)) == 1.0

@@ -64,4 +64,7 @@ def tracking_error(system: ControlAffineSystem, z: np.ndarray, z_d: np.ndarray, 
     if angles:
         diff = diff.copy()
         diff[..., angles] = wrap_angle(diff[..., angles])
-    return np.linalg.norm(diff[..., list(dims)], axis=-1)
+    tracked = diff[..., list(dims)]
+    if tracked.ndim == 1:
+        return np.linalg.norm(tracked)  # numpy's 1-D norm, bit for bit what a single point always got
+    return np.linalg.norm(tracked, axis=-1)
