@@ -299,3 +299,26 @@ def test_printed_summary_shows_status_clearance_and_infeasible_steps(write_confi
     assert result.exit_code == 0, result.output
     for word in ("status", "min clearance", "infeasible", "complete", "plan first"):
         assert word in result.output
+
+
+@pytest.mark.parametrize(
+    "obstacles",
+    [
+        [{"center": [1.5, 1.5], "radius": 0.6, "name": "A"}, {"center": [3.5, 3.5], "radius": 0.6, "name": "B"}],
+        [{"center": [2.0, 2.2], "radius": 0.7, "name": "A"}, {"center": [3.0, 2.8], "radius": 0.7, "name": "B"}],
+        [{"center": [2.5, 2.5], "radius": 1.0, "name": "A"}, {"center": [4.0, 1.8], "radius": 0.6, "name": "B"},
+         {"center": [1.0, 3.8], "radius": 0.6, "name": "C"}],
+    ],
+    ids=["in-series", "overlapping-pair", "three"],
+)  # fmt: skip
+def test_several_obstacles_are_passed_one_after_another(obstacles):
+    data = coarse_point()
+    data["constraints"]["obstacles"] = obstacles
+    data["grid"]["nodes"] = 21
+    data["pcp"]["nodes"] = 21
+    summary, rows = run_all(data, ["id-vmc-vi"])["id-vmc-vi"]
+    assert summary.status == "complete" and summary.reached
+    assert min(summary.min_clearance.values()) >= 0.0
+    xy = np.array([[r["x0"], r["x1"]] for r in rows])
+    for ob in obstacles:
+        assert np.min(np.hypot(*(xy - ob["center"]).T)) >= ob["radius"]
