@@ -15,7 +15,8 @@ obstacles. See :func:`clear_reference` and ``docs/method.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -74,6 +75,20 @@ def tangent_to_obstacle(
     return point
 
 
+def _segment_closest(a: list[float], b: list[float], obstacle: CircleObstacle) -> tuple[float, float]:
+    """``(clearance, s)`` of the segment ``a -> b`` to a circle, ``s`` in [0, 1] the closest position.
+
+    Plain float arithmetic: this runs at every ID-VMC-VI step and must cost microseconds.
+    """
+    i, j = obstacle.dims
+    ax, ay, bx, by = a[i], a[j], b[i], b[j]
+    cx, cy = obstacle.center
+    dx, dy = bx - ax, by - ay
+    den = dx * dx + dy * dy
+    s = min(max(((cx - ax) * dx + (cy - ay) * dy) / den, 0.0), 1.0) if den > 0.0 else 0.0
+    return math.hypot(ax + s * dx - cx, ay + s * dy - cy) - obstacle.radius, s
+
+
 def blocking_obstacles(
     start: np.ndarray, end: np.ndarray, obstacles: tuple[CircleObstacle, ...]
 ) -> list[tuple[float, CircleObstacle]]:
@@ -90,14 +105,12 @@ def blocking_obstacles(
     list of (float, CircleObstacle)
         ``(s, obstacle)`` with ``s`` in [0, 1] the position along the segment closest to the centre.
     """
-    a = np.asarray(start, dtype=float)
-    b = np.asarray(end, dtype=float)
     out = []
+    a = np.asarray(start, dtype=float).tolist()
+    b = np.asarray(end, dtype=float).tolist()
     for ob in obstacles:
-        if ob.segment_clearance(a[None], b[None])[0] < -BLOCK_TOL * max(1.0, ob.radius):
-            ab = b[list(ob.dims)] - a[list(ob.dims)]
-            den = float(ab @ ab)
-            s = float(np.clip((np.asarray(ob.center) - a[list(ob.dims)]) @ ab / den, 0.0, 1.0)) if den > 0 else 0.0
+        clearance, s = _segment_closest(a, b, ob)
+        if clearance < -BLOCK_TOL * max(1.0, ob.radius):
             out.append((s, ob))
     out.sort(key=lambda item: item[0])
     return out
@@ -242,6 +255,7 @@ class ReferenceRule:
     obstacles: tuple[CircleObstacle, ...] = ()
     keep_clear: bool = True
     margin: float = 0.01
+    _memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def base_reference(self, z_current: np.ndarray) -> np.ndarray:
         """The rule's own reference, before the line is kept clear, shape (k,)."""
@@ -268,7 +282,12 @@ class ReferenceRule:
         base = self.base_reference(z_current)
         if z_d is None or not self.keep_clear or not self.obstacles:
             return base
-        return clear_reference(base, np.asarray(z_d, dtype=float), self.obstacles, self.margin)
+        if self.kind != "point":
+            return clear_reference(base, np.asarray(z_d, dtype=float), self.obstacles, self.margin)
+        key = tuple(np.asarray(z_d, dtype=float).tolist())  # a fixed point: one answer per command
+        if key not in self._memo:
+            self._memo[key] = clear_reference(base, np.asarray(z_d, dtype=float), self.obstacles, self.margin)
+        return self._memo[key]
 
     def line_warning(self, z_current: np.ndarray, z_d: np.ndarray) -> str | None:
         """A sentence for ``validate`` when the rule's line from ``z_current`` to ``z_d`` crosses an obstacle."""
