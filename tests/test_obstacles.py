@@ -292,6 +292,12 @@ def test_validate_warns_when_the_initial_line_crosses_an_obstacle(tmp_path):
     assert quiet.exit_code == 0 and "warning" not in quiet.output
 
 
+def test_validate_says_the_fallback_is_used_without_keep_clear(write_config):
+    result = runner.invoke(app, ["validate", str(write_config(coarse_point(reference__keep_clear=False)))])
+    assert result.exit_code == 0
+    assert "crosses O1" in result.output and "constraint-safe fallback" in result.output
+
+
 def test_printed_summary_shows_status_clearance_and_infeasible_steps(write_config, tmp_path):
     data = coarse_point(reference__keep_clear=False)
     data["methods"] = ["id-vmc-vi"]
