@@ -3,7 +3,7 @@
 # ID-VMC-VI's VMC line from the current state to the command crosses the obstacle; the reference is
 # re-chosen on a tangent from the command (reference.keep_clear, docs/method.md), and a step with no
 # feasible candidate uses the constraint-safe fallback. Every executed step is checked against the obstacle.
-# Regenerate: vmcdp run configs/point_obstacle.yaml
+# Regenerate: vmcdp run configs/point_obstacle.yaml   (VI takes about 1.5 min of CPU, the ID methods seconds)
 name: point_obstacle
 system:
   kind: expression
