@@ -77,22 +77,53 @@ def _fmt_bytes(n: float) -> str:
     return str(n)
 
 
+def _fmt_ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.4g} ms"
+
+
 def _print_summary(rows: list[dict]) -> None:
+    """The table printed after ``run``: one column per method, one line per quantity.
+
+    Status, arrival, final error, the smallest clearance to any obstacle, infeasible steps
+    (the lookahead found no feasible candidate), violating steps (an executed step crossed a
+    constraint), and the per-step planning time: first step, median and mean over every step.
+    """
+    clearance_cols = sorted({c for r in rows for c in r if c.startswith("min_clearance_")})
+
+    def arrival(r):
+        a = r.get("arrival_time", float("nan"))
+        return "-" if a != a else f"{a:.4g} s"
+
+    def clearance(r):
+        values = [r[c] for c in clearance_cols if c in r]
+        return f"{min(values):.4g}" if values else "-"
+
+    lines: list[tuple[str, Callable[[dict], str]]] = [
+        ("status", lambda r: str(r.get("status", ""))),
+        ("steps", lambda r: str(r["steps"])),
+        ("performance index", lambda r: f"{r['performance_index']:.4g}"),
+        ("reached", lambda r: str(r.get("reached", ""))),
+        ("arrival", arrival),
+        ("final error", lambda r: f"{r['final_error']:.3g}"),
+    ]
+    if clearance_cols:
+        lines.append(("min clearance", clearance))
+    lines += [
+        ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("violating steps", lambda r: str(r.get("violating_steps", 0))),
+        ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
+        ("plan median", lambda r: _fmt_ms(r["plan_s_median"])),
+        ("plan mean", lambda r: _fmt_ms(r["plan_s_mean"])),
+        ("table", lambda r: _fmt_bytes(r["table_bytes"])),
+        ("peak", lambda r: _fmt_bytes(r["peak_bytes"])),
+        ("converged", lambda r: str(r["converged"])),
+    ]
     table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
-    for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
-        table.add_column(col)
+    table.add_column("")
     for r in rows:
-        table.add_row(
-            r["method"],
-            str(r["steps"]),
-            f"{r['performance_index']:.4g}",
-            f"{r['plan_s_median'] * 1e3:.3g} ms",
-            f"{r['plan_s_mean'] * 1e3:.3g} ms",
-            _fmt_bytes(r["table_bytes"]),
-            _fmt_bytes(r["peak_bytes"]),
-            f"{r['final_error']:.3g}",
-            str(r["converged"]),
-        )
+        table.add_column(r["method"], justify="right")
+    for label, cell in lines:
+        table.add_row(label, *[cell(r) for r in rows])
     out.print(table)
 
 
@@ -126,11 +157,16 @@ def run(
         target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
         from .runner import run_experiment
 
-        with _bar() as bar:
-            rows = run_experiment(
-                scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps),
-            )  # fmt: skip
+        try:
+            with _bar() as bar:
+                rows = run_experiment(
+                    scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
+                    progress=_progress_factory(bar, scenario.steps),
+                )  # fmt: skip
+        except SimulationError as exc:
+            if getattr(exc, "rows", None):
+                _print_summary(exc.rows)  # every method finished, one with a non-complete status
+            raise
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
 
@@ -247,7 +283,13 @@ def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> Non
     """Check a config and report every problem at once."""
     with _exit_codes():
         spec = load_config(config)
-        build_scenario(spec)
+        scenario = build_scenario(spec)
+    if "id-vmc-vi" in spec.methods:
+        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+        z0 = scenario.problem.system.project(scenario.initial_state)
+        warning = scenario.problem.reference.line_warning(z0, first)
+        if warning:
+            err.print(f"warning: {warning}", markup=False)
     out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
 
 
