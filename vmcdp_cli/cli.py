@@ -176,14 +176,17 @@ def compare(
 
 @app.command()
 def plot(
-    run_dir: Path = typer.Argument(..., help="A run or compare directory"),
+    run_dir: Path = typer.Argument(..., help="A run, compare or sweep directory"),
     fmt: str = typer.Option("png", "--format", help="png, pdf or svg"),
+    metric: Optional[str] = typer.Option(
+        None, "--metric", help="Sweep directories: the sweep.csv column to draw [performance_index]"
+    ),
 ) -> None:
-    """Draw the figures of a run or compare directory from its CSV files (nothing is recomputed)."""
+    """Draw the figures of a run, compare or sweep directory from its CSV files (nothing is recomputed)."""
     from .plotting import plot_directory
 
     with _exit_codes():
-        written = plot_directory(run_dir, fmt)
+        written = plot_directory(run_dir, fmt, metric)
     for path in written:
         out.print(str(path), markup=False)
 
@@ -240,6 +243,79 @@ def bench(
                 markup=False,
             )
     out.print(f"written to {target}", markup=False)
+
+
+@app.command()
+def sweep(
+    config: Optional[str] = typer.Argument(None, help="Base YAML problem spec (optional with --sweep FILE naming one)"),
+    grid: Optional[list[str]] = typer.Option(
+        None, "--grid", help="Grid key and YAML list: 'adaptation.step_size=[1e-3, 2e-3]' (repeatable; Cartesian product)"
+    ),
+    random: Optional[list[str]] = typer.Option(
+        None, "--random", help="Monte Carlo key: 'KEY=uniform(lo, hi)', loguniform(lo, hi), "
+        "normal(mu, sigma, lower=, upper=); scale=path.to.field multiplies each draw (repeatable)",
+    ),
+    samples: Optional[int] = typer.Option(None, "--samples", min=1, help="Monte Carlo draws (with --random)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods per cell (repeatable)"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Fixed override for every cell: path=value"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Sweep directory [results/sweeps/<stem>-<time>]"),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); a local cluster otherwise"
+    ),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes [CPU count]"),
+    sweep_file: Optional[Path] = typer.Option(None, "--sweep", help="Sweep file (YAML) with config, grid, random ..."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Start over instead of resuming into --out"),
+) -> None:
+    """Run a parameter study or Monte Carlo study, one run directory per cell, on Dask."""
+    import os
+
+    from .sweep import run_sweep, prepare_cells, summarise
+    from .sweep_definition import define_sweep
+
+    target: Path | None = None
+    with _exit_codes(lambda: target):
+        definition = define_sweep(
+            config, str(sweep_file) if sweep_file else None, grid, random, samples, seed, method, overrides
+        )
+        cells = prepare_cells(definition)
+        stem = sweep_file.stem if sweep_file else Path(definition.config_path).stem
+        target = out_dir or Path("results/sweeps") / f"{stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        n_workers = workers or os.cpu_count() or 1
+        where = scheduler or f"a local cluster of {n_workers} worker process(es)"
+        err.print(f"{len(cells)} cells x {len(definition.methods)} method(s) on {where}", markup=False)
+        with Progress(
+            TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+            TimeElapsedColumn(), console=err,
+        ) as bar:  # fmt: skip
+            task = bar.add_task("", total=len(cells))
+
+            def progress(c) -> None:
+                bar.update(
+                    task, completed=c.done + c.failed + c.skipped,
+                    description=f"done {c.done} failed {c.failed} running {c.running} skipped {c.skipped}",
+                )  # fmt: skip
+
+            result = run_sweep(
+                definition, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
+                command_line=sys.argv, progress=progress, cells=cells,
+            )  # fmt: skip
+    table = Table(title="vmcdp sweep: performance index over complete cells", box=box.SIMPLE_HEAD)
+    for col in ("method", "rows", "complete", "failed", "mean", "min", "max"):
+        table.add_column(col)
+    for r in summarise(result.table).to_dict("records"):
+        table.add_row(r["method"], str(r["rows"]), str(r["complete"]), str(r["failed"]),
+                      *(f"{r[k]:.4g}" for k in ("mean", "min", "max")))  # fmt: skip
+    out.print(table)
+    c = result.counts
+    out.print(
+        f"{c.total} cells: {c.done} run, {c.skipped} already complete, {c.failed} failed; "
+        f"sweep written to {target}",
+        markup=False,
+    )
+    if c.failed:
+        for r in result.table[result.table["status"] != "complete"].drop_duplicates("cell").to_dict("records"):
+            err.print(f"{r['cell']} failed: {r['reason']}", markup=False)
 
 
 @app.command()

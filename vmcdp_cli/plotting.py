@@ -232,13 +232,23 @@ def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
     return _save(fig, out, "table_bars", fmt)
 
 
-def plot_directory(run_dir: str | Path, fmt: str = "png") -> list[Path]:
-    """Write every figure that applies to ``run_dir`` into ``run_dir/plots``."""
+def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = None) -> list[Path]:
+    """Write every figure that applies to ``run_dir`` into ``run_dir/plots``.
+
+    A sweep directory (one holding ``sweep.csv``) gets the figures of
+    :mod:`vmcdp_cli.sweep_plotting`, of ``metric`` (default the performance index).
+    """
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError.single("--format", "must be png, pdf or svg")
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ConfigError.single(str(run_dir), "is not a directory")
+    if (run_dir / "sweep.csv").is_file():
+        from .sweep_plotting import plot_sweep
+
+        return plot_sweep(run_dir, fmt, metric)
+    if metric is not None:
+        raise ConfigError.single("--metric", "applies to sweep directories (with a sweep.csv) only")
     data, config = _load(run_dir)
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)

@@ -35,6 +35,7 @@ def run_experiment(
     command_line: list[str] | None = None,
     config_path: str | None = None,
     progress: Callable[[str], Callable[[int, int], None]] | None = None,
+    manifest_extra: dict | None = None,
 ) -> list[dict]:
     """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
 
@@ -42,6 +43,8 @@ def run_experiment(
     ----------
     progress : callable, optional
         ``progress(method)`` returns an ``on_step(step, total)`` callback.
+    manifest_extra : dict, optional
+        Extra fields for ``manifest.json`` (a sweep cell records its parameters and executor).
 
     Returns
     -------
@@ -59,6 +62,9 @@ def run_experiment(
     prepare_directory(out, overwrite)
     (out / "config.yaml").write_text(dump_config(scenario.spec), encoding="utf-8")
     manifest = Manifest(out / "manifest.json", command_line or [], config_path, list(methods))
+    if manifest_extra:
+        manifest.data.update(manifest_extra)
+        manifest.save()
     trajectory = CsvAppender(out / "trajectory.csv", trajectory_columns(scenario))
     summaries = CsvAppender(out / "summary.csv", summary_columns(scenario))
     rows: list[dict] = []

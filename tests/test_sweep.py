@@ -1,0 +1,186 @@
+"""``vmcdp sweep``: cells on a Dask LocalCluster and on a scheduler by address, resume, failures, the
+distribution syntax, and plots of a sweep directory (coarse Example 1, 0.3 s horizon, 1 worker)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from vmcdp_cli.cli import app
+from vmcdp_cli.distributions import parse_distribution
+from vmcdp_cli.errors import ConfigError
+from vmcdp_cli.sweep_definition import define_sweep, draw_samples, expand_cells
+
+from .conftest import coarse_uav
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def tiny(write_config):
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"])
+    data["pcp"]["nodes"] = 5
+    return write_config(data)
+
+
+def _sweep(*args):
+    return runner.invoke(app, ["sweep", *map(str, args)])
+
+
+def _manifest(path):
+    return json.loads(path.read_text())
+
+
+def test_grid_sweep_on_the_local_cluster_writes_cells_and_resumes(tiny, tmp_path):
+    out = tmp_path / "sw"
+    grid = ["--grid", "adaptation.step_size=[1e-3, 2e-3]", "--grid", "pcp.nodes=[5, 9]"]
+    result = _sweep(tiny, *grid, "--out", out, "--workers", 1)
+    assert result.exit_code == 0, result.output
+    cells = sorted(p.name for p in (out / "cells").iterdir())
+    assert cells == ["c0000", "c0001", "c0002", "c0003"]
+    table = pd.read_csv(out / "sweep.csv")
+    assert len(table) == 4  # four cells x one method
+    assert list(table.columns[:6]) == ["cell", "adaptation.step_size", "pcp.nodes", "method", "status", "reason"]
+    assert {"performance_index", "plan_s_median", "param_error_final"} <= set(table.columns)
+    assert (table["status"] == "complete").all()
+    # Cartesian product, first key slowest
+    assert table["adaptation.step_size"].tolist() == [1e-3, 1e-3, 2e-3, 2e-3]
+    assert table["pcp.nodes"].tolist() == [5, 9, 5, 9]
+    # each cell is a normal run directory whose manifest records its parameters and executor
+    cell = _manifest(out / "cells" / "c0003" / "manifest.json")
+    assert cell["status"] == "complete" and cell["executor"] == "local"
+    assert cell["sweep_cell"]["params"] == {"adaptation.step_size": 2e-3, "pcp.nodes": 9}
+    assert "nodes: 9" in (out / "cells" / "c0003" / "config.yaml").read_text()
+    # the swept value reaches the run: a larger step size moves the estimate further
+    by_alpha = table.groupby("adaptation.step_size")["param_error_final"].first()
+    assert by_alpha[2e-3] < by_alpha[1e-3]
+    sweep = _manifest(out / "manifest.json")
+    assert sweep["status"] == "complete" and sweep["kind"] == "sweep" and sweep["cells"]["done"] == 4
+    assert sweep["scheduler"] == "local" and "distributed" in sweep
+
+    started = {c: _manifest(out / "cells" / c / "manifest.json")["started"] for c in cells}
+    again = _sweep(tiny, *grid, "--out", out, "--workers", 1)
+    assert again.exit_code == 0, again.output
+    assert "0 run, 4 already complete" in again.output
+    assert {c: _manifest(out / "cells" / c / "manifest.json")["started"] for c in cells} == started
+    assert len(pd.read_csv(out / "sweep.csv")) == 4
+
+    other = _sweep(tiny, "--grid", "adaptation.step_size=[3e-3]", "--out", out)
+    assert other.exit_code == 2 and "holds a different sweep" in other.output
+
+    plotted = runner.invoke(app, ["plot", str(out)])
+    assert plotted.exit_code == 0, plotted.output
+    names = sorted(p.name for p in (out / "plots").iterdir())
+    assert "sweep_performance_index_vs_adaptation.step_size.png" in names
+    assert "sweep_performance_index_heatmap.png" in names
+
+
+def test_sweep_on_a_scheduler_by_address_records_a_failing_cell(tiny, tmp_path):
+    from distributed import LocalCluster
+
+    out = tmp_path / "remote"
+    # 1e3 makes the first estimate update non-physical; with max_consecutive_rejections=1 that cell fails.
+    args = ["--grid", "adaptation.step_size=[1e-3, 1e3]", "--set", "adaptation.max_consecutive_rejections=1"]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        worker = next(iter(cluster.scheduler.workers))
+        result = _sweep(tiny, *args, "--out", out, "--scheduler", cluster.scheduler_address)
+        assert result.exit_code == 0, result.output
+    table = pd.read_csv(out / "sweep.csv")
+    assert table["status"].tolist() == ["complete", "failed"]
+    assert "refused" in table["reason"].iloc[1]
+    assert table["executor"].tolist() == [worker, worker]
+    assert _manifest(out / "cells" / "c0001" / "manifest.json")["status"] == "failed"
+    sweep = _manifest(out / "manifest.json")
+    assert sweep["scheduler"] == cluster.scheduler_address
+    assert sweep["status"] == "failed" and sweep["cells"]["failed"] == 1 and sweep["cells"]["done"] == 1
+
+
+def test_a_bad_cell_is_exit_2_before_any_cell_runs(tiny, tmp_path):
+    out = tmp_path / "bad"
+    result = _sweep(tiny, "--grid", "pcp.nodes=[5, 9, 1]", "--out", out)
+    assert result.exit_code == 2
+    assert "cells.c0002.pcp.nodes" in result.output and "nothing was run" in result.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "option, expected",
+    [
+        ("adaptation.initial_estimate=uniform(1.5, 0.5)", "needs lo < hi"),
+        ("adaptation.initial_estimate=gamma(1, 2)", "unknown distribution 'gamma'"),
+        ("adaptation.initial_estimate=uniform(0.5, 1.5", "is not of the form name(arguments)"),
+        ("adaptation.initial_estimate=normal(0, 1, lower=__import__('os'))", "not a number"),
+        ("adaptation.initial_estimate=uniform(0.5, 1.5, scale=no.such.field)", "names no field"),
+        ("adaptation.initial_estimate", "is not of the form path.to.field=distribution"),
+    ],
+)
+def test_bad_distribution_syntax_is_exit_2_naming_the_option(tiny, tmp_path, option, expected):
+    result = _sweep(tiny, "--random", option, "--samples", 3, "--out", tmp_path / "mc")
+    assert result.exit_code == 2
+    assert result.output.startswith("--random") and expected in result.output
+    assert not (tmp_path / "mc").exists()
+
+
+def test_monte_carlo_draws_are_reproducible_from_the_seed_and_scaled_elementwise(tiny):
+    dist = "adaptation.initial_estimate=uniform(0.5, 1.5, scale=adaptation.true_values)"
+    a = expand_cells(define_sweep(str(tiny), random=[dist], samples=20, seed=7))
+    b = expand_cells(define_sweep(str(tiny), random=[dist], samples=20, seed=7))
+    c = expand_cells(define_sweep(str(tiny), random=[dist], samples=20, seed=8))
+    draws = np.array([cell.params["adaptation.initial_estimate"] for cell in a])
+    assert draws.shape == (20, 6)
+    assert np.array_equal(draws, [cell.params["adaptation.initial_estimate"] for cell in b])
+    assert not np.array_equal(draws, [cell.params["adaptation.initial_estimate"] for cell in c])
+    true = np.array([0.09, 0.05, 0.3, 0.0, 0.01, 0.0])  # configs/uav.yaml adaptation.true_values
+    assert np.all(draws >= 0.5 * true - 1e-15) and np.all(draws <= 1.5 * true + 1e-15)
+    assert np.all(draws[:, [3, 5]] == 0.0)  # a zero true value stays zero under a relative draw
+    # the same numbers as numpy's Generator drawn directly (uniform on [0.5, 1.5), per sample)
+    rng = np.random.default_rng(7)
+    expected = np.array([rng.uniform(0.5, 1.5, size=6) * true for _ in range(20)])
+    assert np.allclose(draws, expected, rtol=0, atol=1e-15)
+    # the value reaches the cell's config
+    assert a[3].data["adaptation"]["initial_estimate"] == draws[3].tolist()
+
+
+def test_distribution_samples_follow_their_law():
+    rng = np.random.default_rng(0)
+    normal = parse_distribution("normal(1.0, 0.5, lower=0.2, upper=1.4)").draw(rng, (20000,))
+    assert normal.min() >= 0.2 and normal.max() <= 1.4
+    from scipy import stats
+
+    ref = stats.truncnorm((0.2 - 1.0) / 0.5, (1.4 - 1.0) / 0.5, loc=1.0, scale=0.5)
+    assert abs(normal.mean() - ref.mean()) < 4 * ref.std() / np.sqrt(20000)
+    logu = parse_distribution("loguniform(1e-4, 1e-2)").draw(rng, (20000,))
+    # log10 of a log-uniform draw on [1e-4, 1e-2] is uniform on [-4, -2]: mean -3, std 2/sqrt(12)
+    assert abs(np.log10(logu).mean() + 3.0) < 4 * (2 / np.sqrt(12)) / np.sqrt(20000)
+    per_entry = parse_distribution("uniform([0, 10], [1, 20])").draw(rng, (2,))
+    assert 0 <= per_entry[0] < 1 and 10 <= per_entry[1] < 20
+
+
+def test_grid_and_monte_carlo_share_draws_across_grid_points(tiny):
+    definition = define_sweep(
+        str(tiny), grid=["adaptation.step_size=[1e-3, 2e-3]"], random=["adaptation.initial_estimate=normal(0.1, 0.01)"],
+        samples=3, seed=1,
+    )  # fmt: skip
+    cells = expand_cells(definition)
+    assert len(cells) == 6 and [c.sample for c in cells] == [0, 1, 2, 0, 1, 2]
+    assert cells[1].params["adaptation.initial_estimate"] == cells[4].params["adaptation.initial_estimate"]
+    assert len(draw_samples(definition)) == 3
+
+
+def test_sweep_file_defines_the_shipped_studies():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "sweeps"
+    alpha = define_sweep(None, sweep_file=str(root / "alpha.yaml"))
+    assert alpha.methods == ["id-vmc-vi", "id-vi"]
+    values = alpha.grid["adaptation.step_size"]
+    assert [1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4] in values and [1e-3] * 6 in values and len(values) == 4
+    mc = define_sweep(None, sweep_file=str(root / "initial_estimate_mc.yaml"))
+    assert mc.samples >= 50 and mc.methods == ["id-vmc-vi"] and "adaptation.initial_estimate" in mc.random
+    with pytest.raises(ConfigError) as info:
+        define_sweep(None, sweep_file=str(root / "alpha.yaml"), samples=3)
+    assert info.value.problems[0][0] == "--samples"
