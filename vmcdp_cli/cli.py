@@ -25,6 +25,7 @@ from rich.table import Table
 from .config import ConfigSpec, build_scenario, dump_config, load_config
 from .errors import ConfigError, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
+from .formatting import format_bytes, format_seconds
 from .solvers import METHODS
 
 app = typer.Typer(
@@ -70,11 +71,7 @@ def _methods(requested: list[str] | None, spec: ConfigSpec) -> list[str]:
 
 
 def _fmt_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(n) < 1024 or unit == "TiB":
-            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
-        n /= 1024
-    return str(n)
+    return format_bytes(n)
 
 
 def _print_summary(rows: list[dict]) -> None:
@@ -86,8 +83,8 @@ def _print_summary(rows: list[dict]) -> None:
             r["method"],
             str(r["steps"]),
             f"{r['performance_index']:.4g}",
-            f"{r['plan_s_median'] * 1e3:.3g} ms",
-            f"{r['plan_s_mean'] * 1e3:.3g} ms",
+            format_seconds(r["plan_s_median"]),
+            format_seconds(r["plan_s_mean"]),
             _fmt_bytes(r["table_bytes"]),
             _fmt_bytes(r["peak_bytes"]),
             f"{r['final_error']:.3g}",
@@ -231,7 +228,7 @@ def bench(
     for r in rows:
         cells = [r["method"]] + ([str(r["nodes_per_axis"])] if scaling else [])
         cells += [str(r["search_space_nodes"])]
-        cells += [f"{r[k] * 1e3:.4g} ms" for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
+        cells += [format_seconds(r[k]) for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
         cells += [f"{r['realtime_factor']:.3g}", _fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["threads"])]
         table.add_row(*cells)
     out.print(table)

@@ -6,9 +6,14 @@ dashed, VI dotted, commands dash-dotted.
 
 Figures, in ``DIR/plots/``:
 
-* systems without obstacles (Example 1): ``fig1_states``, ``fig2_controls``, ``fig3_param_error``;
-* systems with obstacles (Example 2): ``fig4_path``, ``fig5_heading``, ``fig6_controls``,
+* systems without obstacles (Example 1): ``fig1_states`` (every state with its command drawn as a
+  step over the whole run, its ``state_bounds`` in red and a rising-phase panel beside it),
+  ``fig2_controls``, ``fig3_param_error``, and ``fig4_path`` when the system has an x-y plane
+  (states named ``x`` and ``y``, or two planning coordinates);
+* systems with obstacles (Example 2): ``fig4_path``, ``fig5_heading`` (skid-steer), ``fig6_controls``,
   ``fig7_bias_error``;
+* the estimation-error figure only for a system with uncertain parameters; controls are drawn as
+  held over each step (zero-order hold);
 * compare folders: ``table_bars`` (CPU time per step and memory, vmcdp beside the paper).
 """
 
@@ -76,32 +81,97 @@ def _save(fig, out: Path, name: str, fmt: str) -> Path:
     return path
 
 
+def _system(config: dict):
+    from .config import build_scenario, parse_config
+
+    return build_scenario(parse_config(config)).problem.system
+
+
+def _dt(data: pd.DataFrame, config: dict) -> float:
+    try:
+        return float(config["simulation"]["dt"])
+    except (KeyError, TypeError, ValueError):
+        t = np.unique(data["t"].to_numpy(dtype=float))
+        return float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+
+
+def held(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """A zero-order-hold signal: the last sample held for one more step (draw with ``drawstyle='steps-post'``)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if len(t) == 0:
+        return t, y
+    return np.append(t, t[-1] + dt), np.append(y, y[-1])
+
+
+def command_steps(config: dict, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """The piecewise-constant command over ``[0, t_end]``: times ``(J + 1,)`` and values ``(J + 1, k)``.
+
+    Each command step holds from its time until the next; the last holds to ``t_end``.
+    """
+    steps = sorted(config["command"]["steps"], key=lambda s: float(s.get("t", 0.0)))
+    times = [float(s.get("t", 0.0)) for s in steps if float(s.get("t", 0.0)) <= t_end]
+    values = [list(map(float, s["value"])) for s in steps if float(s.get("t", 0.0)) <= t_end]
+    if not times:
+        times, values = [0.0], [list(map(float, steps[0]["value"]))]
+    times = [min(times[0], 0.0)] + times[1:]
+    return np.array(times + [t_end]), np.array(values + [values[-1]])
+
+
+def state_bounds(config: dict) -> dict[int, tuple[float, float]]:
+    """State index -> (lower, upper) of ``constraints.state_bounds``."""
+    sb = (config.get("constraints") or {}).get("state_bounds")
+    if not sb:
+        return {}
+    return {int(d): (float(lo), float(hi)) for d, lo, hi in zip(sb["dims"], sb["lower"], sb["upper"])}
+
+
+def _draw_bounds(ax, bounds: tuple[float, float] | None, scale: float = 1.0) -> None:
+    if bounds is None:
+        return
+    for limit in bounds:
+        if np.isfinite(limit):
+            ax.axhline(limit * scale, color="red", linewidth=0.8, linestyle=(0, (4, 2)))
+
+
 def plot_states(data, config, out, fmt) -> Path:
-    states, *_ = _names(config)
+    """Each state against time with its command (a step) and its bounds; a rising-phase panel beside it."""
+    system = _system(config)
+    states = list(system.state_names)
+    plan = list(system.plan_dims)
     unit = _units(config["system"]["kind"])[0]
-    k = sum(1 for c in data.columns if c.startswith("xd"))
-    fig, axes = plt.subplots(k, 1, figsize=(8, 2.4 * k), sharex=True, squeeze=False)
-    for i in range(k):
-        ax = axes[i, 0]
-        first = data[data["method"] == _methods(data)[0]]
-        ax.plot(first["t"], first[f"xd{i}"], label="command", **COMMAND_STYLE)
-        for m in _methods(data):
-            g = data[data["method"] == m]
-            ax.plot(g["t"], g[f"x{i}"], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
-        ax.set_ylabel(f"{states[i]} ({unit})" if unit else states[i])
-        ax.grid(alpha=0.3)
-        inset = ax.inset_axes([0.55, 0.12, 0.4, 0.5])
-        t_end = min(1.5, float(data["t"].max()))
-        for m in _methods(data):
-            g = data[(data["method"] == m) & (data["t"] <= t_end)]
-            inset.plot(g["t"], g[f"x{i}"], **METHOD_STYLE.get(m, {}))
-        g = first[first["t"] <= t_end]
-        inset.plot(g["t"], g[f"xd{i}"], **COMMAND_STYLE)
-        inset.set_title("rising phase", fontsize=7)
-        inset.tick_params(labelsize=6)
-    axes[0, 0].legend(fontsize=8, loc="lower left")
+    methods = _methods(data)
+    t_max = float(data["t"].max())
+    dt = _dt(data, config)
+    t_end = t_max + dt
+    cmd_t, cmd_v = command_steps(config, t_end)
+    bounds = state_bounds(config)
+    window = min(1.5, 0.2 * t_end)
+    zoom = t_end > 2 * window
+    n = len(states)
+    fig, axes = plt.subplots(
+        n, 2 if zoom else 1, figsize=(10 if zoom else 8, 2.4 * n), squeeze=False, sharex="col",
+        gridspec_kw={"width_ratios": [3, 1]} if zoom else None,
+    )  # fmt: skip
+    for i in range(n):
+        panels = [(axes[i, 0], t_end)] + ([(axes[i, 1], window)] if zoom else [])
+        for ax, until in panels:
+            if i in plan:
+                ax.plot(cmd_t, cmd_v[:, plan.index(i)], drawstyle="steps-post", label="command", **COMMAND_STYLE)
+            for m in methods:
+                g = data[(data["method"] == m) & (data["t"] <= until + 1e-9)]
+                ax.plot(g["t"], g[f"x{i}"], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
+            _draw_bounds(ax, bounds.get(i))
+            ax.set_xlim(0.0, until)
+            ax.grid(alpha=0.3)
+        axes[i, 0].set_ylabel(f"{states[i]} ({unit})" if unit else states[i])
+    if zoom:
+        axes[0, 1].set_title(f"rising phase (first {window:.3g} s)", fontsize=8)
+        axes[-1, 1].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle("State responses to the step commands")
+    fig.suptitle("State responses to the commands" + (" (bounds red)" if bounds else ""))
+    fig.tight_layout()
     return _save(fig, out, "fig1_states", fmt)
 
 
@@ -117,18 +187,20 @@ def plot_controls(data, config, out, fmt, name="fig2_controls") -> Path:
         labels = [f"{c} ({_units(kind)[1]})" for c in controls]
     m_count = len(controls)
     fig, axes = plt.subplots(m_count, 1, figsize=(8, 2.2 * m_count), sharex=True, squeeze=False)
+    dt = _dt(data, config)
     for j in range(m_count):
         ax = axes[j, 0]
         for m in _methods(data):
             g = data[data["method"] == m]
-            ax.plot(g["t"], g[f"u{j}"] * scale[j], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
+            t, u = held(g["t"].to_numpy(), g[f"u{j}"].to_numpy() * scale[j], dt)
+            ax.plot(t, u, drawstyle="steps-post", label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
         for limit in (lo[j], hi[j]):
             ax.axhline(limit * scale[j], color="red", linewidth=0.8, linestyle=(0, (4, 2)))
         ax.set_ylabel(labels[j])
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle("Controls with their limits (red)")
+    fig.suptitle("Controls (held over each step) with their limits (red)")
     return _save(fig, out, name, fmt)
 
 
@@ -139,10 +211,7 @@ def plot_param_error(data, config, out, fmt, name="fig3_param_error") -> Path:
     scale = 180.0 / np.pi if kind == "skid_steer" else 1.0
     p = len(params)
     if p == 0:
-        fig, ax = plt.subplots(figsize=(6, 2))
-        ax.text(0.5, 0.5, "no uncertain parameters", ha="center", va="center")
-        ax.set_axis_off()
-        return _save(fig, out, name, fmt)
+        raise ValueError("a system without uncertain parameters has no estimation-error figure")
     fig, axes = plt.subplots(p, 1, figsize=(8, 1.8 * p + 0.6), sharex=True, squeeze=False)
     for k in range(p):
         ax = axes[k, 0]
@@ -158,29 +227,66 @@ def plot_param_error(data, config, out, fmt, name="fig3_param_error") -> Path:
     return _save(fig, out, name, fmt)
 
 
+def planar_axes(config: dict) -> tuple[int, int] | None:
+    """The state indices of an x-y plane, when the system has one.
+
+    States named ``x`` and ``y`` (any case) give the plane; otherwise a system that plans
+    over exactly two of its coordinates (Example 2's position) uses those. A two-state
+    system planned over both (a position and a velocity, say) has no plane.
+    """
+    system = _system(config)
+    names = [str(n).lower() for n in system.state_names]
+    if "x" in names and "y" in names:
+        return names.index("x"), names.index("y")
+    if len(system.plan_dims) == 2 and system.n > 2:
+        return int(system.plan_dims[0]), int(system.plan_dims[1])
+    return None
+
+
 def plot_path(data, config, out, fmt) -> Path:
+    """The x-y path of each method with the obstacles, the state bounds, start, target and reference."""
+    system = _system(config)
+    i, j = planar_axes(config) or (0, 1)
+    plan = list(system.plan_dims)
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    for i, ob in enumerate(config.get("constraints", {}).get("obstacles", [])):
+    for k, ob in enumerate((config.get("constraints") or {}).get("obstacles", []) or []):
         circle = plt.Circle(ob["center"], ob["radius"], color="0.6", alpha=0.5)
         ax.add_patch(circle)
-        ax.annotate(ob.get("name") or f"O{i + 1}", ob["center"], ha="center", va="center")
+        ax.annotate(ob.get("name") or f"O{k + 1}", ob["center"], ha="center", va="center")
+    bounds = state_bounds(config)
+    if i in bounds or j in bounds:
+        (x0, x1), (y0, y1) = bounds.get(i, (-np.inf, np.inf)), bounds.get(j, (-np.inf, np.inf))
+        for v in (x0, x1):
+            if np.isfinite(v):
+                ax.axvline(v, color="red", linewidth=0.8, linestyle=(0, (4, 2)))
+        for v in (y0, y1):
+            if np.isfinite(v):
+                ax.axhline(v, color="red", linewidth=0.8, linestyle=(0, (4, 2)))
     for m in _methods(data):
         g = data[data["method"] == m]
-        ax.plot(g["x0"], g["x1"], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
+        ax.plot(g[f"x{i}"], g[f"x{j}"], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
     start = config["simulation"]["initial_state"]
-    target = config["command"]["steps"][-1]["value"]
-    ax.plot(start[0], start[1], "ks", label="start")
-    ax.plot(target[0], target[1], "r*", markersize=12, label="target")
+    ax.plot(start[i], start[j], "ks", label="start")
+    if i in plan and j in plan:
+        for n_step, step in enumerate(config["command"]["steps"]):
+            value = step["value"]
+            ax.plot(value[plan.index(i)], value[plan.index(j)], "r*", markersize=12,
+                    label="target" if n_step == 0 else None)  # fmt: skip
     ref = _reference_point(config)
-    if ref is not None:
-        ax.plot(ref[0], ref[1], "b^", label=f"reference ({ref[0]:.3f}, {ref[1]:.3f})")
-        ax.plot([ref[0], target[0]], [ref[1], target[1]], color="b", linewidth=0.6, linestyle=":")
+    if ref is not None and i in plan and j in plan:
+        target = config["command"]["steps"][-1]["value"]
+        r = (ref[plan.index(i)], ref[plan.index(j)])
+        t = (target[plan.index(i)], target[plan.index(j)])
+        ax.plot(*r, "b^", label=f"reference ({r[0]:.3f}, {r[1]:.3f})")
+        ax.plot([r[0], t[0]], [r[1], t[1]], color="b", linewidth=0.6, linestyle=":")
+    names = list(system.state_names)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    ax.set_xlabel(f"{names[i]} (m)" if config["system"]["kind"] == "skid_steer" else names[i])
+    ax.set_ylabel(f"{names[j]} (m)" if config["system"]["kind"] == "skid_steer" else names[j])
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
-    ax.set_title("Paths with the obstacles to scale")
+    ax.legend(fontsize=8, loc="best")
+    has_obstacles = bool((config.get("constraints") or {}).get("obstacles"))
+    ax.set_title("Paths with the obstacles to scale" if has_obstacles else "Paths in the plane")
     return _save(fig, out, "fig4_path", fmt)
 
 
@@ -253,16 +359,21 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)
     written = []
-    if config.get("constraints", {}).get("obstacles"):
+    has_params = len(_system(config).param_names) > 0
+    if (config.get("constraints") or {}).get("obstacles"):
         written.append(plot_path(data, config, out, fmt))
         if config["system"]["kind"] == "skid_steer":
             written.append(plot_heading(data, config, out, fmt))
         written.append(plot_controls(data, config, out, fmt, name="fig6_controls"))
-        written.append(plot_param_error(data, config, out, fmt, name="fig7_bias_error"))
+        if has_params:
+            written.append(plot_param_error(data, config, out, fmt, name="fig7_bias_error"))
     else:
         written.append(plot_states(data, config, out, fmt))
+        if planar_axes(config) is not None:
+            written.append(plot_path(data, config, out, fmt))
         written.append(plot_controls(data, config, out, fmt))
-        written.append(plot_param_error(data, config, out, fmt))
+        if has_params:
+            written.append(plot_param_error(data, config, out, fmt))
     table = run_dir / "table.csv"
     if table.is_file():
         written.append(plot_table_bars(pd.read_csv(table), out, fmt))

@@ -367,7 +367,8 @@ def _collect(
         if done:
             on_done()
         processing = sum(len(v) for v in client.processing().values())
-        counts.running = min(processing, len(pending))
+        threads = sum(client.nthreads().values())
+        counts.running = min(processing, threads, len(pending))
         report()
 
 
