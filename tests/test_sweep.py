@@ -184,3 +184,29 @@ def test_sweep_file_defines_the_shipped_studies():
     with pytest.raises(ConfigError) as info:
         define_sweep(None, sweep_file=str(root / "alpha.yaml"), samples=3)
     assert info.value.problems[0][0] == "--samples"
+
+
+def test_an_interrupted_sweep_keeps_finished_cells_and_resumes_the_rest(tiny, tmp_path):
+    from vmcdp_cli.sweep import prepare_cells, run_sweep
+
+    out = tmp_path / "int"
+    definition = define_sweep(str(tiny), grid=["adaptation.step_size=[1e-3, 2e-3, 3e-3]"])
+    cells = prepare_cells(definition)
+
+    def ctrl_c_after_the_first_cell(counts):
+        if counts.done >= 1:
+            raise KeyboardInterrupt  # what Ctrl-C raises in the main thread while the sweep waits
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(definition, out, workers=1, progress=ctrl_c_after_the_first_cell, cells=cells)
+    sweep = _manifest(out / "manifest.json")
+    assert sweep["status"] == "interrupted"
+    table = pd.read_csv(out / "sweep.csv")
+    finished = table[table["status"] == "complete"]["cell"].tolist()
+    assert len(finished) >= 1 and set(table["status"]) <= {"complete", "interrupted"}
+    assert (table["status"] == "interrupted").sum() == 3 - len(finished) == sweep["cells"]["interrupted"]
+
+    result = run_sweep(definition, out, workers=1, cells=cells)
+    assert result.status == "complete" and result.counts.skipped == len(finished)
+    assert result.counts.done == 3 - len(finished)
+    assert (pd.read_csv(out / "sweep.csv")["status"] == "complete").all()

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -142,7 +143,7 @@ def prepare_sweep_directory(out: Path, definition: SweepDefinition, cells: list[
     elif out.is_dir() and any(out.iterdir()):
         if not manifest or manifest.get("kind") != "sweep":
             raise ResultsExistError.single(str(out), "already holds results that are not a sweep; pass --overwrite")
-        if manifest.get("definition") != _comparable(definition):
+        if _identity(manifest.get("definition") or {}) != _identity(_comparable(definition)):
             raise ResultsExistError.single(
                 str(out), "holds a different sweep; pass --overwrite to replace it or choose another --out"
             )
@@ -154,6 +155,11 @@ def prepare_sweep_directory(out: Path, definition: SweepDefinition, cells: list[
                     "pass --overwrite to start over",
                 )  # fmt: skip
     (out / "cells").mkdir(parents=True, exist_ok=True)
+
+
+def _identity(definition: dict) -> dict:
+    """What makes two sweeps the same: everything but where the files were named from."""
+    return {k: v for k, v in definition.items() if k not in ("config", "sweep_file", "description")}
 
 
 def _comparable(definition: SweepDefinition) -> dict:
@@ -317,6 +323,9 @@ def run_sweep(
                      on_done=lambda: _write_table(out, collect_table(out, definition, cells, outcome)))
         if counts.failed:
             status = "failed"
+    except Exception:
+        status = "failed"
+        raise
     except KeyboardInterrupt:
         status = "interrupted"
         pending = [f for f in futures if futures[f].id not in outcome]
@@ -327,17 +336,25 @@ def run_sweep(
         counts.interrupted, counts.running = len(pending), 0
         raise
     finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        if status == "interrupted":  # a cell that finished while the tasks were being cancelled is complete
+            by_id = {c.id: c for c in cells}
+            for cid, result in outcome.items():
+                if result["status"] == "interrupted" and _cell_is_complete(by_id[cid], out / "cells" / cid, definition.methods):
+                    outcome[cid] = {"status": "complete", "reason": ""}
+                    counts.done, counts.interrupted = counts.done + 1, counts.interrupted - 1
         table = collect_table(out, definition, cells, outcome)
         _write_table(out, table)
         manifest.data["cells"] = counts.as_dict()
         error = None if status == "complete" else f"{counts.failed} of {counts.total} cells failed"
         if status == "interrupted":
             error = "interrupted by the user"
+        elif status == "failed" and sys.exc_info()[1] is not None:
+            error = f"{type(sys.exc_info()[1]).__name__}: {sys.exc_info()[1]}"
         manifest.finish(status, error)
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
     return SweepResult(out, counts, status, table)
 
 
