@@ -87,12 +87,16 @@ def test_sweep_on_a_scheduler_by_address_records_a_failing_cell(tiny, tmp_path):
     args = ["--grid", "adaptation.step_size=[1e-3, 1e3]", "--set", "adaptation.max_consecutive_rejections=1"]
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         worker = next(iter(cluster.scheduler.workers))
-        result = _sweep(tiny, *args, "--out", out, "--scheduler", cluster.scheduler_address)
+        result = _sweep(tiny, *args, "-m", "id-vmc-vi", "-m", "id-vi", "--out", out,
+                        "--scheduler", cluster.scheduler_address)  # fmt: skip
         assert result.exit_code == 0, result.output
     table = pd.read_csv(out / "sweep.csv")
-    assert table["status"].tolist() == ["complete", "failed"]
-    assert "refused" in table["reason"].iloc[1]
-    assert table["executor"].tolist() == [worker, worker]
+    assert table["method"].tolist() == ["id-vmc-vi", "id-vi"] * 2
+    # the failing cell still runs its second method, and each row gets its own method's reason
+    assert table["status"].tolist() == ["complete", "complete", "failed", "failed"]
+    assert table["reason"].iloc[2].startswith("id-vmc-vi: ") and "refused" in table["reason"].iloc[2]
+    assert table["reason"].iloc[3].startswith("id-vi: ") and "refused" in table["reason"].iloc[3]
+    assert table["executor"].tolist() == [worker] * 4
     assert _manifest(out / "cells" / "c0001" / "manifest.json")["status"] == "failed"
     sweep = _manifest(out / "manifest.json")
     assert sweep["scheduler"] == cluster.scheduler_address

@@ -253,7 +253,7 @@ def sweep(
         "normal(mu, sigma, lower=, upper=); scale=path.to.field multiplies each draw (repeatable)",
     ),
     samples: Optional[int] = typer.Option(None, "--samples", min=1, help="Monte Carlo draws (with --random)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws [0]"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods per cell (repeatable)"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Fixed override for every cell: path=value"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Sweep directory [results/sweeps/<stem>-<time>]"),

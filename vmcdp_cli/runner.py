@@ -36,6 +36,7 @@ def run_experiment(
     config_path: str | None = None,
     progress: Callable[[str], Callable[[int, int], None]] | None = None,
     manifest_extra: dict | None = None,
+    keep_going: bool = False,
 ) -> list[dict]:
     """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
 
@@ -45,6 +46,9 @@ def run_experiment(
         ``progress(method)`` returns an ``on_step(step, total)`` callback.
     manifest_extra : dict, optional
         Extra fields for ``manifest.json`` (a sweep cell records its parameters and executor).
+    keep_going : bool
+        Run the remaining methods after one fails, then raise one SimulationError naming every failure
+        (a sweep compares methods cell by cell, so one method's failure must not hide the others').
 
     Returns
     -------
@@ -68,6 +72,7 @@ def run_experiment(
     trajectory = CsvAppender(out / "trajectory.csv", trajectory_columns(scenario))
     summaries = CsvAppender(out / "summary.csv", summary_columns(scenario))
     rows: list[dict] = []
+    failures: list[str] = []
     try:
         for method in methods:
             on_step = progress(method) if progress else None
@@ -76,10 +81,15 @@ def run_experiment(
             except SimulationError as exc:
                 if exc.summary is not None:
                     summaries.write(exc.summary.row())
-                raise
+                if not keep_going:
+                    raise
+                failures.append(str(exc))
+                continue
             row = summary.row()
             summaries.write(row)
             rows.append(row)
+        if failures:
+            raise SimulationError("; ".join(failures))
     except KeyboardInterrupt:
         manifest.finish("interrupted", "interrupted by the user")
         raise

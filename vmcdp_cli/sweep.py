@@ -95,7 +95,7 @@ def run_cell(
     try:
         run_experiment(
             scenario, methods, cell_dir, overwrite=True, command_line=command_line, config_path=config_path,
-            manifest_extra={"sweep_cell": cell_info, "executor": address},
+            manifest_extra={"sweep_cell": cell_info, "executor": address}, keep_going=True,
         )  # fmt: skip
     except SimulationError as exc:
         return {"status": "failed", "reason": str(exc), "executor": address}
@@ -195,9 +195,9 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
             found = summary.get(method)
             if found is not None:
                 method_status = str(found.get("status", status))
-            else:
-                method_status = "not run" if status in ("failed", "complete") else status
-            row.update(method=method, status=method_status, reason=reason if method_status != "complete" else "",
+            else:  # every method of a cell is attempted: no row means it failed before its first step
+                method_status = {"complete": "not run", "running": "interrupted"}.get(status, status)
+            row.update(method=method, status=method_status, reason=_reason_for(method, method_status, reason),
                        executor=executor)  # fmt: skip
             for col, value in (found or {}).items():
                 if col not in ("method", "status"):
@@ -208,6 +208,15 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
     extra = [c for c in SUMMARY_COLUMNS if c not in ("method", "status")]
     extra += [c for c in frame.columns if c not in columns and c not in extra]
     return frame.reindex(columns=columns + extra)
+
+
+def _reason_for(method: str, status: str, reason: str) -> str:
+    """The part of a cell's failure message about ``method`` (messages are ``method: what``, joined by "; ")."""
+    if status == "complete" or not reason:
+        return ""
+    parts = [p.removeprefix("SimulationError: ") for p in str(reason).split("; ")]
+    mine = [p for p in parts if p.startswith(f"{method}:")]
+    return "; ".join(mine) if mine else str(reason)
 
 
 def _write_table(out: Path, table: pd.DataFrame) -> None:
@@ -343,7 +352,9 @@ def run_sweep(
         if status == "interrupted":  # a cell that finished while the tasks were being cancelled is complete
             by_id = {c.id: c for c in cells}
             for cid, result in outcome.items():
-                if result["status"] == "interrupted" and _cell_is_complete(by_id[cid], out / "cells" / cid, definition.methods):
+                if result["status"] != "interrupted":
+                    continue
+                if _cell_is_complete(by_id[cid], out / "cells" / cid, definition.methods):
                     outcome[cid] = {"status": "complete", "reason": ""}
                     counts.done, counts.interrupted = counts.done + 1, counts.interrupted - 1
         table = collect_table(out, definition, cells, outcome)
@@ -404,7 +415,8 @@ def summarise(table: pd.DataFrame, metric: str = "performance_index") -> pd.Data
         ok = group[group["status"] == "complete"]
         values = pd.to_numeric(ok[metric], errors="coerce") if metric in ok else pd.Series(dtype=float)
         rows.append({
-            "method": method, "rows": len(group), "complete": len(ok), "failed": int((group["status"] != "complete").sum()),
+            "method": method, "rows": len(group), "complete": len(ok),
+            "failed": int((group["status"] != "complete").sum()),
             "mean": float(values.mean()) if len(values) else np.nan,
             "min": float(values.min()) if len(values) else np.nan,
             "max": float(values.max()) if len(values) else np.nan,

@@ -81,7 +81,8 @@ class SweepDefinition:
         Distribution per Monte Carlo key, in the order given.
     samples : int
         Monte Carlo draws (0 without ``random``).
-    seed : int or None
+    seed : int
+        Seed of the Monte Carlo draws (0 unless given, so that a rerun resumes the same draws).
     methods : list of str
     sweep_file : str or None
     """
@@ -277,7 +278,7 @@ def define_sweep(
         grid=grid_values,
         random=dists,
         samples=int(n_samples or 0) if dists else 0,
-        seed=seed if seed is not None else spec.seed,
+        seed=seed if seed is not None else (spec.seed if spec.seed is not None else 0),
         methods=list(dict.fromkeys(chosen)),
         sweep_file=str(sweep_file) if sweep_file else None,
         description=spec.description,

@@ -182,7 +182,9 @@ def plot_distribution(table, ok, grid, metric, out, fmt) -> Path:
     for patch, color in zip(parts["boxes"], colors):
         patch.set_facecolor(color)
         patch.set_alpha(0.4)
-    box.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=30 if len(labels) > 3 else 0, ha="right" if len(labels) > 3 else "center")
+    crowded = len(labels) > 3
+    box.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=30 if crowded else 0,
+                   ha="right" if crowded else "center")  # fmt: skip
     box.set_ylabel(metric)
     box.grid(alpha=0.3, axis="y")
     fig.suptitle(f"Monte Carlo distribution of {metric}{_failed_note(table)}", fontsize=10)
@@ -202,9 +204,12 @@ def plot_sweep(run_dir: str | Path, fmt: str = "png", metric: str | None = None)
         raise ConfigError.single(str(path), "has no rows, or no method and status columns")
     metric = metric or "performance_index"
     grid, random = _roles(run_dir, table)
-    numeric = [c for c in table.columns if c not in _FIXED and c not in grid + random and _numeric(table[c]) is not None]
-    if metric not in table.columns or metric in _FIXED or metric in grid + random:
-        raise ConfigError.single("--metric", f"{metric!r} is not a summary column of sweep.csv; choose from {', '.join(numeric)}")
+    keys = set(_FIXED) | set(grid) | set(random)
+    numeric = [c for c in table.columns if c not in keys and _numeric(table[c]) is not None]
+    if metric not in table.columns or metric in keys:
+        raise ConfigError.single(
+            "--metric", f"{metric!r} is not a summary column of sweep.csv; choose from {', '.join(numeric)}"
+        )
     ok = table[table["status"] == "complete"].copy()
     ok[metric] = pd.to_numeric(ok[metric], errors="coerce")
     ok = ok[np.isfinite(ok[metric].to_numpy(dtype=float))]
