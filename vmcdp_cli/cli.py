@@ -306,7 +306,7 @@ def sweep(
     out.print(table)
     c = result.counts
     out.print(
-        f"{c.total} cells: {c.done} run, {c.skipped} already complete, {c.failed} failed; "
+        f"{c.total} cells: {c.done + c.failed} run, {c.skipped} already complete, {c.failed} failed; "
         f"sweep written to {target}",
         markup=False,
     )

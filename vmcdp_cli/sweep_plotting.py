@@ -120,14 +120,21 @@ def plot_against_key(table, ok, key, grid, random, metric, out, fmt) -> Path:
             if random:
                 ax.fill_between(mean.index, (mean - std).to_numpy(), (mean + std).to_numpy(),
                                 color=line.get_color(), alpha=0.15)  # fmt: skip
+    bad = table[~table.index.isin(ok.index)]
+    if len(bad):  # cells without a value: a red cross at the top edge, above their key value
+        from matplotlib.transforms import blended_transform_factory
+
+        ax.scatter([x_of[i] for i in bad.index], np.full(len(bad), 0.95), marker="x", color="red", clip_on=False,
+                   transform=blended_transform_factory(ax.transData, ax.transAxes), label="not complete")  # fmt: skip
     if labels is not None:
         ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
+        ax.set_xlim(-0.4, len(labels) - 0.6)
     elif log:
         ax.set_xscale("log")
     ax.set_xlabel(key)
     ax.set_ylabel(metric + (" (mean +- 1 std over samples)" if random else ""))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="best")
     ax.set_title(f"{metric} against {key}{_failed_note(table)}", fontsize=10)
     return _save(fig, out, f"sweep_{metric}_vs_{key}", fmt)
 
