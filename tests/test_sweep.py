@@ -214,3 +214,30 @@ def test_an_interrupted_sweep_keeps_finished_cells_and_resumes_the_rest(tiny, tm
     assert result.status == "complete" and result.counts.skipped == len(finished)
     assert result.counts.done == 3 - len(finished)
     assert (pd.read_csv(out / "sweep.csv")["status"] == "complete").all()
+
+
+def test_monte_carlo_plots_from_sweep_csv_alone(tmp_path):
+    """A hand-written Monte Carlo sweep.csv (no manifest: roles from the column layout) is enough to plot."""
+    from vmcdp_cli.sweep_plotting import compact_label
+
+    folder = tmp_path / "mc"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    rows = []
+    for s in range(12):
+        draw = [float(v) for v in rng.uniform(0.5, 1.5, size=2)] + [0.0]
+        for method in ("id-vmc-vi", "id-vi"):
+            rows.append({"cell": f"c{s:04d}", "sample": s, "adaptation.initial_estimate": json.dumps(draw),
+                         "method": method, "status": "failed" if s == 3 else "complete", "reason": "", "executor": "",
+                         "performance_index": 1.0 + draw[0] ** 2, "steps": 10})  # fmt: skip
+    pd.DataFrame(rows).to_csv(folder / "sweep.csv", index=False)
+    result = runner.invoke(app, ["plot", str(folder)])
+    assert result.exit_code == 0, result.output
+    names = sorted(p.name for p in (folder / "plots").iterdir())
+    assert names == [
+        "sweep_performance_index_distribution.png", "sweep_performance_index_vs_adaptation.initial_estimate_draws.png"
+    ]  # fmt: skip
+    bad = runner.invoke(app, ["plot", str(folder), "--metric", "no_such_column"])
+    assert bad.exit_code == 2 and bad.output.startswith("--metric: 'no_such_column' is not a summary column")
+    assert compact_label("[0.001, 0.001, 0.001, 0.0001, 0.0001, 0.0001]") == "[0.001 x3, 0.0001 x3]"
+    assert compact_label("5") == "5"

@@ -8,7 +8,9 @@ column of sweep.csv with ``--metric``):
   samples with a band of one standard deviation;
 * ``sweep_<metric>_heatmap``: for exactly two grid keys, one heat map per method;
 * ``sweep_<metric>_distribution``: for Monte Carlo keys, a histogram and a box plot per
-  method (per grid point when there are grid keys).
+  method (per grid point when there are grid keys);
+* ``sweep_<metric>_vs_<key>_draws``: the metric against each drawn entry of a Monte Carlo key
+  that varies (which initial error matters), one colour per method.
 
 Only rows whose ``status`` is ``complete`` are drawn; titles say how many failed.
 List values (a step-size vector, say) are drawn as categories with compact labels.
@@ -199,6 +201,46 @@ def plot_distribution(table, ok, grid, metric, out, fmt) -> Path:
     return _save(fig, out, f"sweep_{metric}_distribution", fmt)
 
 
+def _entries(series: pd.Series) -> np.ndarray | None:
+    """The drawn values of a Monte Carlo key as a (rows, entries) array (None when not numeric)."""
+    try:
+        rows = [json.loads(v) if isinstance(v, str) else v for v in series]
+        arr = np.array([np.atleast_1d(np.asarray(r, dtype=float)) for r in rows])
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.ndim == 2 else None
+
+
+def plot_against_draws(table, ok, key, metric, out, fmt) -> Path | None:
+    """The metric against each drawn entry of a Monte Carlo key (entries that vary), one colour per method."""
+    values = _entries(ok[key])
+    if values is None or not len(values):
+        return None
+    varying = [j for j in range(values.shape[1]) if np.ptp(values[:, j]) > 0]
+    if not varying:
+        return None
+    cols = min(3, len(varying))
+    rows = int(np.ceil(len(varying) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False, sharey=True)
+    methods = ok["method"].to_numpy()
+    y = ok[metric].to_numpy(dtype=float)
+    for ax, j in zip(axes.flat, varying):
+        for method in dict.fromkeys(methods):
+            style, label = _style(method)
+            mask = methods == method
+            ax.scatter(values[mask, j], y[mask], s=14, color=style.get("color"), label=label, alpha=0.8)
+        ax.set_xlabel(f"{key}[{j}]" if values.shape[1] > 1 else key, fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(varying):]:
+        ax.set_axis_off()
+    for r in range(rows):
+        axes[r, 0].set_ylabel(metric)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{metric} against the drawn values of {key}{_failed_note(table)}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out, f"sweep_{metric}_vs_{key}_draws", fmt)
+
+
 def plot_sweep(run_dir: str | Path, fmt: str = "png", metric: str | None = None) -> list[Path]:
     """Write the figures of a sweep directory into ``run_dir/plots``."""
     run_dir = Path(run_dir)
@@ -227,4 +269,8 @@ def plot_sweep(run_dir: str | Path, fmt: str = "png", metric: str | None = None)
         written.append(plot_heatmap(table, ok, grid, metric, out, fmt))
     if random:
         written.append(plot_distribution(table, ok, grid, metric, out, fmt))
+        for key in random:
+            path = plot_against_draws(table, ok, key, metric, out, fmt)
+            if path is not None:
+                written.append(path)
     return written
