@@ -256,11 +256,15 @@ def sweep(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws [0]"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods per cell (repeatable)"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Fixed override for every cell: path=value"),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Sweep directory [results/sweeps/<stem>-<time>]"),
+    out_dir: Optional[Path] = typer.Option(
+        None, "--out", help="Sweep directory (default results/sweeps/<stem>-<time>; give it to resume)"
+    ),
     scheduler: Optional[str] = typer.Option(
         None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); a local cluster otherwise"
     ),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes [CPU count]"),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", min=1, help="Local worker processes [CPU count]; ignored with --scheduler"
+    ),
     sweep_file: Optional[Path] = typer.Option(None, "--sweep", help="Sweep file (YAML) with config, grid, random ..."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Start over instead of resuming into --out"),
 ) -> None:
