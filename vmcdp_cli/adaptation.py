@@ -5,9 +5,15 @@ prediction under the applied control), eq. 40 gives::
 
     theta <- theta - alpha (du/dtheta)^T (dx+/du)^T x_tilde
 
-``du/dtheta`` is the derivative of the ID law of eq. 7 toward the chosen
-state-to-reach, taken before saturation as in eq. 35, and ``dx+/du = G(x, theta_hat)``. ``alpha`` is a scalar,
-a per-parameter vector (diagonal step) or a full (p, p) matrix.
+``du/dtheta`` is the derivative of the ID law of eq. 7, taken before saturation as in eq. 35, and
+``dx+/du = G(x, theta_hat)``. ``alpha`` is a scalar, a per-parameter vector (diagonal step) or a full
+(p, p) matrix. Which state the differentiated law aims at is ``derivative``:
+
+* ``"predicted"`` (default, the paper's form): eq. 34-35 differentiate
+  ``u = G^+(x, theta) [x_hat - F(x, theta)]`` with ``x_hat = F(x, theta_hat) + G(x, theta_hat) u`` the nominal
+  prediction under the control actually applied (the substitution the text after eq. 35 makes), held fixed;
+* ``"target"``: the law toward the state-to-reach the planner chose. The two agree whenever the applied
+  control was not saturated (then ``x_hat`` is the state-to-reach) and differ when it was.
 
 Guard: a step that makes the estimate non-finite, leaves the configured bounds
 or is rejected by the system's physical check (for the UAV, an inertia that is
@@ -32,6 +38,7 @@ class AdaptationRule:
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
     enabled: bool = True
+    derivative: str = "predicted"  # "predicted" (eq. 34-35 as written) or "target"
 
     def gain(self, p: int) -> np.ndarray:
         a = np.asarray(self.step_size, dtype=float)
@@ -58,7 +65,7 @@ class AdaptationRule:
         x : ndarray, shape (n,)
             State at which the control was computed.
         target : ndarray, shape (k,)
-            The state-to-reach the control was computed toward.
+            The state-to-reach the control was computed toward (used by ``derivative="target"``).
         x_measured, x_predicted : ndarray, shape (n,)
 
         Returns
@@ -72,7 +79,8 @@ class AdaptationRule:
         if not self.enabled or system.p == 0:
             return theta_hat, ""
         x_tilde = system.state_difference(x_measured, x_predicted)
-        du_dtheta = system.control_param_jacobian(x[None], target, theta_hat)  # (m, p)
+        aim = system.project(np.asarray(x_predicted, dtype=float)) if self.derivative == "predicted" else target
+        du_dtheta = system.control_param_jacobian(x[None], aim, theta_hat)  # (m, p)
         dx_du = system.state_control_jacobian(x[None], theta_hat)  # (n, m)
         with np.errstate(all="ignore"):  # a non-finite proposal is refused just below
             gradient = du_dtheta.T @ dx_du.T @ x_tilde

@@ -222,6 +222,11 @@ class AdaptationSpec(Strict):
     """Eq. 40: ``theta <- theta - alpha (du/dtheta)^T (dx/du)^T x_tilde``."""
 
     enabled: bool = True
+    derivative: Literal["predicted", "target"] = Field(
+        "predicted",
+        description="du/dtheta of the ID law toward the nominal prediction under the applied control (eq. 34-35, "
+        "the paper's form) or toward the chosen state-to-reach",
+    )
     true_values: list[float] = []
     initial_estimate: list[float] = []
     step_size: float | list[float] | list[list[float]] = 0.0
@@ -676,6 +681,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         None if ad.lower is None else np.asarray(ad.lower, dtype=float),
         None if ad.upper is None else np.asarray(ad.upper, dtype=float),
         enabled=ad.enabled and p > 0,
+        derivative=ad.derivative,
     )
     theta_true = np.asarray(ad.true_values if p else [], dtype=float)
     theta0 = np.asarray(ad.initial_estimate if p else [], dtype=float)
