@@ -13,9 +13,18 @@ the greedy action of eq. 6 at the current state.
 Memory: the (state, action) pairs of a sweep are streamed in chunks of at most
 ``settings.chunk_bytes`` of working memory, so nothing of size D^(n+m) is ever
 held; the tables are O(D^n) (V, its successor, F and G at the nodes). The
-compiled kernel (``backend="numba"``, problems without state constraints)
-visits the pairs one at a time and holds no chunk at all; the numpy path is
-the reference it is tested against.
+compiled kernels (``backend="numba"``, problems without state constraints)
+visit the pairs one at a time and hold no chunk at all; the numpy path is
+the reference they are tested against.
+
+Search over the actions: on the compiled path the minimum of eq. 4 is found
+by an exact branch and bound over blocks of the action lattice
+(:mod:`.vi_branch_bound`, ``search = "branch_and_bound"``, the default), which
+visits a few hundred of the ``D^m`` actions per state; ``search = "exhaustive"``
+runs the exhaustive kernels it is tested against. ``pairs_visited`` and
+``blocks_bounded`` count the (state, action) pairs evaluated and the action
+blocks bounded in the last plan (sweeps plus the greedy step); they are also
+in ``PlanInfo.extra``.
 """
 
 from __future__ import annotations
@@ -26,6 +35,7 @@ from ..errors import ConfigError
 from ..problem import Problem
 from .common import PlanInfo, Planner
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
+from .vi_branch_bound import build_action_tree, build_range_min, range_min_levels, vi_min_over_actions_bnb
 
 def _bytes_per_pair(n: int) -> int:
     """Bytes of working memory per (state, action) pair inside one numpy chunk."""
@@ -34,7 +44,20 @@ def _bytes_per_pair(n: int) -> int:
 
 
 class VIPlanner(Planner):
+    """Classical VI (eq. 4-6) over the state grid x action grid.
+
+    Attributes
+    ----------
+    search : {"branch_and_bound", "exhaustive"}
+        How the compiled path finds the minimum over actions (the same minimum either way).
+    pairs_visited : int
+        (state, action) pairs evaluated by the last :meth:`plan` (sweeps and greedy step).
+    blocks_bounded : int
+        Action blocks whose lower bound the last :meth:`plan` evaluated (branch and bound only).
+    """
+
     name = "vi"
+    SEARCHES = ("branch_and_bound", "exhaustive")
 
     def __init__(self, problem: Problem):
         super().__init__(problem)
@@ -47,10 +70,17 @@ class VIPlanner(Planner):
             raise ConfigError.single("action_grid", f"must have {system.m} axes, one per control")
         self.nodes = problem.state_grid.points()
         self.actions = problem.action_grid.points()
-        self.control_cost = problem.cost.control_part(self.actions)
+        self.control_cost = np.ascontiguousarray(problem.cost.control_part(self.actions), dtype=float)
         self.cost_order = np.argsort(self.control_cost, kind="stable")
         self.actions_by_cost = self.actions[self.cost_order]
+        self.search = "branch_and_bound"
+        self._tree = None
         self._value: np.ndarray | None = None
+        self._hint: np.ndarray | None = None
+        self._table: np.ndarray | None = None
+        self.pairs_visited = 0
+        self.blocks_bounded = 0
+        self._levels = range_min_levels(problem.state_grid.nodes)
 
     @property
     def search_space_nodes(self) -> int:
@@ -60,45 +90,109 @@ class VIPlanner(Planner):
     def pairs_per_chunk(self) -> int:
         return max(1, self.problem.settings.chunk_bytes // _bytes_per_pair(self.problem.system.n))
 
+    @property
+    def tree(self):
+        """The :class:`~.vi_branch_bound.ActionTree` of the action lattice (built on first use)."""
+        if self._tree is None:
+            self._tree = build_action_tree(self.problem.action_grid.axes, self.control_cost)
+        return self._tree
+
     def reset(self) -> None:
         self._value = None
+        self._hint = None
+        self._table = None
+
+    def _uses_branch_and_bound(self) -> bool:
+        if self.search not in self.SEARCHES:
+            raise ValueError(f"search must be one of {self.SEARCHES}, not {self.search!r}")
+        prob = self.problem
+        return prob.settings.backend == "numba" and not prob.constraints and self.search == "branch_and_bound"
+
+    def range_min_table(self, value: np.ndarray) -> np.ndarray:
+        """Sparse range-minimum table of ``value`` (levels, K) used by the branch-and-bound bounds."""
+        grid = self.problem.state_grid
+        return build_range_min(value, np.asarray(grid.nodes, dtype=np.int64), grid.strides, self._levels)
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.problem.settings.backend != "numba":
             return
         n = self.problem.system.n
+        m = self.problem.system.m
         one = np.zeros((1, n))
         args = (np.zeros(2**n), one, np.zeros(1), np.zeros(1))
         grid = (np.zeros(n), np.ones(n), np.full(n, 2, dtype=np.int64), np.ones(n, dtype=np.int64))
         vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], *grid, np.zeros(n), 0.0, 1.0, 1.0)
         vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], np.zeros((1, 1)), args[3], *grid,
                             np.zeros(n), 0.0, 1.0, 1.0)  # fmt: skip
+        tiny = build_action_tree(tuple(np.array([-1.0, 1.0]) for _ in range(m)), np.zeros(2**m), leaf_actions=1)
+        table = build_range_min(args[0], grid[2], grid[3], 2)
+        self._bnb(args[0], table, one, np.zeros((1, n, m)), args[2], np.zeros((2**m, m)), np.zeros(2**m), tiny,
+                  grid, np.zeros(n), np.full(1, -1, dtype=np.int64))  # fmt: skip
 
-    def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d):
+    def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint):
+        st = self.problem.settings
+        return vi_min_over_actions_bnb(
+            value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
+            tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *grid_args, z_d,
+            st.reach_tol, st.penalty, self.problem.system.dt, hint,
+        )  # fmt: skip
+
+    def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d, table=None, hint=None):
         """min_u {L + V(next)} and its argmin for a block of states, streaming the actions.
+
+        Parameters
+        ----------
+        value : ndarray, shape (K,)
+        x_rows, drift_rows : ndarray, shape (C, n)
+        g_rows : ndarray, shape (C, n, m), or (1, n, m) for a G shared by every row
+        state_cost_rows : ndarray, shape (C,)
+        z_d : ndarray, shape (n,)
+        table : ndarray, shape (levels, K), optional
+            :meth:`range_min_table` of ``value`` (branch and bound; built here if not given).
+        hint : ndarray of int64, shape (C,), optional
+            Action tried first per row (branch and bound; -1 or None for none).
 
         Returns
         -------
         best : ndarray, shape (C,)
         best_action : ndarray of int, shape (C,)
+        pairs : int
+            (state, action) pairs evaluated.
         """
         prob = self.problem
         grid, st, cons = prob.state_grid, prob.settings, prob.constraints
         dt = prob.system.dt
-        if st.backend == "numba" and not cons and g_rows.shape[0] > 0 and np.all(g_rows == g_rows[:1]):
+        c = x_rows.shape[0]
+        shared_g = g_rows.shape[0] == 1 or (g_rows.shape[0] > 0 and bool(np.all(g_rows == g_rows[:1])))
+        grid_args = (grid.lower, grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides)
+        if self._uses_branch_and_bound():
+            if table is None:
+                table = self.range_min_table(value)
+            if hint is None:
+                hint = np.full(c, -1, dtype=np.int64)
+            g_kernel = np.ascontiguousarray(g_rows[:1] if shared_g else g_rows)
+            best, arg, pairs, bounds = self._bnb(
+                value, table, np.ascontiguousarray(drift_rows), g_kernel, np.ascontiguousarray(state_cost_rows),
+                self.actions, self.control_cost, self.tree, grid_args, z_d, hint,
+            )  # fmt: skip
+            self.blocks_bounded += int(bounds.sum())
+            return best, arg, int(pairs.sum())
+        if st.backend == "numba" and not cons and shared_g and c > 0:
             # state-independent G (Example 1): precompute G u_a once, scan actions by increasing cost
             disp = self.actions_by_cost @ g_rows[0].T
             best, arg = vi_min_over_actions_const_g(
-                value, drift_rows, disp, state_cost_rows, self.control_cost[self.cost_order], grid.lower,
-                grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides, z_d, st.reach_tol, st.penalty, dt,
+                value, drift_rows, disp, state_cost_rows, self.control_cost[self.cost_order], *grid_args,
+                z_d, st.reach_tol, st.penalty, dt,
             )  # fmt: skip
-            return best, self.cost_order[arg]
+            return best, self.cost_order[arg], c * len(self.actions)
         if st.backend == "numba" and not cons:
-            return vi_min_over_actions(
-                value, drift_rows, g_rows, state_cost_rows, self.actions, self.control_cost, grid.lower,
-                grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides, z_d, st.reach_tol, st.penalty, dt,
+            g_full = np.ascontiguousarray(np.broadcast_to(g_rows, (c,) + g_rows.shape[1:]))
+            best, arg = vi_min_over_actions(
+                value, drift_rows, g_full, state_cost_rows, self.actions, self.control_cost, *grid_args,
+                z_d, st.reach_tol, st.penalty, dt,
             )  # fmt: skip
-        c = x_rows.shape[0]
+            return best, arg, c * len(self.actions)
+        g_rows = np.broadcast_to(g_rows, (c,) + g_rows.shape[1:])
         best = np.full(c, np.inf)
         best_action = np.zeros(c, dtype=np.int64)
         a_chunk = min(len(self.actions), self.pairs_per_chunk)
@@ -117,29 +211,46 @@ class VIPlanner(Planner):
             better = val < best
             best[better] = val[better]
             best_action[better] = arg[better] + a0
-        return best, best_action
+        return best, best_action, c * len(self.actions)
 
     def value_function(self, z_d: np.ndarray, theta_hat: np.ndarray) -> tuple[np.ndarray, int, bool]:
-        """Eq. 4 iterated to the stopping rule; returns (V (K,), sweeps, converged)."""
+        """Eq. 4 iterated to the stopping rule; returns (V (K,), sweeps, converged).
+
+        Adds the pairs it evaluates to :attr:`pairs_visited` (reset by :meth:`plan`).
+        """
         prob = self.problem
         system, st = prob.system, prob.settings
         nodes = self.nodes
-        drift = system.drift(nodes, theta_hat)
+        drift = np.ascontiguousarray(system.drift(nodes, theta_hat))
         g = np.ascontiguousarray(system.input_matrix(nodes, theta_hat))
-        state_cost = prob.cost.state_part(nodes, z_d)
+        if len(g) and np.all(g == g[:1]):
+            g = np.ascontiguousarray(g[:1])  # state-independent G: one (1, n, m) matrix for every row
+        state_cost = np.ascontiguousarray(prob.cost.state_part(nodes, z_d))
         at_target = np.linalg.norm(nodes - z_d, axis=-1) <= st.reach_tol
         infeasible = prob.constraints.violated(nodes) & ~at_target if prob.constraints else np.zeros(len(nodes), bool)
-        value = np.zeros(len(nodes)) if (self._value is None or not st.warm_start) else self._value.copy()
+        warm = self._value is not None and st.warm_start
+        value = self._value.copy() if warm else np.zeros(len(nodes))
         value[at_target] = 0.0
         value[infeasible] = st.penalty
         compiled = st.backend == "numba" and not prob.constraints
+        bnb = self._uses_branch_and_bound()
+        hint = self._hint if (bnb and warm and self._hint is not None) else np.full(len(nodes), -1, dtype=np.int64)
         rows = len(nodes) if compiled else max(1, self.pairs_per_chunk // len(self.actions))
         sweeps, converged = 0, False
+        table = None
         for sweeps in range(1, st.max_sweeps + 1):
             new = np.empty_like(value)
+            table = self.range_min_table(value) if bnb else None
             for r0 in range(0, len(nodes), rows):
                 sl = slice(r0, r0 + rows)
-                new[sl] = self._min_over_actions(value, nodes[sl], drift[sl], g[sl], state_cost[sl], z_d)[0]
+                g_sl = g if len(g) == 1 else g[sl]
+                best, arg, pairs = self._min_over_actions(
+                    value, nodes[sl], drift[sl], g_sl, state_cost[sl], z_d, table, hint[sl] if bnb else None
+                )
+                new[sl] = best
+                self.pairs_visited += pairs
+                if bnb:
+                    hint[sl] = arg
             new = np.minimum(new, st.penalty)
             new[at_target] = 0.0
             new[infeasible] = st.penalty
@@ -149,23 +260,33 @@ class VIPlanner(Planner):
                 converged = True
                 break
         self._value = value
-        self._table_bytes = 2 * value.nbytes + drift.nbytes + g.nbytes + state_cost.nbytes + nodes.nbytes
+        self._hint = hint if bnb else None
+        self._table = self.range_min_table(value) if bnb else None
+        extra = (self._table.nbytes + self.tree.nbytes + hint.nbytes) if bnb else 0
+        self._table_bytes = 2 * value.nbytes + drift.nbytes + g.nbytes + state_cost.nbytes + nodes.nbytes + extra
         return value, sweeps, converged
 
     def plan(self, x, z_d, theta_hat):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
+        self.pairs_visited = 0
+        self.blocks_bounded = 0
         value, sweeps, converged = self.value_function(z_d, theta_hat)
         system = self.problem.system
         row = x[None]
-        best, arg = self._min_over_actions(
+        best, arg, pairs = self._min_over_actions(
             value,
             row,
-            system.drift(row, theta_hat),
+            np.ascontiguousarray(system.drift(row, theta_hat)),
             np.ascontiguousarray(system.input_matrix(row, theta_hat)),
-            self.problem.cost.state_part(row, z_d),
+            np.ascontiguousarray(self.problem.cost.state_part(row, z_d)),
             z_d,
+            self._table,
         )
+        self.pairs_visited += pairs
         u = self.actions[arg[0]].copy()
         nxt = system.step(row, u[None], theta_hat)[0]
-        return u, PlanInfo(sweeps, converged, 1, system.project(nxt), feasible=bool(np.isfinite(best[0])))
+        info = PlanInfo(sweeps, converged, 1, system.project(nxt), feasible=bool(np.isfinite(best[0])))
+        info.extra["pairs_visited"] = self.pairs_visited
+        info.extra["blocks_bounded"] = self.blocks_bounded
+        return u, info

@@ -1,0 +1,439 @@
+"""Exact branch and bound over the action lattice for the VI Bellman minimum (eq. 4).
+
+For one state ``x_i`` the Bellman minimum is
+
+    min_a  T (l_x(x_i) + l_u(u_a)) + V(F_i + G_i u_a)
+
+over the ``A = prod(D_c)`` actions of the lattice. The exhaustive kernels in
+:mod:`.kernels` evaluate every action. Here the lattice is split recursively
+into axis-aligned blocks (an action tree, :func:`build_action_tree`) and a
+block is only opened when a lower bound of its best total can still beat the
+best total found so far:
+
+* control part: the smallest ``l_u`` over the block's actions (precomputed per
+  block, so any control cost works, not only separable quadratics);
+* future part: the next states of a block lie in the box
+  ``F_i + G_i [u_lo, u_hi]`` (interval arithmetic, ``G_i`` constant for the
+  state). Multilinear interpolation is a convex combination of the corners of
+  the cell holding the point, so on that box it is bounded below by the
+  smallest node value of the cells the box touches: a range minimum over V,
+  answered from a sparse table (:func:`build_range_min`, rebuilt once per
+  sweep, ``(1 + floor(log2 min D)) * D^n`` entries). A box that sticks out of
+  the grid also admits ``penalty``; one that comes within ``reach_tol`` of the
+  target admits 0 (the target rule).
+
+Blocks are opened best bound first from a binary heap; the search stops when
+the smallest open bound exceeds the best total by more than a round-off
+margin (``1e-12 (1 + |best|)``), so the minimum is the exhaustive scan's and
+exact ties are still visited: among equal totals the smallest action index
+wins, as in the exhaustive general kernel. The previous sweep's argmin of a
+state (``hint``) is evaluated first, which gives a tight incumbent at once.
+
+Nothing of size state x action is held: per thread the heap holds at most one
+entry per tree node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import _interp, _interp3
+
+#: Actions per leaf block: a block with at most this many actions is evaluated exactly.
+LEAF_ACTIONS = 8
+
+
+@dataclass(frozen=True)
+class ActionTree:
+    """Axis-aligned blocks of the action lattice, parents before children (breadth first).
+
+    Attributes
+    ----------
+    lo, hi : ndarray of int64, shape (B, m)
+        Inclusive lattice index range of each block per control axis.
+    u_center, u_half : ndarray, shape (B, m)
+        Centre and half-width of the block's control box.
+    cost_min : ndarray, shape (B,)
+        Smallest control cost ``l_u`` over the block's actions.
+    child_start, child_count : ndarray of int64, shape (B,)
+        The block's children are ``child_start .. child_start + child_count - 1``; 0 for a leaf.
+    action_strides : ndarray of int64, shape (m,)
+        Flat-index stride of each control axis (C order, as ``Grid.points``).
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    u_center: np.ndarray
+    u_half: np.ndarray
+    cost_min: np.ndarray
+    child_start: np.ndarray
+    child_count: np.ndarray
+    action_strides: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.lo, self.hi, self.u_center, self.u_half, self.cost_min,
+                                      self.child_start, self.child_count, self.action_strides))  # fmt: skip
+
+
+def build_action_tree(axes: tuple[np.ndarray, ...], control_cost: np.ndarray, leaf_actions: int = LEAF_ACTIONS):
+    """Split the action lattice by halving every axis until a block holds ``<= leaf_actions`` actions.
+
+    Parameters
+    ----------
+    axes : tuple of ndarray, each shape (D_c,)
+        Control values per axis (``Grid.axes`` of the action grid).
+    control_cost : ndarray, shape (prod D_c,)
+        ``l_u`` of every action in flat (C) order.
+    leaf_actions : int
+
+    Returns
+    -------
+    ActionTree
+    """
+    counts = tuple(len(a) for a in axes)
+    m = len(counts)
+    cost = np.asarray(control_cost, dtype=float).reshape(counts)
+    lo_list, hi_list, child_start, child_count = [], [], [], []
+    lo_list.append(tuple(0 for _ in counts))
+    hi_list.append(tuple(c - 1 for c in counts))
+    k = 0
+    while k < len(lo_list):
+        lo, hi = lo_list[k], hi_list[k]
+        extent = [h - lo_c + 1 for lo_c, h in zip(lo, hi)]
+        if int(np.prod(extent)) <= leaf_actions:
+            child_start.append(0)
+            child_count.append(0)
+        else:
+            halves = []
+            for lo_c, h, e in zip(lo, hi, extent):
+                if e == 1:
+                    halves.append(((lo_c, h),))
+                else:
+                    mid = lo_c + (e + 1) // 2 - 1
+                    halves.append(((lo_c, mid), (mid + 1, h)))
+            child_start.append(len(lo_list))
+            kids = list(product(*halves))
+            child_count.append(len(kids))
+            for kid in kids:
+                lo_list.append(tuple(p[0] for p in kid))
+                hi_list.append(tuple(p[1] for p in kid))
+        k += 1
+    lo_arr = np.array(lo_list, dtype=np.int64).reshape(-1, m)
+    hi_arr = np.array(hi_list, dtype=np.int64).reshape(-1, m)
+    u_lo = np.stack([axes[c][lo_arr[:, c]] for c in range(m)], axis=1)
+    u_hi = np.stack([axes[c][hi_arr[:, c]] for c in range(m)], axis=1)
+    start = np.array(child_start, dtype=np.int64)
+    count = np.array(child_count, dtype=np.int64)
+    cost_min = np.empty(len(lo_arr))
+    for b in range(len(lo_arr) - 1, -1, -1):  # children come after parents
+        if count[b] == 0:
+            cost_min[b] = cost[tuple(slice(lo_arr[b, c], hi_arr[b, c] + 1) for c in range(m))].min()
+        else:
+            cost_min[b] = cost_min[start[b] : start[b] + count[b]].min()
+    strides = np.ones(m, dtype=np.int64)
+    for c in range(m - 2, -1, -1):
+        strides[c] = strides[c + 1] * counts[c + 1]
+    return ActionTree(lo_arr, hi_arr, 0.5 * (u_lo + u_hi), 0.5 * (u_hi - u_lo), cost_min, start, count, strides)
+
+
+def range_min_levels(nodes) -> int:
+    """Levels of the sparse range-minimum table over a grid with ``nodes`` per axis."""
+    return int(np.floor(np.log2(min(nodes)))) + 1
+
+
+@njit(cache=True)
+def build_range_min(value, nodes, strides, levels):
+    """Sparse table of window minima over a flat grid table.
+
+    ``table[k, j]`` is the minimum of ``value`` over the cube of ``2^k`` nodes per axis whose
+    lowest corner is node ``j`` (``+inf`` where the cube would leave the grid).
+
+    Parameters
+    ----------
+    value : ndarray, shape (K,)
+    nodes, strides : ndarray of int64, shape (n,)
+    levels : int
+
+    Returns
+    -------
+    table : ndarray, shape (levels, K)
+    """
+    size = value.shape[0]
+    n = nodes.shape[0]
+    table = np.empty((levels, size))
+    table[0, :] = value
+    idx = np.zeros(n, np.int64)
+    for k in range(1, levels):
+        half = 1 << (k - 1)
+        width = 1 << k
+        for j in range(size):
+            rem = j
+            ok = True
+            for r in range(n):
+                idx[r] = rem // strides[r]
+                rem -= idx[r] * strides[r]
+                if idx[r] + width > nodes[r]:
+                    ok = False
+            if not ok:
+                table[k, j] = np.inf
+                continue
+            low = np.inf
+            for c in range(1 << n):
+                off = 0
+                for r in range(n):
+                    if (c >> r) & 1:
+                        off += half * strides[r]
+                v = table[k - 1, j + off]
+                if v < low:
+                    low = v
+            table[k, j] = low
+    return table
+
+
+@njit(cache=True, inline="always")
+def _range_min(table, lo, hi, strides, count, digit):
+    """Minimum of the table's level 0 over the node box ``lo..hi`` (inclusive), exact.
+
+    ``count`` and ``digit`` are int64 scratch arrays of length n.
+    """
+    n = lo.shape[0]
+    short = hi[0] - lo[0] + 1
+    for r in range(1, n):
+        e = hi[r] - lo[r] + 1
+        if e < short:
+            short = e
+    k = 0
+    while (2 << k) <= short:
+        k += 1
+    width = 1 << k
+    for r in range(n):
+        count[r] = (hi[r] - lo[r] + width) // width
+        digit[r] = 0
+    low = np.inf
+    while True:
+        idx = 0
+        for r in range(n):
+            s = lo[r] + digit[r] * width
+            if digit[r] == count[r] - 1:
+                s = hi[r] - width + 1
+            idx += s * strides[r]
+        v = table[k, idx]
+        if v < low:
+            low = v
+        r = n - 1
+        while r >= 0:
+            digit[r] += 1
+            if digit[r] < count[r]:
+                break
+            digit[r] = 0
+            r -= 1
+        if r < 0:
+            break
+    return low
+
+
+@njit(cache=True, inline="always")
+def _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower, spacing, nodes, strides,
+           z_d, tol2, penalty, dt, y, base, frac):  # fmt: skip
+    """``T (l_x + l_u) + V(next)`` of one (state, action) pair, the exhaustive kernels' arithmetic."""
+    n = drift.shape[1]
+    m = actions.shape[1]
+    dist2 = 0.0
+    for r in range(n):
+        acc = drift[i, r]
+        for c in range(m):
+            acc += g[gi, r, c] * actions[a, c]
+        y[r] = acc
+        diff = acc - z_d[r]
+        dist2 += diff * diff
+    if dist2 <= tol2:
+        future = 0.0
+    elif n == 3:
+        future = _interp3(value, y[0], y[1], y[2], lower, spacing, nodes, strides, penalty)
+    else:
+        future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
+    return dt * (state_cost[i] + control_cost[a]) + future
+
+
+@njit(cache=True, inline="always")
+def _future_bound(table, drift, g, gi, i, u_center, u_half, b, lower, spacing, nodes, strides, z_d, tol2,
+                  penalty, lo, hi, count, digit):  # fmt: skip
+    """Lower bound of V over the next states of action block ``b`` from state ``i``."""
+    n = drift.shape[1]
+    m = u_center.shape[1]
+    dist2 = 0.0
+    inside = True
+    sticks_out = False
+    for r in range(n):
+        centre = drift[i, r]
+        half = 0.0
+        for c in range(m):
+            gv = g[gi, r, c]
+            centre += gv * u_center[b, c]
+            half += abs(gv) * u_half[b, c]
+        half += 1e-12 * (abs(centre) + half) + 1e-300  # covers the round-off of the pointwise sums
+        y_lo = centre - half
+        y_hi = centre + half
+        if z_d[r] < y_lo:
+            dist2 += (y_lo - z_d[r]) ** 2
+        elif z_d[r] > y_hi:
+            dist2 += (z_d[r] - y_hi) ** 2
+        p_lo = (y_lo - lower[r]) / spacing[r]
+        p_hi = (y_hi - lower[r]) / spacing[r]
+        top = nodes[r] - 1
+        if p_hi < -1e-9 or p_lo > top + 1e-9:
+            inside = False
+        if p_lo < -1e-9 or p_hi > top + 1e-9:
+            sticks_out = True
+        if inside:
+            lo[r] = max(0, int(np.floor(max(p_lo, -1.0))))
+            hi[r] = min(top, int(np.ceil(min(p_hi, top + 1.0))))
+    bound = np.inf
+    if sticks_out:
+        bound = penalty
+    if inside:
+        v = _range_min(table, lo, hi, strides, count, digit)
+        if v < bound:
+            bound = v
+    if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
+        bound = 0.0
+    return bound
+
+
+@njit(cache=True, parallel=True)
+def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
+                            u_center, u_half, cost_min, child_start, child_count, action_strides, lower, spacing,
+                            nodes, strides, z_d, reach_tol, penalty, dt, hint):  # fmt: skip
+    """Exact ``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i, by branch and bound.
+
+    Parameters
+    ----------
+    value : (K,) table over the grid; table : (levels, K) its :func:`build_range_min`
+    drift : (C, n) F at the rows; g : (C, n, m) G at the rows, or (1, n, m) for a G shared by all rows
+    state_cost : (C,); actions : (A, m); control_cost : (A,)
+    tree_lo ... action_strides : the fields of :class:`ActionTree`
+    lower, spacing : (n,) float; nodes, strides : (n,) int64
+    z_d : (n,) target; next states within reach_tol of it have V = 0
+    hint : (C,) int64 action evaluated first per row (-1: none)
+
+    Returns
+    -------
+    best : (C,) float; best_action : (C,) int64 (smallest index among exact ties)
+    pairs : (C,) int64 (state, action) pairs evaluated; bounds : (C,) int64 blocks bounded
+    """
+    rows, n = drift.shape
+    m = actions.shape[1]
+    n_blocks = cost_min.shape[0]
+    shared_g = g.shape[0] == 1
+    best = np.empty(rows)
+    best_action = np.zeros(rows, np.int64)
+    pairs = np.zeros(rows, np.int64)
+    bounds = np.zeros(rows, np.int64)
+    tol2 = reach_tol * reach_tol
+    n_chunks = min(rows, 256)
+    for ch in prange(n_chunks):
+        heap_key = np.empty(n_blocks)
+        heap_block = np.empty(n_blocks, np.int64)
+        y = np.empty(n)
+        base = np.empty(n, np.int64)
+        frac = np.empty(n)
+        lo = np.empty(n, np.int64)
+        hi = np.empty(n, np.int64)
+        count = np.empty(n, np.int64)
+        digit = np.empty(n, np.int64)
+        a_idx = np.empty(m, np.int64)
+        for i in range(ch * rows // n_chunks, (ch + 1) * rows // n_chunks):
+            gi = 0 if shared_g else i
+            top = np.inf
+            arg = -1
+            visited = 0
+            bounded = 0
+            h = hint[i]
+            if h >= 0:
+                top = _total(value, drift, g, gi, i, actions, h, state_cost, control_cost, lower, spacing, nodes,
+                             strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                arg = h
+                visited += 1
+            fixed = dt * state_cost[i]
+            heap_key[0] = fixed + dt * cost_min[0]
+            heap_block[0] = 0
+            size = 1
+            while size > 0:
+                key = heap_key[0]
+                b = heap_block[0]
+                if key > top + 1e-12 * (1.0 + abs(top)):
+                    break
+                # pop the root of the heap
+                size -= 1
+                if size > 0:
+                    last_key = heap_key[size]
+                    last_block = heap_block[size]
+                    p = 0
+                    while True:
+                        c1 = 2 * p + 1
+                        if c1 >= size:
+                            break
+                        if c1 + 1 < size and heap_key[c1 + 1] < heap_key[c1]:
+                            c1 += 1
+                        if heap_key[c1] >= last_key:
+                            break
+                        heap_key[p] = heap_key[c1]
+                        heap_block[p] = heap_block[c1]
+                        p = c1
+                    heap_key[p] = last_key
+                    heap_block[p] = last_block
+                if child_count[b] == 0:
+                    for c in range(m):
+                        a_idx[c] = tree_lo[b, c]
+                    while True:
+                        a = 0
+                        for c in range(m):
+                            a += a_idx[c] * action_strides[c]
+                        total = _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower, spacing,
+                                       nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                        visited += 1
+                        if total < top or (total == top and a < arg):
+                            top = total
+                            arg = a
+                        c = m - 1
+                        while c >= 0:
+                            a_idx[c] += 1
+                            if a_idx[c] <= tree_hi[b, c]:
+                                break
+                            a_idx[c] = tree_lo[b, c]
+                            c -= 1
+                        if c < 0:
+                            break
+                    continue
+                margin = top + 1e-12 * (1.0 + abs(top))
+                for kid in range(child_start[b], child_start[b] + child_count[b]):
+                    fixed_kid = fixed + dt * cost_min[kid]
+                    if fixed_kid > margin:
+                        continue
+                    bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, kid, lower, spacing,
+                                                      nodes, strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
+                    bounded += 1
+                    if bound > margin:
+                        continue
+                    # push
+                    p = size
+                    size += 1
+                    while p > 0:
+                        parent = (p - 1) // 2
+                        if heap_key[parent] <= bound:
+                            break
+                        heap_key[p] = heap_key[parent]
+                        heap_block[p] = heap_block[parent]
+                        p = parent
+                    heap_key[p] = bound
+                    heap_block[p] = kid
+            best[i] = top
+            best_action[i] = max(arg, 0)
+            pairs[i] = visited
+            bounds[i] = bounded
+    return best, best_action, pairs, bounds
