@@ -35,7 +35,13 @@ from ..errors import ConfigError
 from ..problem import Problem
 from .common import PlanInfo, Planner
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
-from .vi_branch_bound import build_action_tree, build_range_min, range_min_levels, vi_min_over_actions_bnb
+from .vi_branch_bound import (
+    build_action_tree,
+    build_range_min,
+    range_min_levels,
+    shared_displacements,
+    vi_min_over_actions_bnb,
+)
 
 def _bytes_per_pair(n: int) -> int:
     """Bytes of working memory per (state, action) pair inside one numpy chunk."""
@@ -131,10 +137,14 @@ class VIPlanner(Planner):
 
     def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint):
         st = self.problem.settings
+        if g.shape[0] == 1:
+            boxes = shared_displacements(tree, actions, g[0], drift)
+        else:
+            boxes = (np.zeros((1, drift.shape[1])),) * 3
         return vi_min_over_actions_bnb(
             value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
-            tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *grid_args, z_d,
-            st.reach_tol, st.penalty, self.problem.system.dt, hint,
+            tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *boxes, *grid_args,
+            z_d, st.reach_tol, st.penalty, self.problem.system.dt, hint,
         )  # fmt: skip
 
     def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d, table=None, hint=None):

@@ -44,7 +44,7 @@ from numba import njit, prange
 from .kernels import _interp, _interp3
 
 #: Actions per leaf block: a block with at most this many actions is evaluated exactly.
-LEAF_ACTIONS = 8
+LEAF_ACTIONS = 27
 
 
 @dataclass(frozen=True)
@@ -141,6 +141,31 @@ def build_action_tree(axes: tuple[np.ndarray, ...], control_cost: np.ndarray, le
     return ActionTree(lo_arr, hi_arr, 0.5 * (u_lo + u_hi), 0.5 * (u_hi - u_lo), cost_min, start, count, strides)
 
 
+def shared_displacements(tree: ActionTree, actions: np.ndarray, g: np.ndarray, drift: np.ndarray):
+    """``G u_a`` per action and the box ``G [u_lo, u_hi]`` per block, for a G shared by all states.
+
+    Parameters
+    ----------
+    tree : ActionTree
+    actions : ndarray, shape (A, m)
+    g : ndarray, shape (n, m)
+    drift : ndarray, shape (C, n)
+        F at the rows the boxes will be used with (sizes the round-off margin).
+
+    Returns
+    -------
+    displacement : ndarray, shape (A, n)
+    block_centre, block_half : ndarray, shape (B, n)
+        The half-widths include a margin that covers the round-off of ``F + G u`` pointwise.
+    """
+    displacement = np.ascontiguousarray(actions @ g.T)
+    centre = np.ascontiguousarray(tree.u_center @ g.T)
+    half = tree.u_half @ np.abs(g).T
+    scale = np.abs(drift).max(axis=0, initial=0.0) + np.abs(centre).max(axis=0) + half.max(axis=0)
+    half = np.ascontiguousarray(half + 1e-12 * scale + 1e-300)
+    return displacement, centre, half
+
+
 def range_min_levels(nodes) -> int:
     """Levels of the sparse range-minimum table over a grid with ``nodes`` per axis."""
     return int(np.floor(np.log2(min(nodes)))) + 1
@@ -211,10 +236,23 @@ def _range_min(table, lo, hi, strides, count, digit):
     while (2 << k) <= short:
         k += 1
     width = 1 << k
+    low = np.inf
+    if n == 3:
+        n0 = (hi[0] - lo[0] + width) // width
+        n1 = (hi[1] - lo[1] + width) // width
+        n2 = (hi[2] - lo[2] + width) // width
+        for d0 in range(n0):
+            s0 = (lo[0] + d0 * width if d0 < n0 - 1 else hi[0] - width + 1) * strides[0]
+            for d1 in range(n1):
+                s1 = s0 + (lo[1] + d1 * width if d1 < n1 - 1 else hi[1] - width + 1) * strides[1]
+                for d2 in range(n2):
+                    v = table[k, s1 + (lo[2] + d2 * width if d2 < n2 - 1 else hi[2] - width + 1) * strides[2]]
+                    if v < low:
+                        low = v
+        return low
     for r in range(n):
         count[r] = (hi[r] - lo[r] + width) // width
         digit[r] = 0
-    low = np.inf
     while True:
         idx = 0
         for r in range(n):
@@ -261,22 +299,55 @@ def _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower, 
 
 
 @njit(cache=True, inline="always")
-def _future_bound(table, drift, g, gi, i, u_center, u_half, b, lower, spacing, nodes, strides, z_d, tol2,
-                  penalty, lo, hi, count, digit):  # fmt: skip
-    """Lower bound of V over the next states of action block ``b`` from state ``i``."""
+def _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lower, spacing, nodes, strides,
+                  z_d, tol2, penalty, dt, y, base, frac):  # fmt: skip
+    """:func:`_total` for a G shared by all states, with ``displacement[a] = G u_a`` precomputed."""
+    n = drift.shape[1]
+    if n == 3:
+        y0 = drift[i, 0] + displacement[a, 0]
+        y1 = drift[i, 1] + displacement[a, 1]
+        y2 = drift[i, 2] + displacement[a, 2]
+        if (y0 - z_d[0]) ** 2 + (y1 - z_d[1]) ** 2 + (y2 - z_d[2]) ** 2 <= tol2:
+            future = 0.0
+        else:
+            future = _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty)
+    else:
+        dist2 = 0.0
+        for r in range(n):
+            y[r] = drift[i, r] + displacement[a, r]
+            dist2 += (y[r] - z_d[r]) ** 2
+        if dist2 <= tol2:
+            future = 0.0
+        else:
+            future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
+    return dt * (state_cost[i] + control_cost[a]) + future
+
+
+@njit(cache=True, inline="always")
+def _future_bound(table, drift, g, gi, i, u_center, u_half, shared, block_centre, block_half, b, lower, spacing,
+                  nodes, strides, z_d, tol2, penalty, lo, hi, count, digit):  # fmt: skip
+    """Lower bound of V over the next states of action block ``b`` from state ``i``.
+
+    With ``shared`` the block's box ``G [u_lo, u_hi]`` is ``block_centre[b] +- block_half[b]``
+    (precomputed, round-off margin included); otherwise it is formed from ``g[gi]``.
+    """
     n = drift.shape[1]
     m = u_center.shape[1]
     dist2 = 0.0
     inside = True
     sticks_out = False
     for r in range(n):
-        centre = drift[i, r]
-        half = 0.0
-        for c in range(m):
-            gv = g[gi, r, c]
-            centre += gv * u_center[b, c]
-            half += abs(gv) * u_half[b, c]
-        half += 1e-12 * (abs(centre) + half) + 1e-300  # covers the round-off of the pointwise sums
+        if shared:
+            centre = drift[i, r] + block_centre[b, r]
+            half = block_half[b, r]
+        else:
+            centre = drift[i, r]
+            half = 0.0
+            for c in range(m):
+                gv = g[gi, r, c]
+                centre += gv * u_center[b, c]
+                half += abs(gv) * u_half[b, c]
+            half += 1e-12 * (abs(centre) + half) + 1e-300  # covers the round-off of the pointwise sums
         y_lo = centre - half
         y_hi = centre + half
         if z_d[r] < y_lo:
@@ -307,8 +378,9 @@ def _future_bound(table, drift, g, gi, i, u_center, u_half, b, lower, spacing, n
 
 @njit(cache=True, parallel=True)
 def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
-                            u_center, u_half, cost_min, child_start, child_count, action_strides, lower, spacing,
-                            nodes, strides, z_d, reach_tol, penalty, dt, hint):  # fmt: skip
+                            u_center, u_half, cost_min, child_start, child_count, action_strides, displacement,
+                            block_centre, block_half, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt,
+                            hint):  # fmt: skip
     """Exact ``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i, by branch and bound.
 
     Parameters
@@ -317,6 +389,8 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     drift : (C, n) F at the rows; g : (C, n, m) G at the rows, or (1, n, m) for a G shared by all rows
     state_cost : (C,); actions : (A, m); control_cost : (A,)
     tree_lo ... action_strides : the fields of :class:`ActionTree`
+    displacement : (A, n) ``G u_a``, block_centre, block_half : (B, n) the box ``G [u_lo, u_hi]`` of each block
+        (:func:`shared_displacements`), used when G is shared (``g.shape[0] == 1``); ignored otherwise
     lower, spacing : (n,) float; nodes, strides : (n,) int64
     z_d : (n,) target; next states within reach_tol of it have V = 0
     hint : (C,) int64 action evaluated first per row (-1: none)
@@ -354,9 +428,13 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
             visited = 0
             bounded = 0
             h = hint[i]
-            if h >= 0:
+            if h >= 0 and shared_g:
+                top = _total_shared(value, drift, i, displacement, h, state_cost, control_cost, lower, spacing,
+                                    nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+            elif h >= 0:
                 top = _total(value, drift, g, gi, i, actions, h, state_cost, control_cost, lower, spacing, nodes,
                              strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+            if h >= 0:
                 arg = h
                 visited += 1
             fixed = dt * state_cost[i]
@@ -394,8 +472,12 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
                         a = 0
                         for c in range(m):
                             a += a_idx[c] * action_strides[c]
-                        total = _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower, spacing,
-                                       nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                        if shared_g:
+                            total = _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lower,
+                                                  spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                        else:
+                            total = _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower,
+                                           spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
                         visited += 1
                         if total < top or (total == top and a < arg):
                             top = total
@@ -415,8 +497,9 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
                     fixed_kid = fixed + dt * cost_min[kid]
                     if fixed_kid > margin:
                         continue
-                    bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, kid, lower, spacing,
-                                                      nodes, strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
+                    bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g, block_centre,
+                                                      block_half, kid, lower, spacing, nodes, strides, z_d, tol2,
+                                                      penalty, lo, hi, count, digit)  # fmt: skip
                     bounded += 1
                     if bound > margin:
                         continue
