@@ -376,6 +376,57 @@ def _future_bound(table, drift, g, gi, i, u_center, u_half, shared, block_centre
     return bound
 
 
+@njit(cache=True, inline="always")
+def _future_bound3(table, f0, f1, f2, block_centre, block_half, b, lower, inv_spacing, nodes, strides, z_d, tol2,
+                   penalty, lo, hi, count, digit):  # fmt: skip
+    """:func:`_future_bound` for n = 3 and a shared G, unrolled (positions by multiplying by 1 / spacing,
+    whose round-off the box margin covers)."""
+    dist2 = 0.0
+    inside = True
+    sticks_out = False
+    for r in range(3):
+        centre = (f0 if r == 0 else (f1 if r == 1 else f2)) + block_centre[b, r]
+        half = block_half[b, r]
+        y_lo = centre - half
+        y_hi = centre + half
+        z = z_d[r]
+        if z < y_lo:
+            dist2 += (y_lo - z) * (y_lo - z)
+        elif z > y_hi:
+            dist2 += (z - y_hi) * (z - y_hi)
+        p_lo = (y_lo - lower[r]) * inv_spacing[r]
+        p_hi = (y_hi - lower[r]) * inv_spacing[r]
+        top = nodes[r] - 1
+        if p_hi < -1e-9 or p_lo > top + 1e-9:
+            inside = False
+            break
+        if p_lo < -1e-9 or p_hi > top + 1e-9:
+            sticks_out = True
+        lo[r] = max(0, int(np.floor(max(p_lo, -1.0))))
+        hi[r] = min(top, int(np.ceil(min(p_hi, top + 1.0))))
+    if not inside:
+        bound = penalty
+        for r in range(3):  # the target rule still applies to a box off the grid
+            centre = (f0 if r == 0 else (f1 if r == 1 else f2)) + block_centre[b, r]
+            half = block_half[b, r]
+            z = z_d[r]
+            if r == 0:
+                dist2 = 0.0
+            if z < centre - half:
+                dist2 += (centre - half - z) ** 2
+            elif z > centre + half:
+                dist2 += (z - centre - half) ** 2
+        if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
+            bound = 0.0
+        return bound
+    bound = _range_min(table, lo, hi, strides, count, digit)
+    if sticks_out and penalty < bound:
+        bound = penalty
+    if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
+        bound = 0.0
+    return bound
+
+
 @njit(cache=True, parallel=True)
 def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
                             u_center, u_half, cost_min, child_start, child_count, action_strides, displacement,
@@ -404,11 +455,13 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     m = actions.shape[1]
     n_blocks = cost_min.shape[0]
     shared_g = g.shape[0] == 1
+    fast3 = shared_g and n == 3 and m == 3
     best = np.empty(rows)
     best_action = np.zeros(rows, np.int64)
     pairs = np.zeros(rows, np.int64)
     bounds = np.zeros(rows, np.int64)
     tol2 = reach_tol * reach_tol
+    inv_spacing = 1.0 / spacing
     n_chunks = min(rows, 256)
     for ch in prange(n_chunks):
         heap_key = np.empty(n_blocks)
@@ -423,6 +476,9 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
         a_idx = np.empty(m, np.int64)
         for i in range(ch * rows // n_chunks, (ch + 1) * rows // n_chunks):
             gi = 0 if shared_g else i
+            f0 = drift[i, 0]
+            f1 = drift[i, 1] if n > 1 else 0.0
+            f2 = drift[i, 2] if n > 2 else 0.0
             top = np.inf
             arg = -1
             visited = 0
@@ -465,6 +521,27 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
                         p = c1
                     heap_key[p] = last_key
                     heap_block[p] = last_block
+                if child_count[b] == 0 and fast3:
+                    # Example 1's case (n = m = 3, shared G) unrolled; the same arithmetic as _total_shared
+                    s_i = state_cost[i]
+                    for j0 in range(tree_lo[b, 0], tree_hi[b, 0] + 1):
+                        for j1 in range(tree_lo[b, 1], tree_hi[b, 1] + 1):
+                            a01 = j0 * action_strides[0] + j1 * action_strides[1]
+                            for j2 in range(tree_lo[b, 2], tree_hi[b, 2] + 1):
+                                a = a01 + j2 * action_strides[2]
+                                y0 = f0 + displacement[a, 0]
+                                y1 = f1 + displacement[a, 1]
+                                y2 = f2 + displacement[a, 2]
+                                if (y0 - z_d[0]) ** 2 + (y1 - z_d[1]) ** 2 + (y2 - z_d[2]) ** 2 <= tol2:
+                                    future = 0.0
+                                else:
+                                    future = _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty)
+                                total = dt * (s_i + control_cost[a]) + future
+                                visited += 1
+                                if total < top or (total == top and a < arg):
+                                    top = total
+                                    arg = a
+                    continue
                 if child_count[b] == 0:
                     for c in range(m):
                         a_idx[c] = tree_lo[b, c]
@@ -497,9 +574,14 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
                     fixed_kid = fixed + dt * cost_min[kid]
                     if fixed_kid > margin:
                         continue
-                    bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g, block_centre,
-                                                      block_half, kid, lower, spacing, nodes, strides, z_d, tol2,
-                                                      penalty, lo, hi, count, digit)  # fmt: skip
+                    if fast3:
+                        bound = fixed_kid + _future_bound3(table, f0, f1, f2, block_centre, block_half, kid, lower,
+                                                           inv_spacing, nodes, strides, z_d, tol2, penalty, lo, hi, count,
+                                                           digit)  # fmt: skip
+                    else:
+                        bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g,
+                                                          block_centre, block_half, kid, lower, spacing, nodes,
+                                                          strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
                     bounded += 1
                     if bound > margin:
                         continue
