@@ -180,8 +180,14 @@ def test_branch_and_bound_finds_the_exhaustive_minimum_for_any_table(rng):
                                settings=dataclasses.replace(prob.settings, reach_tol=0.2))  # fmt: skip
     planner = make_planner("vi", prob)
     theta, z_d = _coupled_theta(), np.array([1.0, 1.0, 1.0])
-    for value in (rng.uniform(-1.0, 2 * prob.settings.penalty, prob.state_grid.size),
-                  np.linalg.norm(prob.state_grid.points() - z_d, axis=1) + rng.uniform(0, 0.1, prob.state_grid.size)):  # fmt: skip
+    size, penalty = prob.state_grid.size, prob.settings.penalty
+    tables = (
+        rng.uniform(1.0, 2 * penalty, size),  # all >= 1: only the target rule reaches below 1
+        rng.uniform(penalty + 1.0, 2 * penalty, size),  # all above the penalty: leaving the grid wins
+        rng.uniform(-1.0, 2 * penalty, size),  # negative values (a cost of either sign)
+        np.linalg.norm(prob.state_grid.points() - z_d, axis=1) + rng.uniform(0, 0.1, size),  # smooth
+    )
+    for value in tables:
         best, arg, pairs = _planner_min(planner, value, theta, z_d)
         _assert_same_minimum(prob, value, best, arg, theta, z_d)
 
