@@ -202,6 +202,10 @@ def test_branch_and_bound_value_iteration_equals_the_exhaustive_one_on_example_1
         planner = make_planner("vi", prob)
         planner.search = search
         controls = [planner.plan(x, z_d, theta)[0] for x in (np.array([0.3, -0.2, 0.9]), np.array([2.5, 0.1, -0.7]))]
+        info = planner.plan(np.array([0.3, -0.2, 0.9]), z_d, theta)[1]
+        assert info.extra["pairs_visited"] == planner.pairs_visited
+        if search == "exhaustive":  # every node x every action per sweep, plus the greedy row
+            assert planner.pairs_visited == (info.sweeps * prob.state_grid.size + 1) * prob.action_grid.size
         out[search] = (planner._value.copy(), controls, planner.pairs_visited)
     np.testing.assert_allclose(out["branch_and_bound"][0], out["exhaustive"][0], rtol=0, atol=1e-12)
     for u_bnb, u_exh in zip(out["branch_and_bound"][1], out["exhaustive"][1]):

@@ -57,7 +57,9 @@ class VIPlanner(Planner):
     search : {"branch_and_bound", "exhaustive"}
         How the compiled path finds the minimum over actions (the same minimum either way).
     pairs_visited : int
-        (state, action) pairs evaluated by the last :meth:`plan` (sweeps and greedy step).
+        (state, action) pairs evaluated by the last :meth:`plan` (sweeps and greedy step). For
+        ``search = "exhaustive"`` it is the full count, rows x ``D^m`` per call (the shared-G
+        exhaustive kernel may stop its cost-ordered scan earlier).
     blocks_bounded : int
         Action blocks whose lower bound the last :meth:`plan` evaluated (branch and bound only).
     """
