@@ -184,8 +184,18 @@ def test_validate_reports_every_problem_at_once(write_config):
         assert text in result.output
 
 
-def test_catalogue_is_at_least_thirty_kinds():
-    assert len(CASES) + len(RAW) + 3 >= 30
+def test_catalogue_cases_are_distinct_changes_of_valid_configs():
+    """Each case fails because of its own change: the configs the cases start from are valid, no two
+    cases are the same config, and there are at least 30 kinds (cases, raw files and 3 file tests)."""
+    from vmcdp_cli.config import build_scenario, parse_config
+
+    bases = [_uav(), _expr(), load_yaml("skid_steer.yaml")]
+    for base in bases:
+        build_scenario(parse_config(base))  # raises ConfigError if a base were already invalid
+    dumps = [yaml.safe_dump(make()) for make, _ in CASES.values()]
+    assert len(set(dumps)) == len(dumps)
+    assert not set(dumps) & {yaml.safe_dump(b) for b in bases}
+    assert len(set(dumps)) + len({text for text, _ in RAW.values()}) + 3 >= 30
 
 
 def test_memory_refusal(write_config, tmp_path, monkeypatch):

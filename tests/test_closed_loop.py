@@ -30,11 +30,25 @@ def test_controls_never_exceed_the_limits(runs, method):
     assert np.all(np.abs(u) <= 0.8 + 1e-12)
 
 
-@pytest.mark.parametrize("method,tol", [("vi", 0.25), ("id-vi", 0.02), ("id-vmc-vi", 0.02)])
+@pytest.mark.parametrize("method,tol", [("id-vi", 0.02), ("id-vmc-vi", 0.02)])
 def test_ends_near_the_command(runs, method, tol):
-    """VI on a 9-node action grid cannot hold the command exactly; the ID methods can."""
+    """The ID methods land on the command (a node) and hold it."""
     _, out = runs
     assert out[method][0].final_error <= tol
+
+
+def test_vi_stays_within_half_a_state_cell_of_the_command(runs):
+    """VI cannot hold the command exactly on a 9-node action grid (0.2 N m apart), but its value
+    table resolves the state to one cell of the 9-node state grid: over the last 2 s the state stays
+    within half a cell diagonal (0.433 rad/s) of the command. The bound comes from the grid, not from
+    an observed run (last-2-s maximum observed: 0.283)."""
+    sc, out = runs
+    bound = 0.5 * float(np.linalg.norm(sc.problem.state_grid.spacing))
+    z_d = sc.command(0.0)
+    rows = out["vi"][1]
+    errors = [np.linalg.norm([r[f"x{i}"] for i in range(3)] - z_d) for r in rows[-20:]]
+    assert max(errors) <= bound
+    assert out["vi"][0].final_error <= bound
 
 
 @pytest.mark.parametrize("method", ["vi", "id-vi", "id-vmc-vi"])

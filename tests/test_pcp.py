@@ -36,14 +36,21 @@ def test_degenerate_line_is_refused_by_eq12():
         pcp_parameter(np.zeros((1, 3)), np.ones(3), np.ones(3))
 
 
-def test_planner_applies_the_id_law_when_the_reference_is_at_the_target():
-    """x_ref = current state = x_d: the line is degenerate and u = sat(pi(x, x_d))."""
-    sc = build_scenario(parse_config(coarse_uav()))
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("x", [(2.0, 2.0, 1.0), (1.5, -0.5, 0.8)])
+def test_planner_holds_the_state_when_the_reference_is_at_the_target(backend, x):
+    """x_ref = current state = x_d: the line is degenerate and the ID law holds the state.
+
+    Reference (eq. 47, w+ = w + T I^-1 (u - w x I w)): holding w needs the gyroscopic torque
+    u = w x (I w), with I the estimated inertia, here diag(0.07, 0.07, 0.1) (well inside 0.8 N m).
+    """
+    data = coarse_uav()
+    data["solver"]["backend"] = backend
+    sc = build_scenario(parse_config(data))
     planner = make_planner("id-vmc-vi", sc.problem)
-    x = np.array([2.0, 2.0, 1.0])
+    x = np.array(x)
     u, info = planner.plan(x, x.copy(), sc.theta_initial)
     assert info.degenerate
-    expected, _ = sc.problem.system.id_control(x[None], x, sc.theta_initial)
-    np.testing.assert_allclose(u, expected[0], atol=1e-15)
-    # holding the state is what the ID law does there: the nominal next state is x itself
-    np.testing.assert_allclose(sc.problem.system.step(x[None], u[None], sc.theta_initial)[0], x, atol=1e-12)
+    inertia = np.diag(sc.theta_initial[:3])  # products of inertia are 0 in the initial estimate
+    assert np.all(sc.theta_initial[3:] == 0)
+    np.testing.assert_allclose(u, np.cross(x, inertia @ x), atol=1e-12)
