@@ -4,6 +4,7 @@ import csv
 import shutil
 
 import pandas as pd
+import pytest
 from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
@@ -74,10 +75,12 @@ def test_plot_refuses_a_directory_without_results(tmp_path):
     assert "trajectory.csv" in result.output
 
 
-def test_bench_writes_bench_csv(write_config, tmp_path):
+def test_bench_writes_bench_csv(write_config, tmp_path, monkeypatch):
     cfg = write_config(coarse_uav(nodes=5, action_nodes=5, methods=["id-vmc-vi"]))
     out = tmp_path / "bench"
-    result = runner.invoke(app, ["bench", str(cfg), "--steps", "4", "--repeat", "2", "--out", str(out)])
+    args = ["bench", str(cfg), "--steps", "4", "--repeat", "2", "--out", str(out)]
+    monkeypatch.setattr("sys.argv", ["vmcdp", *args])  # what the manifest records
+    result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     rows = pd.read_csv(out / "bench.csv")
     assert list(rows["method"]) == ["id-vmc-vi"]
@@ -85,7 +88,32 @@ def test_bench_writes_bench_csv(write_config, tmp_path):
     for col in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max", "realtime_factor", "threads"):
         assert col in rows.columns
     r = rows.iloc[0]
-    assert r["plan_s_min"] <= r["plan_s_median"] <= r["plan_s_p95"] <= r["plan_s_max"]
+    assert r["plan_s_min"] > 0
+    assert r["realtime_factor"] == pytest.approx(r["plan_s_median"] / 0.1, rel=1e-12)  # T = 0.1 s
+    assert r["search_space_nodes"] == 41  # the PCP nodes of configs/uav.yaml
+    assert 0 < r["table_bytes"] and 0 < r["peak_bytes"]
+    _check_bench_manifest(out, "bench", nodes=5)
+
+
+def _check_bench_manifest(out, kind, nodes):
+    """bench / scaling directories carry a manifest: commit, command line, config, versions, machine."""
+    import json
+
+    import yaml
+
+    from vmcdp_cli.results import cpu_model, git_commit
+
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["kind"] == kind
+    assert manifest["git_commit"] == git_commit() and manifest["git_commit"]
+    assert manifest["command_line"][1] == "bench" and str(out) in manifest["command_line"]
+    assert manifest["machine"].startswith(cpu_model())
+    for key in ("python", "numpy", "numba", "scipy", "vmcdp_version", "threads", "finished"):
+        assert manifest[key], key
+    assert manifest["resolved_config"]["grid"]["nodes"] == nodes
+    assert yaml.safe_load((out / "config.yaml").read_text())["grid"]["nodes"] == nodes
+    assert manifest["memory_columns"]["peak_bytes"].startswith("measured")
+    return manifest
 
 
 def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch):
@@ -94,10 +122,19 @@ def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch
     monkeypatch.setitem(bench.SCALING_NODES, "id-vmc-vi", [11, 21, 41])
     cfg = write_config(coarse_uav(nodes=5, action_nodes=5, methods=["id-vmc-vi"]))
     out = tmp_path / "scaling"
-    result = runner.invoke(app, ["bench", str(cfg), "--scaling", "--steps", "3", "--out", str(out)])
+    args = ["bench", str(cfg), "--scaling", "--steps", "3", "--out", str(out)]
+    monkeypatch.setattr("sys.argv", ["vmcdp", *args])
+    result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     rows = pd.read_csv(out / "scaling.csv")
     assert list(rows["nodes_per_axis"]) == [11, 21, 41]
-    assert (rows["table_bytes"].diff().dropna() > 0).all()  # memory grows with D
+    assert (rows["table_bytes"].diff().dropna() > 0).all()  # the formula grows with D
+    assert (rows["peak_bytes"].diff().dropna() > 0).all()  # and so does the measured peak
     assert _is_png(out / "scaling.png")
-    assert "time_slope" in pd.read_csv(out / "slopes.csv").columns
+    slopes = pd.read_csv(out / "slopes.csv")
+    assert "time_slope" in slopes.columns
+    assert list(slopes["table_bytes_kind"]) == ["formula"]
+    assert list(slopes["peak_bytes_kind"]) == ["measured (tracemalloc)"]
+    assert "table bytes (formula)" in result.output and "measured peak" in result.output
+    manifest = _check_bench_manifest(out, "scaling", nodes=5)
+    assert manifest["nodes_per_axis"] == {"id-vmc-vi": [11, 21, 41]}

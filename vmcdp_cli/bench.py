@@ -5,6 +5,14 @@ loop of each method for ``steps`` steps, ``repeat`` times with a fresh planner,
 and discards the first step of every repeat (warm-up: JIT compilation and the
 tracemalloc-instrumented step). ``scaling`` does the same over a range of node
 counts and fits log-log slopes of time and memory against D.
+
+Two memory columns, of different kinds (see :data:`MEMORY_MEASURES`):
+``table_bytes`` is a *formula*, the bytes of the arrays a planner reports as
+scaling with its search space (it cannot disagree with the expected power of D);
+``peak_bytes`` is *measured*, the tracemalloc peak of step 0, and is the evidence.
+
+Every bench or scaling directory gets a ``manifest.json`` (:func:`bench_manifest`)
+naming the commit, command line, resolved config, versions and machine.
 """
 
 from __future__ import annotations
@@ -16,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigSpec, Scenario, build_scenario
-from .results import cpu_model
+from .config import ConfigSpec, Scenario, build_scenario, config_dict, dump_config
+from .results import Manifest, cpu_model
 from .simulate import simulate
 
 #: Node counts of the scaling study, per method (issue 5).
@@ -26,6 +34,44 @@ SCALING_NODES = {
     "id-vi": [11, 21, 31, 41, 51, 61],
     "vi": [5, 9, 13, 17, 21],
 }
+
+
+#: What each memory column of bench.csv / scaling.csv is: a byte-count formula or a measurement.
+MEMORY_MEASURES = {
+    "table_bytes": "formula: bytes of the arrays the planner reports as scaling with its search space",
+    "peak_bytes": "measured: tracemalloc peak of the planner's step 0 (includes temporaries)",
+}
+
+
+def bench_manifest(
+    target: Path, command_line: list[str], config_path: str, spec: ConfigSpec, methods: list[str], kind: str
+) -> Manifest:
+    """Start ``target/manifest.json`` (status ``running``) and write ``target/config.yaml``.
+
+    The caller calls ``finish("complete")`` on the returned manifest once the results are written.
+
+    Parameters
+    ----------
+    kind : {"bench", "scaling"}
+    """
+    import numba
+    import scipy
+
+    manifest = Manifest(target / "manifest.json", list(command_line), str(config_path), list(methods))
+    manifest.data.update(
+        kind=kind,
+        machine=f"{cpu_model()}, {os.cpu_count()} cores",
+        numba=numba.__version__,
+        scipy=scipy.__version__,
+        threads=thread_count(),
+        memory_columns=MEMORY_MEASURES,
+        resolved_config=config_dict(spec),
+    )
+    if kind == "scaling":
+        manifest.data["nodes_per_axis"] = {m: list(SCALING_NODES[m]) for m in methods}
+    manifest.save()
+    (target / "config.yaml").write_text(dump_config(spec), encoding="utf-8")
+    return manifest
 
 
 def thread_count() -> int:
@@ -105,7 +151,9 @@ def scaling_study(spec: ConfigSpec, methods: list[str], steps: int, nodes: dict[
             "method": method,
             "time_slope": fitted_slope(d, np.array([r["plan_s_median"] for r in sub])),
             "table_bytes_slope": fitted_slope(d, np.array([r["table_bytes"] for r in sub], dtype=float)),
+            "table_bytes_kind": "formula",
             "peak_bytes_slope": fitted_slope(d, np.array([r["peak_bytes"] for r in sub], dtype=float)),
+            "peak_bytes_kind": "measured (tracemalloc)",
         })  # fmt: skip
     return rows, slopes
 
@@ -126,12 +174,12 @@ def plot_scaling(rows: list[dict], slopes: list[dict], path: Path) -> None:
         d = [r["nodes_per_axis"] for r in sub]
         style = METHOD_STYLE.get(m, {})
         axes[0].loglog(d, [r["plan_s_median"] for r in sub], marker="o", label=f"{m} (slope {s['time_slope']:.2f})", **style)
-        axes[1].loglog(d, [r["table_bytes"] for r in sub], marker="o", label=f"{m} table (slope {s['table_bytes_slope']:.2f})", **style)
-        axes[1].loglog(d, [r["peak_bytes"] for r in sub], marker="x", alpha=0.5, label=f"{m} peak (slope {s['peak_bytes_slope']:.2f})", **style)
+        axes[1].loglog(d, [r["table_bytes"] for r in sub], marker="o", label=f"{m} table, formula (slope {s['table_bytes_slope']:.2f})", **style)
+        axes[1].loglog(d, [r["peak_bytes"] for r in sub], marker="x", alpha=0.5, label=f"{m} peak, measured (slope {s['peak_bytes_slope']:.2f})", **style)
     axes[0].set_xlabel("nodes per axis D")
     axes[0].set_ylabel("median planning time per step (s)")
     axes[1].set_xlabel("nodes per axis D")
-    axes[1].set_ylabel("memory (bytes)")
+    axes[1].set_ylabel("memory (bytes): table = formula, peak = tracemalloc")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)

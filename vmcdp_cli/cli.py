@@ -202,7 +202,7 @@ def bench(
     """Time planning steps along the closed loop (or run the scaling study)."""
     import pandas as pd
 
-    from .bench import bench_method, plot_scaling, scaling_study
+    from .bench import bench_manifest, bench_method, plot_scaling, scaling_study
     from .results import prepare_directory
 
     with _exit_codes():
@@ -213,6 +213,7 @@ def bench(
         kind = "scaling" if scaling else "bench"
         target = out_dir or Path(f"results/{kind}") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
         prepare_directory(target, overwrite)
+        manifest = bench_manifest(target, sys.argv, config, spec, chosen, kind)
         if scaling:
             rows, slopes = scaling_study(spec, chosen, steps)
             pd.DataFrame(rows).to_csv(target / "scaling.csv", index=False)
@@ -221,6 +222,7 @@ def bench(
         else:
             rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
             pd.DataFrame(rows).to_csv(target / "bench.csv", index=False)
+        manifest.finish("complete")
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
     cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
     for c in cols:
@@ -235,8 +237,8 @@ def bench(
     if scaling:
         for s in slopes:
             out.print(
-                f"{s['method']}: time ~ D^{s['time_slope']:.2f}, table bytes ~ D^{s['table_bytes_slope']:.2f}, "
-                f"peak ~ D^{s['peak_bytes_slope']:.2f}",
+                f"{s['method']}: time ~ D^{s['time_slope']:.2f}, table bytes (formula) ~ D^{s['table_bytes_slope']:.2f}, "
+                f"measured peak ~ D^{s['peak_bytes_slope']:.2f}",
                 markup=False,
             )
     out.print(f"written to {target}", markup=False)
