@@ -93,6 +93,12 @@ def test_bench_writes_bench_csv(write_config, tmp_path, monkeypatch):
     assert r["search_space_nodes"] == 41  # the PCP nodes of configs/uav.yaml
     assert 0 < r["table_bytes"] and 0 < r["peak_bytes"]
     _check_bench_manifest(out, "bench", nodes=5)
+    from vmcdp_cli.bench import BENCH_MD_COLUMNS
+
+    from .test_committed_results import _check_md_against_csv, markdown_rows
+
+    md_rows = markdown_rows((out / "bench.md").read_text().splitlines())
+    _check_md_against_csv(md_rows, rows, BENCH_MD_COLUMNS, "bench.md")
 
 
 def _check_bench_manifest(out, kind, nodes):
@@ -137,4 +143,9 @@ def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch
     assert list(slopes["peak_bytes_kind"]) == ["measured (tracemalloc)"]
     assert "table bytes (formula)" in result.output and "measured peak" in result.output
     manifest = _check_bench_manifest(out, "scaling", nodes=5)
+    md = (out / "scaling.md").read_text()
+    assert "| table bytes (formula) | peak bytes (measured) |" in md
+    from .test_committed_results import check_scaling_markdown
+
+    check_scaling_markdown(out / "scaling.md")
     assert manifest["nodes_per_axis"] == {"id-vmc-vi": [11, 21, 41]}

@@ -115,6 +115,71 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
     }
 
 
+#: Columns of ``bench.md``: (header, bench.csv column, kind of value).
+BENCH_MD_COLUMNS = (
+    ("method", "method", "text"),
+    ("search-space nodes", "search_space_nodes", "count"),
+    ("timed steps", "timed_steps", "count"),
+    ("min", "plan_s_min", "seconds"),
+    ("median", "plan_s_median", "seconds"),
+    ("p95", "plan_s_p95", "seconds"),
+    ("max", "plan_s_max", "seconds"),
+    ("real-time factor", "realtime_factor", "number"),
+    ("table bytes (formula)", "table_bytes", "bytes"),
+    ("peak bytes (measured)", "peak_bytes", "bytes"),
+    ("threads", "threads", "count"),
+)
+#: Columns of the rows table of ``scaling.md`` (from scaling.csv).
+SCALING_MD_COLUMNS = (
+    ("method", "method", "text"),
+    ("D", "nodes_per_axis", "count"),
+    ("search-space nodes", "search_space_nodes", "count"),
+    ("median", "plan_s_median", "seconds"),
+    ("table bytes (formula)", "table_bytes", "bytes"),
+    ("peak bytes (measured)", "peak_bytes", "bytes"),
+)
+#: Columns of the slopes table of ``scaling.md`` (from slopes.csv).
+SLOPES_MD_COLUMNS = (
+    ("method", "method", "text"),
+    ("time slope", "time_slope", "number"),
+    ("table bytes slope (formula)", "table_bytes_slope", "number"),
+    ("peak bytes slope (measured)", "peak_bytes_slope", "number"),
+)
+
+
+def markdown_table(rows: list[dict], columns) -> list[str]:
+    """Lines of a markdown table of ``rows`` laid out by ``columns`` (see :data:`BENCH_MD_COLUMNS`)."""
+    from .compare import human_bytes, human_seconds
+
+    def cell(value, kind: str) -> str:
+        if kind == "text":
+            return str(value)
+        if kind == "count":
+            return f"{int(value)}"
+        if kind == "seconds":
+            return human_seconds(float(value))
+        if kind == "bytes":
+            return human_bytes(float(value))
+        return f"{float(value):.3g}"
+
+    lines = ["| " + " | ".join(h for h, _, _ in columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(r[c], k) for _, c, k in columns) + " |" for r in rows]
+    return lines
+
+
+def write_bench_markdown(rows: list[dict], path: Path) -> None:
+    """``bench.md``: the bench rows as a table to quote (README blocks are checked against it)."""
+    path.write_text("\n".join(markdown_table(rows, BENCH_MD_COLUMNS)) + "\n", encoding="utf-8")
+
+
+def write_scaling_markdown(rows: list[dict], slopes: list[dict], path: Path) -> None:
+    """``scaling.md``: the scaling rows and the fitted log-log slopes, table bytes labelled as a
+    formula and peaks as measured."""
+    lines = markdown_table(rows, SCALING_MD_COLUMNS) + [""] + markdown_table(slopes, SLOPES_MD_COLUMNS)
+    lines += ["", f"- table bytes: {MEMORY_MEASURES['table_bytes']}", f"- peak bytes: {MEMORY_MEASURES['peak_bytes']}"]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
 def resize(spec: ConfigSpec, method: str, nodes: int) -> ConfigSpec:
     """A copy of ``spec`` with ``nodes`` per axis in the search space of ``method``."""
     if method == "id-vmc-vi":

@@ -202,7 +202,9 @@ def bench(
     """Time planning steps along the closed loop (or run the scaling study)."""
     import pandas as pd
 
-    from .bench import bench_manifest, bench_method, plot_scaling, scaling_study
+    from .bench import (
+        bench_manifest, bench_method, plot_scaling, scaling_study, write_bench_markdown, write_scaling_markdown,
+    )  # fmt: skip
     from .results import prepare_directory
 
     with _exit_codes():
@@ -219,9 +221,11 @@ def bench(
             pd.DataFrame(rows).to_csv(target / "scaling.csv", index=False)
             pd.DataFrame(slopes).to_csv(target / "slopes.csv", index=False)
             plot_scaling(rows, slopes, target / "scaling.png")
+            write_scaling_markdown(rows, slopes, target / "scaling.md")
         else:
             rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
             pd.DataFrame(rows).to_csv(target / "bench.csv", index=False)
+            write_bench_markdown(rows, target / "bench.md")
         manifest.finish("complete")
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
     cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]

@@ -1,0 +1,296 @@
+"""Committed results are consistent with each other and with the README.
+
+* README blocks between ``<!-- results: PATH -->`` and ``<!-- /results -->`` must be a
+  contiguous run of lines of the committed file PATH (e.g. a table copied from
+  ``results/table1/table.md`` or ``results/bench/uav/bench.md``); every PATH must exist,
+  and so must every ``results/...`` path the README names.
+* Every compare directory's ``table.md`` shows the numbers of its ``table.csv``, whose
+  vmcdp rows are those of its ``summary.csv``; every ``bench.md`` / ``scaling.md`` shows
+  the numbers of its CSVs. Numbers are parsed here (units, thousands separators,
+  exponents) and compared to the precision they are printed with.
+* Every results directory (a folder holding a CSV) has a ``manifest.json`` naming a
+  commit of this repository's history, and all of them name the same commit.
+
+Directories made before manifests existed, or at another commit, are listed by name
+in ``PREDATES_MANIFESTS`` / ``OTHER_COMMIT``; a listed directory that has since been
+regenerated fails the test until its entry is removed, so the lists can only shrink.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import warnings
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from vmcdp_cli.bench import BENCH_MD_COLUMNS, SCALING_MD_COLUMNS, SLOPES_MD_COLUMNS
+from vmcdp_cli.compare import LABEL
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+README = ROOT / "README.md"
+
+#: Results directories committed before ``vmcdp bench`` wrote a manifest (issue 14). Remove an
+#: entry once the directory is regenerated: the test fails while a listed directory has a manifest.
+PREDATES_MANIFESTS = {"results/bench/uav", "results/bench/skid_steer", "results/scaling/uav"}
+#: Results directories whose manifest names another commit than the rest (issue 14: the Table 1
+#: VI runs were made eight code commits before the ID runs). Same rule: the list can only shrink.
+OTHER_COMMIT = {"results/table1/vi-41", "results/table1/vi-21-full"}
+
+BLOCK = re.compile(r"<!--\s*results:\s*(\S+)\s*-->\n(.*?)<!--\s*/results\s*-->", re.S)
+UNIT_SCALE = {"s": 1.0, "ms": 1e-3, "µs": 1e-6, "us": 1e-6, "B": 1.0, "KiB": 2.0**10, "MiB": 2.0**20,
+              "GiB": 2.0**30, "x": 1.0, "": 1.0}  # fmt: skip
+NUMBER = re.compile(r"^\s*([-+]?[0-9][0-9,]*(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)\s*(µs|us|ms|s|B|KiB|MiB|GiB|x)?(?:\s|$)")
+
+# table.md row label -> table.csv metric
+ROW_METRICS = {
+    "Average CPU time per step": "cpu_time_per_step",
+    "Median CPU time per step": "cpu_time_per_step_median",
+    "Memory (tables, the paper's way)": "memory_table",
+    "Memory (measured peak, tracemalloc)": "memory_peak",
+    "Performance index": "performance_index",
+    "Time ratio to ID-VMC-VI": "time_ratio_to_id-vmc-vi",
+    "Memory ratio to ID-VMC-VI (tables)": "memory_ratio_to_id-vmc-vi",
+    "Memory ratio to ID-VMC-VI (peak)": "peak_ratio_to_id-vmc-vi",
+}
+TEXT_ROWS = {"Search space"}
+# table.csv vmcdp metric -> summary.csv column
+SUMMARY_COLUMNS = {
+    "cpu_time_per_step": "plan_s_mean",
+    "cpu_time_per_step_median": "plan_s_median",
+    "memory_table": "table_bytes",
+    "memory_peak": "peak_bytes",
+    "performance_index": "performance_index",
+    "search_space_nodes": "search_space_nodes",
+}
+RATIOS = {
+    "time_ratio_to_id-vmc-vi": "plan_s_mean",
+    "memory_ratio_to_id-vmc-vi": "table_bytes",
+    "peak_ratio_to_id-vmc-vi": "peak_bytes",
+}
+
+
+# ------------------------------------------------------------------ parsing
+def parse_number(text: str) -> tuple[float, float]:
+    """A printed number and its unit -> (value in base units, half of its last printed digit).
+
+    ``"9.46 MiB"`` -> (9.46 * 2**20, 0.005 * 2**20); ``"3,026x"`` -> (3026, 0.5);
+    ``"4.036e+06x"`` -> (4.036e6, 500); ``"1.151 (first 3 of 200 steps only)"`` -> (1.151, 5e-4).
+    """
+    m = NUMBER.match(text)
+    if not m:
+        raise ValueError(f"not a number: {text!r}")
+    literal, unit = m.group(1).replace(",", ""), m.group(2) or ""
+    mantissa, _, exponent = literal.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    half_digit = 0.5 * 10.0 ** (-decimals + (int(exponent) if exponent else 0))
+    scale = UNIT_SCALE[unit]
+    return float(literal) * scale, half_digit * scale
+
+
+def markdown_rows(lines: list[str]) -> list[list[str]]:
+    """Cells of every row of the first markdown table in ``lines`` (separator row dropped)."""
+    rows, started = [], False
+    for line in lines:
+        if line.startswith("|"):
+            started = True
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if not all(re.fullmatch(r"-+", c) for c in cells):
+                rows.append(cells)
+        elif started:
+            break
+    return rows
+
+
+def assert_printed(text: str, value: float, where: str) -> None:
+    """The printed ``text`` is ``value`` rounded to the digits it shows."""
+    shown, half = parse_number(text)
+    assert abs(shown - value) <= half * (1 + 1e-9) + 1e-12 * abs(value), f"{where}: shows {text!r}, CSV has {value!r}"
+
+
+def results_dirs() -> list[Path]:
+    """Every folder under results/ that holds a CSV."""
+    return sorted({p.parent for p in RESULTS.rglob("*.csv")})
+
+
+def rel(path: Path) -> str:
+    return path.relative_to(ROOT).as_posix()
+
+
+# ------------------------------------------------------------------- README
+def readme_blocks() -> list[tuple[str, list[str]]]:
+    text = README.read_text(encoding="utf-8")
+    return [(m.group(1), [ln.rstrip() for ln in m.group(2).splitlines() if ln.strip()]) for m in BLOCK.finditer(text)]
+
+
+def test_readme_results_blocks_are_lines_of_the_committed_files():
+    blocks = readme_blocks()
+    if not blocks:
+        warnings.warn("README.md has no <!-- results: PATH --> blocks: no README number is checked yet", stacklevel=1)
+    for path, lines in blocks:
+        target = ROOT / path
+        assert target.is_file(), f"README block names {path}, which is not a committed file"
+        assert lines, f"README block for {path} is empty"
+        source = [ln.rstrip() for ln in target.read_text(encoding="utf-8").splitlines() if ln.strip()]
+        starts = [i for i, ln in enumerate(source) if ln == lines[0]]
+        assert any(source[i : i + len(lines)] == lines for i in starts), (
+            f"README block for {path} is not a run of its lines; regenerate the block from the file"
+        )
+
+
+def test_results_paths_named_in_the_readme_exist():
+    tokens = re.findall(r"results/[^\s`)\]\"']+", README.read_text(encoding="utf-8"))
+    # a pattern such as results/runs/<config>-<time>/ names no committed path
+    named = {t.rstrip(".,:;/") for t in tokens if "<" not in t}
+    assert named, "README names no results path"
+    missing = sorted(p for p in named if not (ROOT / p).exists())
+    assert not missing, f"README names results that are not committed: {missing}"
+
+
+# ---------------------------------------------------------- compare tables
+def compare_dirs() -> list[Path]:
+    return sorted(p.parent for p in RESULTS.rglob("table.md"))
+
+
+def test_there_are_committed_compare_tables():
+    assert compare_dirs(), "no results/*/table.md committed"
+
+
+@pytest.mark.parametrize("folder", compare_dirs(), ids=rel)
+def test_compare_table_md_shows_the_numbers_of_table_csv(folder):
+    table = pd.read_csv(folder / "table.csv")
+    rows = markdown_rows((folder / "table.md").read_text(encoding="utf-8").splitlines())
+    header, body = rows[0], rows[1:]
+    method_of = {label: m for m, label in LABEL.items()}
+    columns = []
+    for cell in header[1:]:
+        m = re.fullmatch(r"(.+) \((vmcdp|paper)\)", cell)
+        assert m and m.group(1) in method_of, f"{rel(folder)}/table.md: unknown column {cell!r}"
+        columns.append((method_of[m.group(1)], m.group(2)))
+    checked = 0
+    for cells in body:
+        label = cells[0]
+        if label in TEXT_ROWS:
+            continue
+        assert label in ROW_METRICS, f"{rel(folder)}/table.md: row {label!r} has no known metric; add it to ROW_METRICS"
+        metric = ROW_METRICS[label]
+        for (method, source), text in zip(columns, cells[1:]):
+            sel = table[(table["method"] == method) & (table["metric"] == metric) & (table["source"] == source)]
+            where = f"{rel(folder)}/table.md [{label}, {method} {source}]"
+            if text == "—":
+                assert sel.empty, f"{where}: shows no value, table.csv has {sel['value'].tolist()}"
+                continue
+            assert len(sel) == 1, f"{where}: table.csv has {len(sel)} rows"
+            assert_printed(text, float(sel["value"].iloc[0]), where)
+            checked += 1
+    assert checked >= 6
+
+
+@pytest.mark.parametrize("folder", compare_dirs(), ids=rel)
+def test_compare_table_csv_holds_the_numbers_of_summary_csv(folder):
+    table = pd.read_csv(folder / "table.csv")
+    summary = pd.read_csv(folder / "summary.csv")
+    last = {m: summary[summary["method"] == m].iloc[-1] for m in summary["method"].unique()}
+    ours = table[table["source"] == "vmcdp"]
+    assert set(ours["method"]) == set(last)
+    for _, r in ours.iterrows():
+        if r["metric"] in SUMMARY_COLUMNS:
+            expected = float(last[r["method"]][SUMMARY_COLUMNS[r["metric"]]])
+        else:
+            assert r["metric"] in RATIOS, f"{rel(folder)}/table.csv: unknown metric {r['metric']!r}"
+            col = RATIOS[r["metric"]]
+            expected = float(last[r["method"]][col]) / float(last["id-vmc-vi"][col])
+        assert float(r["value"]) == pytest.approx(expected, rel=1e-12), (rel(folder), r["method"], r["metric"])
+
+
+# ------------------------------------------------------- bench and scaling
+def _check_md_against_csv(md_rows: list[list[str]], csv: pd.DataFrame, columns, where: str) -> None:
+    header, body = md_rows[0], md_rows[1:]
+    assert header == [h for h, _, _ in columns], f"{where}: header {header}"
+    assert len(body) == len(csv), f"{where}: {len(body)} rows, CSV has {len(csv)}"
+    for cells, (_, row) in zip(body, csv.iterrows()):
+        for text, (head, col, kind) in zip(cells, columns):
+            if kind == "text":
+                assert text == str(row[col]), f"{where} [{head}]"
+            else:
+                assert_printed(text, float(row[col]), f"{where} [{row.iloc[0]}, {head}]")
+
+
+def check_scaling_markdown(md: Path) -> None:
+    """scaling.md: its first table shows scaling.csv, its second slopes.csv."""
+    lines = md.read_text(encoding="utf-8").splitlines()
+    first = markdown_rows(lines)
+    _check_md_against_csv(first, pd.read_csv(md.parent / "scaling.csv"), SCALING_MD_COLUMNS, str(md))
+    rest = lines[next(i for i, ln in enumerate(lines) if ln.startswith("|")) + len(first) + 1 :]
+    _check_md_against_csv(markdown_rows(rest), pd.read_csv(md.parent / "slopes.csv"), SLOPES_MD_COLUMNS, str(md))
+
+
+def test_bench_and_scaling_markdown_shows_the_numbers_of_their_csvs():
+    checked = 0
+    for md in sorted(RESULTS.rglob("bench.md")):
+        rows = markdown_rows(md.read_text(encoding="utf-8").splitlines())
+        _check_md_against_csv(rows, pd.read_csv(md.parent / "bench.csv"), BENCH_MD_COLUMNS, rel(md))
+        checked += 1
+    for md in sorted(RESULTS.rglob("scaling.md")):
+        check_scaling_markdown(md)
+        checked += 1
+    bench_dirs = {p.parent for p in RESULTS.rglob("bench.csv")} | {p.parent for p in RESULTS.rglob("scaling.csv")}
+    without = sorted(rel(d) for d in bench_dirs if not any((d / n).exists() for n in ("bench.md", "scaling.md")))
+    assert set(without) <= PREDATES_MANIFESTS, f"bench results without their markdown table: {without}"
+    if checked == 0:
+        warnings.warn("no committed bench.md / scaling.md yet (results predate them)", stacklevel=1)
+
+
+# ---------------------------------------------------------------- manifests
+def _manifest(folder: Path) -> dict | None:
+    path = folder / "manifest.json"
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def test_every_results_directory_has_a_manifest_naming_a_commit():
+    folders = results_dirs()
+    assert folders
+    for folder in folders:
+        manifest = _manifest(folder)
+        if rel(folder) in PREDATES_MANIFESTS:
+            assert manifest is None, f"{rel(folder)} now has a manifest: remove it from PREDATES_MANIFESTS"
+            continue
+        assert manifest is not None, f"{rel(folder)} has no manifest.json"
+        commit = manifest.get("git_commit") or ""
+        assert re.fullmatch(r"[0-9a-f]{40}", commit), f"{rel(folder)}/manifest.json names no commit"
+        assert manifest.get("command_line"), f"{rel(folder)}/manifest.json has no command line"
+        assert manifest.get("status") == "complete", f"{rel(folder)}: status {manifest.get('status')!r}"
+    for name in PREDATES_MANIFESTS:
+        assert (ROOT / name).is_dir(), f"PREDATES_MANIFESTS names {name}, which is not committed"
+
+
+def _in_history(commit: str) -> bool | None:
+    try:
+        out = subprocess.run(["git", "merge-base", "--is-ancestor", commit, "HEAD"], cwd=ROOT, capture_output=True,
+                             timeout=10, check=False)  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {0: True, 1: False}.get(out.returncode)
+
+
+def test_all_results_come_from_one_commit_of_this_history():
+    commits: dict[str, str] = {}
+    for folder in results_dirs():
+        manifest = _manifest(folder)
+        if manifest is not None:
+            commits[rel(folder)] = manifest["git_commit"]
+    main = {c for f, c in commits.items() if f not in OTHER_COMMIT}
+    assert len(main) == 1, f"results come from several commits: {sorted(set(commits.items()))}"
+    (commit,) = main
+    for name in OTHER_COMMIT:
+        assert name in commits, f"OTHER_COMMIT names {name}, which has no manifest"
+        assert commits[name] != commit, f"{name} is now at {commit[:12]}: remove it from OTHER_COMMIT"
+    for c in set(commits.values()):
+        known = _in_history(c)
+        if known is None:
+            pytest.skip("not a git checkout: cannot check that the commits are in this history")
+        assert known, f"results name commit {c}, which is not an ancestor of HEAD"
