@@ -218,3 +218,68 @@ def test_id_vi_closed_loop_picks_the_state_to_reach_that_the_exact_value_functio
     # the value function matters here: the greedy rule "nearest node to the command" would differ
     nearest = grid_nodes()[np.argmin(np.linalg.norm(grid_nodes() - z_d, axis=1))]
     assert any(np.linalg.norm(t - nearest) > 1e-9 for t in visited)
+
+
+# ------------------------------------------- ID-VMC-VI: eq. 15 on the line, eq. 16, eq. 18
+def vmc_reference(x: np.ndarray, z_d: np.ndarray, pcp_nodes: int, v_max: float = 1.0):
+    """Eq. 11-16 written out for the single integrator, reference state = current state.
+
+    Returns the PCP nodes, their points, V (fixed point with linear interpolation over v and the
+    penalty off [0, v_max]) and the lookahead score of every point (rollout cost + V)."""
+    v = np.linspace(0.0, v_max, pcp_nodes)
+    axis = z_d - x
+    pts = x + v[:, None] * axis
+    u = np.clip((z_d - pts) / T, -U_MAX, U_MAX)
+    nxt = pts + T * u
+    v_next = (nxt - x) @ axis / (axis @ axis)
+    stage = np.array([_stage(p, q, z_d) for p, q in zip(pts, u)])
+    off = (v_next < -1e-9) | (v_next > v_max + 1e-9)
+    terminal = np.linalg.norm(nxt - z_d, axis=1) <= 1e-6
+    at_target = np.linalg.norm(pts - z_d, axis=1) <= 1e-6
+    value = np.zeros(pcp_nodes)
+    for _ in range(2000):
+        future = np.where(off, PENALTY, np.where(terminal, 0.0, np.interp(v_next, v, value)))
+        new = np.minimum(stage + future, PENALTY)
+        new[at_target] = 0.0
+        if np.max(np.abs(new - value)) < 1e-13:
+            break
+        value = new
+    scores = np.full(pcp_nodes, np.inf)
+    for i, cand in enumerate(pts):
+        if np.linalg.norm(cand - x) <= 1e-6 and np.linalg.norm(cand - z_d) > 1e-6:
+            continue
+        y, total = x.copy(), 0.0
+        for _ in range(60):
+            uu, yn = _id_step(y, cand)
+            total += _stage(y, uu, z_d)
+            y = yn
+            if np.linalg.norm(y - cand) <= 1e-6:
+                scores[i] = total + new[i]
+                break
+    return v, pts, new, scores
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_id_vmc_vi_closed_loop_picks_the_pcp_that_eq_15_and_16_pick(backend):
+    """Each step: V over the PCP line (eq. 15), rollout + V over its points (eq. 16), u toward the
+    winner (eq. 18), all against the reference above; the state then moves to the winner."""
+    z_d = np.array([1.3, 1.6])
+    sc = _scenario(backend, z_d, pcp_nodes=11)
+    planner = make_planner("id-vmc-vi", sc.problem)
+    x = np.array([0.13, 0.07])
+    chosen_pcp = []
+    for _ in range(5):
+        u, info = planner.plan(x, z_d, sc.theta_initial)
+        if info.degenerate:
+            np.testing.assert_allclose(x, z_d, atol=1e-9)
+            break
+        v, pts, value, scores = vmc_reference(x, z_d, 11)
+        np.testing.assert_allclose(info.reference, x, atol=1e-15)
+        best = int(np.flatnonzero(np.abs(v - info.pcp) < 1e-12)[0])
+        assert scores[best] <= scores.min() + 1e-9, (x, info.pcp, v[np.argmin(scores)])
+        np.testing.assert_allclose(info.target, pts[best], atol=1e-12)
+        np.testing.assert_allclose(u, _id_step(x, pts[best])[0], atol=1e-12)
+        assert info.feasible and info.lookahead_steps >= 1
+        chosen_pcp.append(info.pcp)
+        x = _id_step(x, pts[best])[1]
+    assert any(p < 1.0 for p in chosen_pcp)  # the value function, not the command alone, decides
