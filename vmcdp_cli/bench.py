@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigSpec, Scenario, build_scenario
+from .errors import ConfigError
 from .results import cpu_model
 from .simulate import simulate
 
@@ -50,6 +51,12 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
         peak = max(peak, summary.peak_bytes)
         nodes = summary.search_space_nodes
     t = np.asarray(times)
+    if t.size == 0:
+        raise ConfigError.single(
+            "simulation.stop_at_target",
+            f"{method} reached the target after its first step, leaving no step to time (step 0 is discarded); "
+            "start farther from the target or set simulation.stop_at_target=false",
+        )
     dt = scenario.problem.system.dt
     return {
         "method": method,

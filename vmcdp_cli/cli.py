@@ -2,14 +2,18 @@
 
 Each command parses its arguments, calls one library function and maps the
 typed errors to exit codes: 0 success, 2 bad config or usage (the message names
-the field), 1 runtime failure (what was computed stays on disk). The library
-never exits the process; only :func:`main` does, through Typer.
+the field or file), 1 runtime failure (what was computed stays on disk),
+128 + N when signal N (SIGINT, SIGTERM, SIGHUP) stopped it (rows kept, manifest
+``interrupted``). The library never exits the process; only :func:`main` does,
+through Typer.
 """
 
 from __future__ import annotations
 
 import json
+import secrets
 import sys
+import warnings
 from collections.abc import Callable
 from contextlib import contextmanager
 from datetime import datetime
@@ -22,9 +26,10 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from .config import ConfigSpec, build_scenario, dump_config, load_config
-from .errors import ConfigError, SimulationError, VmcdpError
+from .config import ConfigSpec, build_scenario, dump_config, load_config, unique_methods
+from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
+from .signals import exit_code, interruptible, signal_name
 from .solvers import METHODS
 
 app = typer.Typer(
@@ -43,30 +48,66 @@ def _fail_config(exc: ConfigError) -> None:
     raise typer.Exit(2)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):  # noqa: ARG001
+    if issubclass(category, ConfigWarning):
+        err.print(f"warning: {message}", markup=False)
+    else:
+        _default_showwarning(message, category, filename, lineno, file, line)
+
+
+_default_showwarning = warnings.showwarning
+
+
 @contextmanager
 def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
-    """Map typed errors to exit codes: ConfigError -> 2, SimulationError or Ctrl-C -> 1.
+    """Map typed errors to exit codes: ConfigError -> 2, SimulationError -> 1, a signal -> 128 + its number.
 
-    ``kept`` names the directory whose partial results survive a runtime failure.
+    SIGINT, SIGTERM and SIGHUP are turned into an interruption for the whole
+    command (:mod:`vmcdp_cli.signals`); ConfigWarnings are printed as ``warning:``
+    lines. ``kept`` names the directory whose partial results survive.
     """
+    previous = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
-        yield
+        with interruptible(), warnings.catch_warnings():
+            warnings.simplefilter("always", ConfigWarning)
+            warnings.showwarning = _show_warning
+            yield
     except ConfigError as exc:
         _fail_config(exc)
-    except (SimulationError, KeyboardInterrupt) as exc:
-        err.print(f"error: {exc}" if isinstance(exc, SimulationError) else "interrupted", markup=False)
+    except SimulationError as exc:
+        rows = getattr(exc, "rows", None)
+        if rows:
+            _print_summary(rows)
+        err.print(f"error: {exc}", markup=False)
         if kept() is not None:
             err.print(f"partial results kept in {kept()}", markup=False)
         raise typer.Exit(1) from None
+    except KeyboardInterrupt as exc:
+        err.print(f"interrupted by {signal_name(exc)}", markup=False)
+        if kept() is not None and Path(kept()).exists():
+            err.print(f"partial results kept in {kept()}", markup=False)
+        raise typer.Exit(exit_code(exc)) from None
+    except OSError as exc:  # the disk filled up, a file vanished: a runtime failure, never a traceback
+        err.print(f"error: {exc}", markup=False)
+        raise typer.Exit(1) from None
+    finally:
+        warnings.showwarning = previous
 
 
-def _methods(requested: list[str] | None, spec: ConfigSpec) -> list[str]:
+def _requested_methods(requested: list[str] | None, option: str = "--method") -> list[str] | None:
+    """The methods named on the command line, checked against ``solvers.METHODS``, repeats dropped (warned)."""
     if not requested:
-        return list(spec.methods)
+        return None
     bad = [m for m in requested if m not in METHODS]
     if bad:
-        raise ConfigError.single("--method", f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
-    return list(dict.fromkeys(requested))
+        raise ConfigError.single(option, f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
+    return unique_methods(list(requested), option)
+
+
+def _default_out(kind: str, config: str) -> Path:
+    """``results/<kind>/<stem>-<time>-<4 hex digits>``: unique even for runs started in the same second."""
+    return Path(f"results/{kind}") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}-{secrets.token_hex(2)}"
 
 
 def _fmt_bytes(n: float) -> str:
@@ -99,8 +140,8 @@ def _print_summary(rows: list[dict]) -> None:
 @app.command()
 def run(
     config: str = typer.Argument(..., help="YAML problem spec"),
-    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="vi, id-vi or id-vmc-vi (repeatable)"),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Run directory [results/runs/<stem>-<time>]"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help=f"{', '.join(METHODS)} (repeatable)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Run directory [results/runs/<stem>-<time>-<hex>]"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
@@ -108,8 +149,9 @@ def run(
     """Run the closed loop for each method and write CSV results."""
     target: Path | None = None
     with _exit_codes(lambda: target):
-        spec = load_config(config, overrides or [])
-        methods = _methods(method, spec)
+        requested = _requested_methods(method)
+        spec = load_config(config, overrides or [], methods=requested)
+        methods = requested or list(spec.methods)
         scenario = build_scenario(spec)
         estimates = {m: estimate_method(scenario, m) for m in methods}
         if dry_run:
@@ -123,7 +165,7 @@ def run(
                 )
             return
         check_memory(estimates)
-        target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        target = out_dir or _default_out("runs", config)
         from .runner import run_experiment
 
         with _bar() as bar:
@@ -150,25 +192,31 @@ def _bar():
 @app.command()
 def compare(
     config: str = typer.Argument(..., help="YAML problem spec"),
-    methods: str = typer.Option("vi,id-vi,id-vmc-vi", "--methods", help="Comma-separated methods"),
+    methods: str = typer.Option(",".join(METHODS), "--methods", help="Comma-separated methods"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Compare directory [results/compare/<stem>-<time>]"),
     sources: Optional[list[Path]] = typer.Option(None, "--from", help="Reuse methods from an existing run directory"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+    allow_mismatch: bool = typer.Option(
+        False, "--allow-mismatch", help="Reuse --from runs whose resolved config differs (the differences are recorded)"
+    ),
 ) -> None:
     """Run (or reuse) several methods and write the paper's table beside vmcdp's."""
     from .compare import compare as run_compare
 
-    with _exit_codes():
-        spec = load_config(config, overrides or [])
-        chosen = _methods([m.strip() for m in methods.split(",") if m.strip()], spec)
+    target: Path | None = None
+    with _exit_codes(lambda: target):
+        chosen = _requested_methods([m.strip() for m in methods.split(",") if m.strip()], "--methods")
+        if not chosen:
+            raise ConfigError.single("--methods", "names no method")
+        spec = load_config(config, overrides or [], methods=chosen)
         scenario = build_scenario(spec)
         check_memory({m: estimate_method(scenario, m) for m in chosen})
-        target = out_dir or Path("results/compare") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        target = out_dir or _default_out("compare", config)
         with _bar() as bar:
             result = run_compare(
                 scenario, Path(config), chosen, target, list(sources or []), overwrite, sys.argv,
-                progress=_progress_factory(bar, scenario.steps),
+                progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
     out.print(f"compare results written to {result['out']}", markup=False)
@@ -203,24 +251,35 @@ def bench(
     import pandas as pd
 
     from .bench import bench_method, plot_scaling, scaling_study
-    from .results import prepare_directory
+    from .outdir import OutputDirectory, atomic_write_text
+    from .results import base_manifest
 
     with _exit_codes():
-        spec = load_config(config, overrides or [])
-        chosen = _methods(method, spec)
+        requested = _requested_methods(method)
+        spec = load_config(config, overrides or [], methods=requested)
+        chosen = requested or list(spec.methods)
         scenario = build_scenario(spec)
         check_memory({m: estimate_method(scenario, m) for m in chosen})
         kind = "scaling" if scaling else "bench"
-        target = out_dir or Path(f"results/{kind}") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
-        prepare_directory(target, overwrite)
-        if scaling:
-            rows, slopes = scaling_study(spec, chosen, steps)
-            pd.DataFrame(rows).to_csv(target / "scaling.csv", index=False)
-            pd.DataFrame(slopes).to_csv(target / "slopes.csv", index=False)
-            plot_scaling(rows, slopes, target / "scaling.png")
-        else:
-            rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
-            pd.DataFrame(rows).to_csv(target / "bench.csv", index=False)
+        target = out_dir or _default_out(kind, config)
+        claim = OutputDirectory(target, overwrite)
+        stage = claim.open()
+        try:
+            if scaling:
+                rows, slopes = scaling_study(spec, chosen, steps)
+                pd.DataFrame(rows).to_csv(stage / "scaling.csv", index=False)
+                pd.DataFrame(slopes).to_csv(stage / "slopes.csv", index=False)
+                plot_scaling(rows, slopes, stage / "scaling.png")
+            else:
+                rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
+                pd.DataFrame(rows).to_csv(stage / "bench.csv", index=False)
+            manifest = base_manifest(kind) | {"command_line": sys.argv, "config": str(config), "methods": chosen}
+            atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+            atomic_write_text(stage / "config.yaml", dump_config(spec))
+            claim.publish()  # a bench is published only when it is complete
+        finally:
+            claim.discard()
+            claim.release()
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
     cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
     for c in cols:
@@ -263,6 +322,9 @@ def main() -> None:
     except VmcdpError as exc:  # a typed error that a command did not map: still no traceback
         err.print(f"error: {exc}", markup=False)
         sys.exit(1)
+    except KeyboardInterrupt as exc:  # a signal outside a command's own handling (e.g. while starting)
+        err.print(f"interrupted by {signal_name(exc)}", markup=False)
+        sys.exit(exit_code(exc))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,14 @@ so that a long VI run need not be repeated. The compare directory then holds
 * ``config.yaml`` and ``manifest.json`` (machine, version, commit, the source of each method).
 
 The paper's values come from ``configs/paper_tables.yaml`` (the key is the
-config's ``paper_reference``), never from code.
+config's ``paper_reference``), never from code; a config without
+``paper_reference`` gets a table of vmcdp's columns only.
+
+Every ``--from`` run is checked before anything is written: its files exist,
+parse and have the expected columns, the method completed, and its resolved
+config equals this one in everything but ``methods`` (``--allow-mismatch``
+accepts a difference and records it). ``--out`` may not be, contain or lie
+inside a ``--from`` directory.
 """
 
 from __future__ import annotations
@@ -21,12 +28,14 @@ import re
 from pathlib import Path
 
 import pandas as pd
-import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import __version__
-from .config import Scenario, dump_config
-from .errors import ConfigError
-from .results import cpu_model, git_commit, prepare_directory
+from .config import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
+from .errors import ConfigError, SimulationError
+from .inputs import read_csv_file, read_yaml_file
+from .outdir import OutputDirectory, atomic_write_text
+from .results import base_manifest, cpu_model, git_commit
 
 LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI"}
 _UNITS = {"B": 1, "KiB": 2**10, "MiB": 2**20, "GiB": 2**30}
@@ -60,29 +69,117 @@ def human_seconds(s: float) -> str:
     return f"{s:.3g} s"
 
 
+class _PaperMethod(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    search_space: str
+    cpu_time_per_step: float = Field(gt=0)
+    memory: str | float
+    performance_index: float
+
+
+class _PaperTable(BaseModel):
+    """One table of ``paper_tables.yaml``: the paper's numbers per method."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    title: str
+    methods: dict[str, _PaperMethod] = Field(min_length=1)
+    text_ratios: dict[str, dict[str, int | float]] = {}
+    footnotes: list[str] = []
+
+
 def load_paper(config_path: Path, key: str | None) -> dict | None:
-    """The paper's table ``key`` from ``paper_tables.yaml`` beside the config (or in ./configs)."""
+    """The paper's table ``key`` from ``paper_tables.yaml`` beside the config (or in ./configs), checked."""
     if not key:
         return None
     for folder in (config_path.parent, Path("configs")):
         f = folder / "paper_tables.yaml"
         if f.is_file():
-            tables = yaml.safe_load(f.read_text())
+            tables = read_yaml_file(f)
+            if not isinstance(tables, dict):
+                raise ConfigError.single(str(f), "must be a mapping of table names to tables")
             if key not in tables:
                 raise ConfigError.single("paper_reference", f"{key!r} is not a table in {f}")
-            return tables[key]
+            try:
+                table = _PaperTable.model_validate(tables[key]).model_dump()
+            except ValidationError as exc:
+                raise ConfigError([(f"{f}: {key}.{p}" if p else f"{f}: {key}", m) for p, m in schema_problems(exc)]) from None
+            for m, entry in table["methods"].items():
+                try:
+                    parse_bytes(entry["memory"])
+                except ConfigError:
+                    raise ConfigError.single(f"{f}: {key}.methods.{m}.memory", f"cannot read {entry['memory']!r} "
+                                             "(write e.g. '3.15 MiB')") from None  # fmt: skip
+            return table
     raise ConfigError.single("paper_reference", "paper_tables.yaml not found beside the config or in configs/")
 
 
-def _read_run(run_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted paths where two resolved configs differ, ``methods`` excluded."""
+    out = []
+    for key in sorted(set(a) | set(b), key=str):
+        path = f"{prefix}{key}"
+        if path == "methods":
+            continue
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_differences(va, vb, f"{path}.")
+        elif va != vb:
+            out.append(f"{path} ({_short(va)} here, {_short(vb)} there)")
+    return out
+
+
+def _short(value) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: bool = False):
+    """The trajectory, summary and resolved config of a run directory, each file checked.
+
+    Returns
+    -------
+    (trajectory, summary, config dict, differences from ``scenario``'s config)
+    """
+    from .runner import summary_columns
+    from .simulate import trajectory_columns
+
+    if not run_dir.is_dir():
+        raise ConfigError.single("--from", f"{run_dir} is not a directory")
     for name in ("trajectory.csv", "summary.csv", "config.yaml"):
-        if not (run_dir / name).is_file():
+        if not (run_dir / name).exists():
             raise ConfigError.single("--from", f"{run_dir} holds no {name}")
-    return (
-        pd.read_csv(run_dir / "trajectory.csv"),
-        pd.read_csv(run_dir / "summary.csv"),
-        yaml.safe_load((run_dir / "config.yaml").read_text()),
-    )
+    cfg_path = run_dir / "config.yaml"
+    cfg = read_yaml_file(cfg_path)
+    if not isinstance(cfg, dict):
+        raise ConfigError.single(str(cfg_path), "is not a vmcdp config (not a mapping)")
+    differences: list[str] = []
+    if scenario is not None:
+        try:
+            theirs = config_dict(ConfigSpec.model_validate(cfg))
+        except ValidationError as exc:
+            path, msg = schema_problems(exc)[0]
+            raise ConfigError.single(str(cfg_path), f"is not a valid vmcdp config ({path}: {msg})") from None
+        differences = config_differences(config_dict(scenario.spec), theirs)
+        if differences and not allow_mismatch:
+            shown = "; ".join(differences[:5]) + (f"; and {len(differences) - 5} more" if len(differences) > 5 else "")
+            raise ConfigError.single(
+                "--from", f"{run_dir} was run with a different config: {shown}. Pass --allow-mismatch to use it anyway"
+            )
+    traj_required = trajectory_columns(scenario) if scenario is not None else ["method", "step", "t"]
+    trajectory = read_csv_file(run_dir / "trajectory.csv", traj_required)
+    summary = read_csv_file(run_dir / "summary.csv", summary_columns(scenario) if scenario is not None else ["method"])
+    if summary.empty:
+        raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
+    return trajectory, summary, cfg, differences
+
+
+def _check_sources(out_dir: Path, sources: list[Path]) -> None:
+    """--out may not be, contain or lie inside a --from directory (it would delete what it reads)."""
+    out = out_dir.resolve()
+    for src in sources:
+        s = src.resolve()
+        if out == s or s.is_relative_to(out) or out.is_relative_to(s):
+            raise ConfigError.single("--out", f"{out_dir} overlaps the --from directory {src}; write the comparison elsewhere")
 
 
 def _describe(config: dict, summary_row: pd.Series) -> str:
@@ -94,7 +191,10 @@ def _describe(config: dict, summary_row: pd.Series) -> str:
 
 def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario):
     """Tidy rows and the markdown table."""
-    methods = [m for m in ("vi", "id-vi", "id-vmc-vi") if m in set(summary["method"])]
+    from .solvers import METHODS
+
+    present = list(dict.fromkeys(summary["method"]))
+    methods = [m for m in METHODS if m in present] + [m for m in present if m not in METHODS]
     rows = []
     by = {m: summary[summary["method"] == m].iloc[-1] for m in methods}
     for m in methods:
@@ -142,20 +242,26 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         sel = table[(table["method"] == m) & (table["metric"] == metric) & (table["source"] == source)]
         return float(sel["value"].iloc[0]) if len(sel) else None
 
-    header = ["", *[f"{LABEL[m]} {src}" for m in methods for src in ("(vmcdp)", "(paper)")]]
+    with_paper = paper is not None
+    sources_shown = ("(vmcdp)", "(paper)") if with_paper else ("",)
+    header = ["", *[f"{_label(m)} {src}".strip() for m in methods for src in sources_shown]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
 
     def line(label, fmt, metric, paper_metric=True):
         cells = [label]
         for m in methods:
             v = val(m, metric, "vmcdp")
-            p = val(m, metric, "paper") if paper_metric else None
-            cells += [fmt(v) if v is not None else "—", fmt(p) if p is not None else "—"]
+            cells.append(fmt(v) if v is not None else "—")
+            if with_paper:
+                p = val(m, metric, "paper") if paper_metric else None
+                cells.append(fmt(p) if p is not None else "—")
         lines.append("| " + " | ".join(cells) + " |")
 
     space = ["Search space"]
     for m in methods:
-        space += [_space(scenario, m), paper["methods"][m]["search_space"] if paper and m in paper["methods"] else "—"]
+        space.append(_space(scenario, m))
+        if with_paper:
+            space.append(paper["methods"][m]["search_space"] if m in paper["methods"] else "—")
     lines.append("| " + " | ".join(space) + " |")
     line("Average CPU time per step", human_seconds, "cpu_time_per_step")
     line("Median CPU time per step", human_seconds, "cpu_time_per_step_median", paper_metric=False)
@@ -167,18 +273,19 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         steps = int(by[m]["steps"])
         partial = steps < scenario.steps and not scenario.spec.simulation.stop_at_target
         pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
-        p = val(m, "performance_index", "paper")
-        pi.append(f"{p:.4g}" if p is not None else "—")
+        if with_paper:
+            p = val(m, "performance_index", "paper")
+            pi.append(f"{p:.4g}" if p is not None else "—")
     lines.append("| " + " | ".join(pi) + " |")
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (peak)", lambda v: f"{v:,.4g}x", "peak_ratio_to_id-vmc-vi", paper_metric=False)
-    notes = [f"- {LABEL[m]}: {sources[m]}" for m in methods]
+    notes = [f"- {_label(m)}: {sources[m]}" for m in methods]
     if paper:
         tr = paper.get("text_ratios", {})
-        stated = [f"{v:,}x faster than {LABEL[m]}" for m, v in tr.get("time", {}).items()]
-        stated += [f"{v:,}x less memory than {LABEL[m]}" for m, v in tr.get("memory", {}).items()]
+        stated = [f"{v:,}x faster than {_label(m)}" for m, v in tr.get("time", {}).items()]
+        stated += [f"{v:,}x less memory than {_label(m)}" for m, v in tr.get("memory", {}).items()]
         if stated:
             notes.append("- The paper's text states that ID-VMC-VI is " + "; ".join(stated) + ".")
         notes += [f"- {f}" for f in paper.get("footnotes", [])]
@@ -188,6 +295,10 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         "tracemalloc peak of step 0. Ratios are method / ID-VMC-VI."
     )
     return table, lines, notes
+
+
+def _label(method: str) -> str:
+    return LABEL.get(method, method.upper())
 
 
 def _space(scenario: Scenario, method: str) -> str:
@@ -210,58 +321,93 @@ def compare(
     overwrite: bool,
     command_line: list[str],
     progress=None,
+    allow_mismatch: bool = False,
 ) -> dict:
-    """Run or reuse ``methods`` and write the compare directory; returns paths and the markdown."""
+    """Run or reuse ``methods`` and write the compare directory; returns paths and the markdown.
+
+    Every input (paper table, ``--from`` runs) is read and checked before the
+    output directory is claimed; the directory is written in a hidden sibling and
+    published at the end (:mod:`vmcdp_cli.outdir`). When a method run here fails or
+    is interrupted, what it wrote is published under ``runs/`` with a manifest
+    saying so, and the error is raised again.
+    """
     from .runner import run_experiment
 
+    out_dir = Path(out_dir)
     paper = load_paper(config_path, scenario.spec.paper_reference)
-    prepare_directory(out_dir, overwrite)
-    trajectories, summaries, described = [], [], {}
+    _check_sources(out_dir, sources)
+    trajectories, summaries, described, mismatches = [], [], {}, {}
     for src in sources:
-        traj, summ, cfg = _read_run(src)
+        traj, summ, cfg, differences = _read_run(src, scenario, allow_mismatch)
         for m in methods:
             if m in described or m not in set(summ["method"]):
                 continue
             row = summ[summ["method"] == m].iloc[-1]
             if str(row.get("status", "complete")) != "complete":
                 raise ConfigError.single("--from", f"{src}: method {m} did not complete ({row['status']})")
-            trajectories.append(traj[traj["method"] == m])
+            rows = traj[traj["method"] == m]
+            if rows.empty or len(rows) != int(row["steps"]):
+                raise ConfigError.single(
+                    str(src / "trajectory.csv"), f"holds {len(rows)} rows of {m} but summary.csv says {int(row['steps'])}"
+                )
+            trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
             described[m] = f"from `{src}`: {_describe(cfg, row)}"
-    missing = [m for m in methods if m not in described]
-    if missing:
-        fresh = out_dir / "runs" / "-".join(missing)
-        run_experiment(scenario, missing, fresh, overwrite=overwrite, command_line=command_line,
-                       config_path=str(config_path), progress=progress)  # fmt: skip
-        traj, summ, cfg = _read_run(fresh)
-        trajectories.append(traj)
-        summaries.append(summ)
-        for m in missing:
-            described[m] = f"run here: {_describe(cfg, summ[summ['method'] == m].iloc[-1])}"
-    order = {m: i for i, m in enumerate(methods)}
-    trajectory = pd.concat(trajectories, ignore_index=True)
-    trajectory = trajectory.sort_values(["method", "step"], key=lambda s: s.map(order) if s.name == "method" else s)
-    summary = pd.concat(summaries, ignore_index=True).sort_values("method", key=lambda s: s.map(order))
-    trajectory.to_csv(out_dir / "trajectory.csv", index=False)
-    summary.to_csv(out_dir / "summary.csv", index=False)
-    (out_dir / "config.yaml").write_text(dump_config(scenario.spec), encoding="utf-8")
-    table, lines, notes = build_table(summary, described, paper, scenario)
-    table.to_csv(out_dir / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)
-    machine = f"{cpu_model()}, {os.cpu_count()} cores"
-    commit = git_commit() or "unknown"
-    title = paper["title"] if paper else f"{scenario.spec.name}: vmcdp"
-    md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {machine}.", "", *lines, "", *notes, ""]
-    (out_dir / "table.md").write_text("\n".join(md), encoding="utf-8")
-    manifest = {
-        "vmcdp_version": __version__,
-        "git_commit": commit,
-        "machine": machine,
+            if differences:
+                mismatches[m] = differences
+                described[m] += " (config differs, --allow-mismatch: " + "; ".join(differences) + ")"
+    claim = OutputDirectory(out_dir, overwrite)
+    stage = claim.open()
+    manifest = base_manifest("compare") | {
+        "machine": f"{cpu_model()}, {os.cpu_count()} cores",
         "command_line": command_line,
         "config": str(config_path),
         "methods": methods,
         "sources": described,
+        "config_mismatches": mismatches,
         "paper_reference": scenario.spec.paper_reference,
-        "status": "complete",
+        "status": "running",
     }
-    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    published = False
+    try:
+        missing = [m for m in methods if m not in described]
+        if missing:
+            fresh = stage / "runs" / "-".join(missing)
+            try:
+                run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
+                               config_path=str(config_path), progress=progress)  # fmt: skip
+            except (SimulationError, KeyboardInterrupt) as exc:
+                status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+                manifest.update(status=status, error=str(exc) or status)
+                atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+                claim.publish()
+                published = True
+                raise
+            traj, summ, cfg, _ = _read_run(fresh)
+            trajectories.append(traj)
+            summaries.append(summ)
+            for m in missing:
+                described[m] = f"run here: {_describe(cfg, summ[summ['method'] == m].iloc[-1])}"
+        order = {m: i for i, m in enumerate(methods)}
+        trajectory = pd.concat(trajectories, ignore_index=True)
+        trajectory = trajectory.sort_values(["method", "step"], key=lambda s: s.map(order) if s.name == "method" else s)
+        summary = pd.concat(summaries, ignore_index=True).sort_values("method", key=lambda s: s.map(order))
+        trajectory.to_csv(stage / "trajectory.csv", index=False)
+        summary.to_csv(stage / "summary.csv", index=False)
+        atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
+        table, lines, notes = build_table(summary, described, paper, scenario)
+        table.to_csv(stage / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)
+        commit = git_commit() or "unknown"
+        title = paper["title"] if paper else f"{scenario.spec.name}: vmcdp"
+        md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {manifest['machine']}.", "",
+              *lines, "", *notes, ""]  # fmt: skip
+        atomic_write_text(stage / "table.md", "\n".join(md))
+        manifest.update(sources=described, status="complete")
+        atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        claim.publish()
+        published = True
+    finally:
+        if not published:
+            claim.discard()
+        claim.release()
     return {"table_md": "\n".join(md), "out": str(out_dir)}

@@ -7,6 +7,10 @@ message`` through :class:`~vmcdp_cli.errors.ConfigError`.
 
 from __future__ import annotations
 
+import copy
+import math
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -18,24 +22,40 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .adaptation import AdaptationRule
 from .constraints import CircleObstacle, ConstraintSet, StateBox
 from .costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
-from .errors import ConfigError
+from .errors import ConfigError, ConfigWarning
 from .expressions import ExpressionError, check_name, parse
 from .grid import Grid
+from .inputs import MAX_YAML_BYTES, read_yaml_file
 from .problem import Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
+from .safe_yaml import describe_yaml_error, load_yaml_text
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
 from .systems.expression import ExpressionSystem
 
 #: Larger config files are refused before parsing.
-MAX_CONFIG_BYTES = 1_000_000
+MAX_CONFIG_BYTES = MAX_YAML_BYTES
+#: Most nodes on one axis of a state grid, an action grid or the PCP (the product is bounded by memory).
+MAX_AXIS_NODES = 1_000_000
+#: Most closed-loop steps (``simulation.horizon / simulation.dt``) of one run.
+MAX_STEPS = 10_000_000
 
 METHOD_NAMES = ("vi", "id-vi", "id-vmc-vi")
 Method = Literal["vi", "id-vi", "id-vmc-vi"]
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # Infinite and NaN numbers are refused in every field: no quantity of a config may be unbounded.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def _check_node_counts(v):
+    counts = v if isinstance(v, list) else [v]
+    if any(c < 2 for c in counts):
+        raise ValueError("must be >= 2")
+    if any(c > MAX_AXIS_NODES for c in counts):
+        raise ValueError(f"must be <= {MAX_AXIS_NODES} per axis")
+    return v
 
 
 # ---------------------------------------------------------------- systems
@@ -157,9 +177,7 @@ class GridSpec(Strict):
     @field_validator("nodes")
     @classmethod
     def _nodes(cls, v):
-        if np.any(np.asarray(v) < 2):
-            raise ValueError("must be >= 2")
-        return v
+        return _check_node_counts(v)
 
 
 class ActionGridSpec(Strict):
@@ -170,13 +188,11 @@ class ActionGridSpec(Strict):
     @field_validator("nodes")
     @classmethod
     def _nodes(cls, v):
-        if np.any(np.asarray(v) < 2):
-            raise ValueError("must be >= 2")
-        return v
+        return _check_node_counts(v)
 
 
 class PCPSpec(Strict):
-    nodes: int = Field(ge=2)
+    nodes: int = Field(ge=2, le=MAX_AXIS_NODES)
     v_max: float = Field(1.0, gt=0)
 
 
@@ -203,17 +219,17 @@ class CommandSpec(Strict):
 
 
 class LookaheadSpec(Strict):
-    max_steps: int = Field(60, ge=1)
+    max_steps: int = Field(60, ge=1, le=1_000_000)
     reach_tol: float = Field(1e-6, gt=0)
     prune: bool = Field(True, description="Drop rollouts an admissible lower bound shows cannot win")
 
 
 class SolverSpec(Strict):
     tol: float = Field(1e-6, gt=0)
-    max_sweeps: int = Field(1000, ge=1)
+    max_sweeps: int = Field(1000, ge=1, le=1_000_000_000)
     warm_start: bool = True
     penalty: float = Field(1e3, gt=0)
-    chunk_mib: float = Field(32.0, gt=0)
+    chunk_mib: float = Field(32.0, gt=0, le=2**20)
     backend: Literal["numba", "numpy"] = "numba"
     lookahead: LookaheadSpec = LookaheadSpec()
 
@@ -228,7 +244,7 @@ class AdaptationSpec(Strict):
     lower: list[float] | None = None
     upper: list[float] | None = None
     max_consecutive_rejections: int = Field(
-        25, ge=1, description="Fail (exit 1) when this many updates in a row are refused: the estimate diverged"
+        25, ge=1, le=1_000_000_000, description="Fail (exit 1) when this many updates in a row are refused: the estimate diverged"
     )
 
 
@@ -238,7 +254,7 @@ class SimulationSpec(Strict):
     initial_state: list[float]
     stop_at_target: bool = False
     target_tol: float = Field(0.1, gt=0, description="Distance to the command that counts as arrival")
-    max_off_grid_steps: int = Field(20, ge=1, description="Fail after this many consecutive steps off the grid")
+    max_off_grid_steps: int = Field(20, ge=1, le=1_000_000_000, description="Fail after this many consecutive steps off the grid")
 
 
 class ConfigSpec(Strict):
@@ -259,48 +275,100 @@ class ConfigSpec(Strict):
     simulation: SimulationSpec
     methods: list[Method] = Field(default_factory=lambda: ["id-vmc-vi", "id-vi"], min_length=1)
 
+    @field_validator("methods")
+    @classmethod
+    def _unique_methods(cls, v):
+        return unique_methods(v, "methods")
+
+
+def unique_methods(methods: list[str], where: str) -> list[str]:
+    """``methods`` without repeats (first occurrence kept); warns (ConfigWarning) about each repeat."""
+    seen: list[str] = []
+    for m in methods:
+        if m in seen:
+            warnings.warn(f"{where}: {m!r} is listed more than once; it runs once", ConfigWarning, stacklevel=2)
+        else:
+            seen.append(m)
+    return seen
+
 
 # ------------------------------------------------------------- loading
 _UNION_TAGS = {"uav_rates", "skid_steer", "linear", "expression", "quadratic", "minimum_time"}
+#: Labels pydantic puts in an error location for the member of a plain union (``float``, ``list[float]``, ...).
+_MEMBER_LABEL = re.compile(r"^(int|float|str|bool|none|list\[.*\]|dict\[.*\]|tuple\[.*\]|[A-Z]\w*Spec)$")
+_READABLE = {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}
+
+
+def _readable_type(label: str) -> str:
+    """``list[list[float]]`` -> ``a list of lists of numbers``."""
+    if label in _READABLE:
+        return _READABLE[label]
+    m = re.fullmatch(r"list\[(.*)\]", label)
+    if m:
+        inner = _readable_type(m.group(1))
+        inner = re.sub(r"^an? ", "", inner)
+        plural = re.sub(r"^(list|integer|number|string)", r"\1s", inner)
+        return f"a list of {plural}"
+    return label
 
 
 def _format_loc(loc: tuple) -> str:
-    """Dotted field path of a pydantic error location, without tagged-union tags."""
-    parts = [str(item) for i, item in enumerate(loc) if not (i == 1 and item in _UNION_TAGS)]
+    """Dotted field path of a pydantic error location, without tagged-union tags or union member labels."""
+    parts = []
+    for i, item in enumerate(loc):
+        if i == 1 and item in _UNION_TAGS:
+            continue
+        if isinstance(item, str) and _MEMBER_LABEL.match(item):
+            break
+        parts.append(str(item))
     return ".".join(parts)
 
 
+def _union_member(loc: tuple) -> str | None:
+    for item in loc:
+        if isinstance(item, str) and _MEMBER_LABEL.match(item) and item not in _UNION_TAGS:
+            return item
+    return None
+
+
+def schema_problems(exc: ValidationError) -> list[tuple[str, str]]:
+    """One (path, message) per field of a pydantic error; a value matching no member of a union gets one
+    message listing the accepted forms (never pydantic's member labels)."""
+    problems: list[tuple[str, str]] = []
+    unions: dict[str, list[str]] = {}
+    for err in exc.errors():
+        path = _format_loc(err["loc"])
+        member = _union_member(err["loc"])
+        if member is not None:
+            forms = unions.setdefault(path, [])
+            readable = _readable_type(member)
+            if readable not in forms:
+                forms.append(readable)
+            continue
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown field"
+        problems.append((path, msg))
+    for path, forms in unions.items():
+        problems.append((path, "must be " + (", ".join(forms[:-1]) + " or " + forms[-1] if len(forms) > 1 else forms[0])))
+    return problems
+
+
 def read_yaml(path: str | Path) -> dict:
-    """Read a config file into a mapping, with clear errors for every way that can fail."""
-    p = Path(path)
-    if not p.exists():
-        raise ConfigError.single(str(path), "no such file")
-    if p.is_dir():
-        raise ConfigError.single(str(path), "is a directory, not a config file")
-    size = p.stat().st_size
-    if size > MAX_CONFIG_BYTES:
-        raise ConfigError.single(str(path), f"file is {size} bytes; configs are limited to {MAX_CONFIG_BYTES}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError.single(str(path), f"cannot be read: {exc}") from None
-    if not text.strip():
-        raise ConfigError.single(str(path), "file is empty")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError.single(str(path), f"YAML syntax error{where}: {problem}") from None
+    """Read a config file into a mapping, with clear errors for every way that can fail.
+
+    The file must be a regular file of at most :data:`MAX_CONFIG_BYTES` bytes; it is
+    parsed with a ``yaml.SafeLoader`` that also refuses duplicate keys and deep nesting.
+    """
+    data = read_yaml_file(path, str(path), MAX_CONFIG_BYTES)
     if not isinstance(data, dict):
         raise ConfigError.single("(top level)", f"must be a mapping of fields, got {type(data).__name__}")
     return data
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply ``a.b.c=value`` overrides; each value is parsed as YAML (safe_load)."""
-    out = yaml.safe_load(yaml.safe_dump(data))  # deep copy of plain data
+    """Apply ``a.b.c=value`` overrides; each value is parsed as YAML (safe_load semantics)."""
+    out = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
             raise ConfigError.single("--set", f"{item!r} is not of the form path.to.field=value")
@@ -308,10 +376,12 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         path = [k for k in key.strip().split(".") if k]
         if not path:
             raise ConfigError.single("--set", f"{item!r} names no field")
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise ConfigError.single(key, f"override value is longer than {MAX_CONFIG_BYTES} characters")
         try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise ConfigError.single(key, f"override value {raw!r} is not valid YAML") from None
+            value = load_yaml_text(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError.single(key, f"override value {raw[:80]!r} is not valid YAML ({describe_yaml_error(exc)})") from None
         node = out
         for part in path[:-1]:
             if not isinstance(node.get(part), dict):
@@ -321,27 +391,30 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return out
 
 
-def parse_config(data: dict) -> ConfigSpec:
-    """Validate a mapping against the schema and the cross-field rules."""
+def parse_config(data: dict, methods: list[str] | None = None) -> ConfigSpec:
+    """Validate a mapping against the schema and the cross-field rules.
+
+    Parameters
+    ----------
+    data : dict
+        The config mapping (after overrides).
+    methods : list of str, optional
+        The methods that will actually run (``vmcdp run -m``); the method-dependent
+        checks follow these. Default: the config's ``methods``.
+    """
     try:
         spec = ConfigSpec.model_validate(data)
     except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            msg = err["msg"].removeprefix("Value error, ")
-            if err["type"] == "extra_forbidden":
-                msg = "unknown field"
-            problems.append((_format_loc(err["loc"]), msg))
-        raise ConfigError(problems) from None
-    problems = check_consistency(spec)
+        raise ConfigError(schema_problems(exc)) from None
+    problems = check_consistency(spec, methods)
     if problems:
         raise ConfigError(problems)
     return spec
 
 
-def load_config(path: str | Path, overrides: list[str] | None = None) -> ConfigSpec:
-    """Read, override and validate a config file."""
-    return parse_config(apply_overrides(read_yaml(path), overrides or []))
+def load_config(path: str | Path, overrides: list[str] | None = None, methods: list[str] | None = None) -> ConfigSpec:
+    """Read, override and validate a config file (method-dependent checks for ``methods``, default the config's)."""
+    return parse_config(apply_overrides(read_yaml(path), overrides or []), methods)
 
 
 # ----------------------------------------------------- cross-field rules
@@ -417,9 +490,23 @@ def _check_expression_system(s: ExpressionSystemSpec) -> list[tuple[str, str]]:
     return out
 
 
-def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
-    """Every cross-field problem of a schema-valid config, as (path, message)."""
+def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> list[tuple[str, str]]:
+    """Every cross-field problem of a schema-valid config, as (path, message).
+
+    Parameters
+    ----------
+    spec : ConfigSpec
+    methods : list of str, optional
+        The methods that will run; method-dependent rules (VI needs an action grid
+        and node commands, the lookahead tolerance, the PCP) follow these.
+        Default: ``spec.methods``.
+    """
     out: list[tuple[str, str]] = []
+    run_methods = list(spec.methods if methods is None else methods)
+    sim = spec.simulation
+    ratio = sim.horizon / sim.dt
+    if not math.isfinite(ratio) or ratio > MAX_STEPS:
+        return [("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps; got {ratio:.3g}")]
     s = spec.system
     if isinstance(s, ExpressionSystemSpec):
         out = _check_expression_system(s)
@@ -457,7 +544,7 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             val = getattr(ag, name)
             if val is not None and len(val) != m:
                 out.append((f"action_grid.{name}", f"must have {m} entries"))
-    if "vi" in spec.methods:
+    if "vi" in run_methods:
         if spec.action_grid is None:
             out.append(("action_grid", "required when methods include vi"))
         if k != n:
@@ -496,7 +583,7 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             if np.any(v < np.asarray(g.lower)) or np.any(v > np.asarray(g.upper)):
                 out.append((f"command.steps.{i}.value", "target lies outside the grid"))
 
-    if "vi" in spec.methods and grid_ok and not out:
+    if "vi" in run_methods and grid_ok and not out:
         grid = Grid.uniform(g.lower, g.upper, g.nodes)
         tol = spec.solver.lookahead.reach_tol
         for i, st in enumerate(steps):
@@ -511,7 +598,7 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
 
     pcp = spec.pcp
     reach = spec.solver.lookahead.reach_tol
-    if "id-vi" in spec.methods and grid_ok and (not isinstance(g.nodes, list) or len(g.nodes) == k):
+    if "id-vi" in run_methods and grid_ok and (not isinstance(g.nodes, list) or len(g.nodes) == k):
         spacing = float(np.min((np.asarray(g.upper) - np.asarray(g.lower)) / (np.asarray(g.nodes) - 1)))
         if reach >= spacing / 2:
             out.append((
@@ -519,7 +606,8 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
                 f"must be below half the grid spacing ({spacing / 2:.4g}); otherwise neighbouring "
                 "candidates count as reached without moving",
             ))
-    if spec.methods and "id-vmc-vi" in spec.methods:
+    if "id-vmc-vi" in run_methods:
+        out += _check_pcp_reach_tol(spec, system, k)
         if pcp.v_max < 1.0:
             out.append(("pcp.v_max", "must be >= 1 so that v = 1 (the target) is a PCP node"))
         else:
@@ -561,6 +649,11 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             out.append(("constraints.state_bounds", "lower, upper and dims must have equal lengths"))
         elif np.any(np.asarray(sb.upper) <= np.asarray(sb.lower)):
             out.append(("constraints.state_bounds.upper", "must exceed lower"))
+        for i, d in enumerate(sb.dims):
+            if not 0 <= d < n:
+                out.append((f"constraints.state_bounds.dims.{i}", f"must index a state component 0..{n - 1}, got {d}"))
+        if len(set(sb.dims)) != len(sb.dims):
+            out.append(("constraints.state_bounds.dims", "names a state component twice"))
 
     ad = spec.adaptation
     if p:
@@ -586,9 +679,125 @@ def check_consistency(spec: ConfigSpec) -> list[tuple[str, str]]:
             ok, why = system.params_admissible(np.asarray(ad.initial_estimate, dtype=float))
             if not ok:
                 out.append(("adaptation.initial_estimate", why))
+        out += _check_estimate_bounds(ad, system.param_names, p)
     elif ad.true_values or ad.initial_estimate:
         out.append(("adaptation", f"system {spec.system.kind} has no uncertain parameters"))
+    if isinstance(c, ExpressionCostSpec) and not any(path == "cost" for path, _ in out) and grid_ok:
+        out += _check_cost_sign(spec, system, k)
     return out
+
+
+def _check_estimate_bounds(ad: AdaptationSpec, names, p: int) -> list[tuple[str, str]]:
+    """adaptation.lower < upper, and the initial estimate inside [lower, upper] (issue 19 item 5)."""
+    if (ad.lower is not None and len(ad.lower) != p) or (ad.upper is not None and len(ad.upper) != p):
+        return []
+    lo = np.full(p, -np.inf) if ad.lower is None else np.asarray(ad.lower, dtype=float)
+    hi = np.full(p, np.inf) if ad.upper is None else np.asarray(ad.upper, dtype=float)
+    out = [(f"adaptation.upper.{i}", f"must exceed adaptation.lower.{i} ({names[i]})") for i in np.flatnonzero(hi <= lo)]
+    if out or len(ad.initial_estimate) != p:
+        return out
+    theta0 = np.asarray(ad.initial_estimate, dtype=float)
+    for i in np.flatnonzero((theta0 < lo) | (theta0 > hi)):
+        out.append((
+            f"adaptation.initial_estimate.{i}",
+            f"{names[i]} = {theta0[i]:g} lies outside [adaptation.lower, adaptation.upper] = [{lo[i]:g}, {hi[i]:g}]",
+        ))
+    return out
+
+
+def _check_pcp_reach_tol(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> list[tuple[str, str]]:
+    """ID-VMC-VI: reach_tol below half the spacing of neighbouring PCP candidates along the VMC line.
+
+    The candidates are ``z_ref + v (z_d - z_ref)`` with ``v`` on the PCP, so their spacing
+    is ``v_max / (nodes - 1) * |z_d - z_ref|``. The line starts at the fixed reference point
+    (rule ``point`` or ``tangent_to_obstacle``) or, for ``current_state``, where the state is
+    when the command step begins: the initial state for step 0, the previous command after.
+    """
+    steps = spec.command.steps
+    if any(len(st.value) != k for st in steps) or len(spec.simulation.initial_state) != system.n:
+        return []
+    ref = spec.reference
+    dv = spec.pcp.v_max / (spec.pcp.nodes - 1)
+    starts: list[np.ndarray]
+    if ref.rule == "point":
+        if ref.point is None or len(ref.point) != k:
+            return []
+        starts = [np.asarray(ref.point, dtype=float)] * len(steps)
+    elif ref.rule == "tangent_to_obstacle":
+        return []  # the reference depends on the obstacle and is checked once the scenario is built
+    else:
+        x0 = system.project(np.asarray(spec.simulation.initial_state, dtype=float))
+        starts = [x0] + [np.asarray(st.value, dtype=float) for st in steps[:-1]]
+    lengths = [float(np.linalg.norm(np.asarray(st.value, dtype=float) - z0)) for st, z0 in zip(steps, starts)]
+    lengths = [d for d in lengths if d > 0]
+    if not lengths:
+        return []
+    spacing = dv * min(lengths)
+    tol = spec.solver.lookahead.reach_tol
+    if tol >= spacing / 2:
+        return [(
+            "solver.lookahead.reach_tol",
+            f"must be below half the PCP candidate spacing along the VMC line ({spacing / 2:.4g} = "
+            f"pcp.v_max / (pcp.nodes - 1) x {min(lengths):.4g} / 2); otherwise neighbouring candidates "
+            "count as reached without moving",
+        )]
+    return []
+
+
+#: Most state samples at which the sign of an expression cost is checked.
+_COST_SIGN_STATE_SAMPLES = 200_000
+
+
+def _check_cost_sign(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> list[tuple[str, str]]:
+    """Refuse an expression cost that is negative at a grid node or control sample (issue 19 item 10).
+
+    The lookahead's pruning bound and the value iteration's stopping rule assume
+    ``l >= 0``. ``l = l_x(x, z_d) + l_u(u)`` is separable, so its minimum over the
+    samples is ``min l_x + min l_u``: ``l_x`` at every grid node (at most
+    :data:`_COST_SIGN_STATE_SAMPLES`, else a seeded uniform sample of nodes) for each
+    command, ``l_u`` at the action-grid nodes or, without an action grid, the corners,
+    centre and 64 seeded samples of the control box.
+    """
+    try:
+        cost = _make_cost(spec, system)
+    except (ExpressionError, ValueError):
+        return []
+    g = spec.grid
+    grid = Grid.uniform(g.lower, g.upper, g.nodes)
+    x0 = np.asarray(spec.simulation.initial_state, dtype=float)
+    if len(x0) != system.n:
+        return []
+    rng = np.random.default_rng(0)
+    size = math.prod(grid.nodes)
+    if size <= _COST_SIGN_STATE_SAMPLES:
+        z = np.stack(np.meshgrid(*grid.axes, indexing="ij"), axis=-1).reshape(-1, k)
+    else:
+        z = grid.lower + rng.random((_COST_SIGN_STATE_SAMPLES, k)) * (grid.upper - grid.lower)
+    x = np.repeat(x0[None], len(z), axis=0)
+    x[:, list(system.plan_dims)] = z
+    lo, hi = np.asarray(system.u_lower, dtype=float), np.asarray(system.u_upper, dtype=float)
+    if spec.action_grid is not None and math.prod(
+        [spec.action_grid.nodes] * system.m if isinstance(spec.action_grid.nodes, int) else spec.action_grid.nodes
+    ) <= _COST_SIGN_STATE_SAMPLES:
+        ag = spec.action_grid
+        a = Grid.uniform(lo if ag.lower is None else ag.lower, hi if ag.upper is None else ag.upper, ag.nodes)
+        u = np.stack(np.meshgrid(*a.axes, indexing="ij"), axis=-1).reshape(-1, system.m)
+    else:
+        corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(system.m, -1).T
+        u = np.vstack([corners[: 2**10], (lo + hi)[None] / 2, lo + rng.random((64, system.m)) * (hi - lo)])
+    why = "vmcdp needs a stage cost >= 0 (the lookahead pruning and the stopping rule assume it)"
+    with np.errstate(all="ignore"):
+        lu = np.broadcast_to(np.asarray(cost.control_part(u), dtype=float), (len(u),))
+        ju = int(np.nanargmin(lu)) if np.isfinite(lu).any() else 0
+        for i, st in enumerate(spec.command.steps):
+            lx = np.broadcast_to(np.asarray(cost.state_part(x, np.asarray(st.value, dtype=float)), dtype=float), (len(x),))
+            jx = int(np.nanargmin(lx)) if np.isfinite(lx).any() else 0
+            if lx[jx] + lu[ju] < 0:
+                field = "cost.state" if lx[jx] < 0 else "cost.control"
+                return [(field, f"the stage cost is negative ({lx[jx] + lu[ju]:.4g}) at the grid point "
+                         f"{np.round(z[jx], 6).tolist()} with u = {np.round(u[ju], 6).tolist()} for command step {i}; "
+                         + why)]  # fmt: skip
+    return []
 
 
 # ------------------------------------------------------------ building
@@ -680,7 +889,10 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
     theta_true = np.asarray(ad.true_values if p else [], dtype=float)
     theta0 = np.asarray(ad.initial_estimate if p else [], dtype=float)
     sim = spec.simulation
-    steps = int(round(sim.horizon / sim.dt))
+    ratio = sim.horizon / sim.dt
+    if not math.isfinite(ratio) or ratio > MAX_STEPS:
+        raise ConfigError.single("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps")
+    steps = int(round(ratio))
     return Scenario(
         spec=spec,
         problem=problem,

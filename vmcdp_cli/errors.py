@@ -38,3 +38,7 @@ class SimulationError(VmcdpError):
     def __init__(self, message: str, summary=None):
         super().__init__(message)
         self.summary = summary
+
+
+class ConfigWarning(UserWarning):
+    """A config that runs but not quite as written (e.g. a method listed twice); the CLI prints it."""

@@ -3,10 +3,13 @@
 The table bytes follow the arrays each planner allocates (see the solvers);
 the peak adds the working arrays of one planning step: the lookahead state of
 every candidate for ID-VI and ID-VMC-VI, and one streamed chunk for VI.
+All sizes are exact Python integers (node counts are multiplied with
+:func:`math.prod`, never in fixed-width numpy integers that could overflow).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from .config import Scenario
@@ -19,9 +22,10 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
     system = prob.system
     n, m, k = system.n, system.m, len(system.plan_dims)
     if method == "vi":
-        states, actions = prob.state_grid.size, prob.action_grid.size if prob.action_grid else 0
+        states = math.prod(int(c) for c in prob.state_grid.nodes)
+        actions = math.prod(int(c) for c in prob.action_grid.nodes) if prob.action_grid else 0
         table = states * 8 * (2 + n + n * m + 1 + n)
-        peak = table + prob.settings.chunk_bytes + actions * 8 * (m + 1)
+        peak = table + int(prob.settings.chunk_bytes) + actions * 8 * (m + 1)
         return {
             "time_note": f"each sweep visits {states * actions:.3g} state-action pairs; "
             "the number of sweeps is known only once it runs (measure with vmcdp bench)",
@@ -30,7 +34,7 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
             "table_bytes": table,
             "peak_bytes": peak,
         }
-    nodes = prob.state_grid.size if method == "id-vi" else prob.pcp_nodes
+    nodes = math.prod(int(c) for c in prob.state_grid.nodes) if method == "id-vi" else int(prob.pcp_nodes)
     corners = 2 ** (k if method == "id-vi" else 1)
     table = nodes * (8 * 3 + corners * (8 + 4) + 3 + 8 * k) + 8 * nodes
     # lookahead: per candidate, the state, control, next state, score, steps and masks (with temporaries)
@@ -56,11 +60,11 @@ def available_memory() -> int | None:
 def check_memory(estimates: dict[str, dict]) -> None:
     """Refuse (ConfigError) a method whose estimated peak exceeds the available memory."""
     avail = available_memory()
-    if avail is None:
-        return
+    if avail is None:  # no /proc/meminfo: refuse only what no machine has
+        avail = 2**50
     problems = []
     for method, e in estimates.items():
-        if e["peak_bytes"] > avail:
+        if int(e["peak_bytes"]) > avail:
             problems.append((
                 "methods",
                 f"{method} needs about {e['peak_bytes'] / 2**30:.3g} GiB at its peak but only "

@@ -22,7 +22,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
 
 from .errors import ConfigError  # noqa: E402
 
@@ -36,16 +35,52 @@ COMMAND_STYLE = {"linestyle": "-.", "color": "0.3", "linewidth": 1.0}
 
 
 def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
+    """trajectory.csv and config.yaml of a result directory, each checked (exit 2 naming the file).
+
+    The config must validate (for the methods in the trajectory) and the trajectory
+    must have every column that config gives it; a last line cut off mid-write is
+    dropped with a warning; rows with an empty method, step or time, or a method
+    vmcdp does not know, are refused.
+    """
+    import warnings
+
+    from .config import build_scenario, parse_config
+    from .errors import ConfigWarning
+    from .inputs import read_csv_file, read_yaml_file
+    from .simulate import trajectory_columns
+    from .solvers import METHODS
+
     traj = run_dir / "trajectory.csv"
     cfg = run_dir / "config.yaml"
-    if not traj.is_file():
+    if not traj.exists():
         raise ConfigError.single(str(run_dir), "holds no trajectory.csv (is it a run or compare directory?)")
-    if not cfg.is_file():
+    if not cfg.exists():
         raise ConfigError.single(str(run_dir), "holds no config.yaml")
-    data = pd.read_csv(traj)
+    config = read_yaml_file(cfg)
+    if not isinstance(config, dict):
+        raise ConfigError.single(str(cfg), "is not a vmcdp config (not a mapping)")
+    data = read_csv_file(traj, ["method", "step", "t"])
+    if data.attrs.get("dropped_partial_line"):
+        warnings.warn(f"{traj}: the last line is incomplete (the run was cut off); it is ignored", ConfigWarning)
     if data.empty:
         raise ConfigError.single(str(traj), "has no rows")
-    return data, yaml.safe_load(cfg.read_text())
+    bad = data[["method", "step", "t"]].isna().any(axis=1)
+    if bad.any():
+        raise ConfigError.single(str(traj), f"line {int(bad.to_numpy().argmax()) + 2} has an empty method, step or t")
+    unknown = sorted(set(data["method"].astype(str)) - set(METHODS))
+    if unknown:
+        raise ConfigError.single(str(traj), f"holds rows of unknown method {unknown[0]!r}")
+    try:
+        scenario = build_scenario(parse_config(config, methods=list(dict.fromkeys(data["method"]))))
+    except ConfigError as exc:
+        raise ConfigError([(f"{cfg}: {p}" if p else str(cfg), m) for p, m in exc.problems]) from None
+    missing = [c for c in trajectory_columns(scenario) if c not in data.columns]
+    if missing:
+        raise ConfigError.single(
+            str(traj), f"lacks the column(s) {', '.join(missing[:6])} that {cfg.name} implies; "
+            "the two files come from different runs"
+        )  # fmt: skip
+    return data, config
 
 
 def _names(config: dict) -> tuple[list[str], list[str], list[str], list[float], list[float]]:
@@ -240,8 +275,21 @@ def plot_directory(run_dir: str | Path, fmt: str = "png") -> list[Path]:
     if not run_dir.is_dir():
         raise ConfigError.single(str(run_dir), "is not a directory")
     data, config = _load(run_dir)
+    table_path = run_dir / "table.csv"
+    table = None
+    if table_path.exists():
+        from .inputs import read_csv_file
+
+        table = read_csv_file(table_path, ["method", "metric", "source", "value"])
+        if table.empty:
+            raise ConfigError.single(str(table_path), "has no rows")
     out = run_dir / "plots"
-    out.mkdir(exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ConfigError.single(str(out), "exists and is not a directory; move it away to plot here")
+    try:
+        out.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise ConfigError.single(str(out), f"cannot be created: {exc.strerror or exc}") from None
     written = []
     if config.get("constraints", {}).get("obstacles"):
         written.append(plot_path(data, config, out, fmt))
@@ -253,7 +301,6 @@ def plot_directory(run_dir: str | Path, fmt: str = "png") -> list[Path]:
         written.append(plot_states(data, config, out, fmt))
         written.append(plot_controls(data, config, out, fmt))
         written.append(plot_param_error(data, config, out, fmt))
-    table = run_dir / "table.csv"
-    if table.is_file():
-        written.append(plot_table_bars(pd.read_csv(table), out, fmt))
+    if table is not None:
+        written.append(plot_table_bars(table, out, fmt))
     return written

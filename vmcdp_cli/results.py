@@ -3,10 +3,16 @@
 A run directory holds
 
 * ``config.yaml``: the resolved config (after ``--set`` overrides);
-* ``manifest.json``: versions, commit, command line, times and ``status``
-  (``running`` while it runs, then ``complete``, ``failed`` or ``interrupted``);
+* ``manifest.json``: the marker ``"vmcdp_result": "run"``, versions, commit, command
+  line, times and ``status`` (``running`` while it runs, then ``complete``, ``failed``
+  or ``interrupted``; ``signal`` names the signal of an interrupted run), written
+  atomically (temporary file + ``os.replace``);
 * ``trajectory.csv``: one row per method and step, written and flushed as produced;
-* ``summary.csv``: one row per method, appended as each method finishes.
+* ``summary.csv``: one row per method, appended as each method ends (also for a method
+  that failed or was interrupted, with its ``status``).
+
+The directory is written in a hidden sibling and published when the run ends
+(:mod:`vmcdp_cli.outdir`).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ResultsExistError
+from .outdir import MARKER, atomic_write_text, is_vmcdp_result
 
 
 def _now() -> str:
@@ -52,15 +59,34 @@ def cpu_model() -> str:
 
 
 def prepare_directory(out: Path, overwrite: bool) -> None:
-    """Create ``out``; refuse to touch existing results unless ``overwrite``."""
+    """Create ``out`` in place; refuse to touch existing results unless ``overwrite`` (and a vmcdp result).
+
+    Commands publish through :class:`vmcdp_cli.outdir.OutputDirectory` instead; this
+    in-place variant remains for callers that write a directory of their own.
+    """
     if out.exists() and not out.is_dir():
         raise ResultsExistError.single(str(out), "exists and is not a directory")
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             raise ResultsExistError.single(str(out), "already holds results; pass --overwrite to replace them")
+        if not is_vmcdp_result(out):
+            raise ResultsExistError.single(str(out), "is not a vmcdp result directory; refusing to replace it")
         for name in ("trajectory.csv", "summary.csv", "manifest.json", "config.yaml"):
             (out / name).unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
+
+
+def base_manifest(kind: str) -> dict:
+    """The fields every vmcdp manifest starts with: the marker, versions, commit and machine."""
+    return {
+        MARKER: kind,
+        "vmcdp_version": __version__,
+        "git_commit": git_commit(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "cpu": cpu_model(),
+    }
 
 
 def _clean(value):
@@ -95,17 +121,11 @@ class CsvAppender:
 
 
 class Manifest:
-    """manifest.json, rewritten whenever its content changes."""
+    """manifest.json, rewritten atomically whenever its content changes."""
 
     def __init__(self, path: Path, command_line: list[str], config_path: str | None, methods: list[str]):
         self.path = path
-        self.data = {
-            "vmcdp_version": __version__,
-            "git_commit": git_commit(),
-            "python": sys.version.split()[0],
-            "numpy": np.__version__,
-            "platform": platform.platform(),
-            "cpu": cpu_model(),
+        self.data = base_manifest("run") | {
             "command_line": command_line,
             "config": config_path,
             "methods": methods,
@@ -113,12 +133,18 @@ class Manifest:
             "finished": None,
             "status": "running",
             "error": None,
+            "signal": None,
+            "method_status": {},
         }
         self.save()
 
     def save(self) -> None:
-        self.path.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(self.path, json.dumps(self.data, indent=2) + "\n")
 
-    def finish(self, status: str, error: str | None = None) -> None:
-        self.data.update(status=status, finished=_now(), error=error)
+    def method_done(self, method: str, status: str) -> None:
+        self.data["method_status"][method] = status
+        self.save()
+
+    def finish(self, status: str, error: str | None = None, signal: str | None = None) -> None:
+        self.data.update(status=status, finished=_now(), error=error, signal=signal)
         self.save()

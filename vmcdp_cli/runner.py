@@ -1,8 +1,13 @@
 """``run_experiment``: the library function behind ``vmcdp run``.
 
-It writes the run directory described in :mod:`vmcdp_cli.results` and runs
-each method's closed loop in turn. Whatever happens, the rows computed so far
-stay on disk and ``manifest.json`` records how the run ended.
+It writes the run directory described in :mod:`vmcdp_cli.results` (in a hidden
+sibling, published when the run ends: :mod:`vmcdp_cli.outdir`) and runs each
+method's closed loop in turn. A method that fails (or ends with any status other
+than ``complete``) does not stop the others; once all have run,
+:class:`RunIncomplete` reports every method that did not complete. An
+interruption (Ctrl-C, SIGTERM, SIGHUP) stops at once. Whatever happens, the rows
+computed so far stay on disk, every method that started has a ``summary.csv``
+row with its status, and ``manifest.json`` records how the run ended.
 """
 
 from __future__ import annotations
@@ -10,9 +15,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from .config import Scenario, dump_config
 from .errors import SimulationError
-from .results import CsvAppender, Manifest, prepare_directory
+from .outdir import OutputDirectory, atomic_write_text
+from .results import CsvAppender, Manifest
+from .signals import signal_name
 from .simulate import MethodSummary, simulate, trajectory_columns
 
 SUMMARY_COLUMNS = [
@@ -23,8 +32,52 @@ SUMMARY_COLUMNS = [
 ]  # fmt: skip
 
 
+class RunIncomplete(SimulationError):
+    """Every method ran, but at least one did not end ``complete`` (CLI exit 1).
+
+    ``rows`` holds the summary row of every method, in order.
+    """
+
+    def __init__(self, message: str, rows: list[dict]):
+        super().__init__(message)
+        self.rows = rows
+
+
 def summary_columns(scenario: Scenario) -> list[str]:
     return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+
+
+def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
+    """The summary row of a method stopped before it returned its totals, computed from its trajectory rows.
+
+    Quantities the rows do not hold (table and peak bytes) are left empty.
+    """
+    out: dict = {"method": method, "status": status, "steps": len(rows)}
+    if not rows:
+        return out
+    times = np.asarray([r["plan_s"] for r in rows], dtype=float)
+    timed = times[1:] if len(times) > 1 else times
+    last = rows[-1]
+    out.update(
+        performance_index=last["cost_to_date"],
+        plan_s_mean=float(np.mean(timed)),
+        plan_s_median=float(np.median(timed)),
+        plan_s_max=float(np.max(timed)),
+        plan_s_first=float(times[0]),
+        timed_steps=len(timed),
+        final_error=last["error_norm"],
+        converged=all(bool(r["converged"]) for r in rows),
+        nonconverged_steps=sum(0 if r["converged"] else 1 for r in rows),
+        sweeps_mean=float(np.mean([r["sweeps"] for r in rows])),
+        rejected_updates=sum(1 if r["adapt_rejected"] else 0 for r in rows),
+        infeasible_steps=sum(0 if r["feasible"] else 1 for r in rows),
+        param_error_initial=rows[0]["param_error"],
+        param_error_final=last["param_error"],
+    )
+    for key in last:
+        if key.startswith("clearance_"):
+            out[f"min_{key}"] = min(float(r[key]) for r in rows)
+    return out
 
 
 def run_experiment(
@@ -46,42 +99,75 @@ def run_experiment(
     Returns
     -------
     list of dict
-        One summary row per method.
+        One summary row per method (all ``complete``).
 
     Raises
     ------
     ResultsExistError
-        ``out_dir`` holds results and ``overwrite`` is False.
-    SimulationError
-        A closed loop failed; the rows computed so far and the partial summary stay on disk.
+        ``out_dir`` holds results and ``overwrite`` is False, or it is not a vmcdp result.
+    ConfigError
+        ``out_dir`` cannot be written, or another process writes to it.
+    RunIncomplete
+        Some method failed or ended with a status other than ``complete``; the
+        other methods ran, and all rows and summaries are on disk.
+    KeyboardInterrupt
+        A signal stopped the run (:class:`vmcdp_cli.signals.Interrupted`); rows,
+        the interrupted method's summary row and the manifest are on disk.
     """
-    out = Path(out_dir)
-    prepare_directory(out, overwrite)
-    (out / "config.yaml").write_text(dump_config(scenario.spec), encoding="utf-8")
-    manifest = Manifest(out / "manifest.json", command_line or [], config_path, list(methods))
-    trajectory = CsvAppender(out / "trajectory.csv", trajectory_columns(scenario))
-    summaries = CsvAppender(out / "summary.csv", summary_columns(scenario))
-    rows: list[dict] = []
+    target = OutputDirectory(Path(out_dir), overwrite)
+    stage = target.open()
+    trajectory = summaries = manifest = None
     try:
+        atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
+        manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
+        trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
+        summaries = CsvAppender(stage / "summary.csv", summary_columns(scenario))
+        rows: list[dict] = []
+        problems: list[str] = []
         for method in methods:
             on_step = progress(method) if progress else None
+            written: list[dict] = []
+
+            def write(row: dict, _written=written) -> None:
+                trajectory.write(row)
+                _written.append(row)
+
             try:
-                summary: MethodSummary = simulate(scenario, method, trajectory.write, on_step)
+                summary: MethodSummary = simulate(scenario, method, write, on_step)
+                row = summary.row()
             except SimulationError as exc:
-                if exc.summary is not None:
-                    summaries.write(exc.summary.row())
+                row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)
+                row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
+                problems.append(f"{method}: {exc}")
+            except KeyboardInterrupt as exc:
+                summaries.write(partial_summary_row(method, "interrupted", written))
+                manifest.method_done(method, "interrupted")
+                manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
                 raise
-            row = summary.row()
+            except Exception as exc:
+                summaries.write(partial_summary_row(method, "failed", written))
+                manifest.method_done(method, "failed")
+                manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")
+                raise
+            else:
+                if row.get("status", "complete") != "complete":
+                    problems.append(f"{method}: ended with status {row['status']}")
             summaries.write(row)
+            manifest.method_done(method, str(row.get("status", "complete")))
             rows.append(row)
-    except KeyboardInterrupt:
-        manifest.finish("interrupted", "interrupted by the user")
-        raise
-    except Exception as exc:
-        manifest.finish("failed", f"{type(exc).__name__}: {exc}")
-        raise
+        if problems:
+            manifest.finish("failed", "; ".join(problems))
+            raise RunIncomplete("; ".join(problems), rows)
+        manifest.finish("complete")
+        return rows
     finally:
-        trajectory.close()
-        summaries.close()
-    manifest.finish("complete")
-    return rows
+        for fh in (trajectory, summaries):
+            if fh is not None:
+                fh.close()
+        try:
+            if manifest is None:  # stopped before anything was written
+                target.discard()
+            else:
+                target.publish()
+        finally:
+            target.release()

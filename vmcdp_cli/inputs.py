@@ -1,0 +1,127 @@
+"""Guarded reading of every file vmcdp takes as input: configs, ``paper_tables.yaml``, result CSVs.
+
+Each reader refuses, with a :class:`~vmcdp_cli.errors.ConfigError` naming the
+file, what is not a regular file (directories, character devices such as
+``/dev/zero``, FIFOs), what is larger than its limit (read with a bounded
+``read`` so that files whose ``st_size`` lies, as in ``/proc``, are bounded
+too), what is empty, not UTF-8, not valid YAML/CSV, nested too deeply, or
+missing required columns.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+from .safe_yaml import describe_yaml_error, load_yaml_text
+
+#: Largest YAML file (config, resolved config, paper tables) vmcdp reads.
+MAX_YAML_BYTES = 1_000_000
+#: Largest result CSV (trajectory.csv of a long run) vmcdp reads.
+MAX_CSV_BYTES = 2 * 2**30
+
+
+def read_text_file(path: str | Path, max_bytes: int, label: str | None = None) -> str:
+    """The text of a regular, non-empty UTF-8 file of at most ``max_bytes`` bytes.
+
+    Parameters
+    ----------
+    path : path of the file
+    max_bytes : int
+        Files longer than this are refused.
+    label : str, optional
+        The name used in error messages (default: the path).
+    """
+    name = label or str(path)
+    p = Path(path)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise ConfigError.single(name, "no such file") from None
+    except OSError as exc:
+        raise ConfigError.single(name, f"cannot be read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError.single(name, "is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError.single(name, "is not a regular file (a device, FIFO or socket)")
+    if st.st_size > max_bytes:
+        raise ConfigError.single(name, f"file is {st.st_size} bytes; files read here are limited to {max_bytes}")
+    try:
+        with p.open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise ConfigError.single(name, f"cannot be read: {exc.strerror or exc}") from None
+    if len(raw) > max_bytes:
+        raise ConfigError.single(name, f"file is longer than {max_bytes} bytes; files read here are limited to that")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError.single(name, f"is not UTF-8 text (byte {exc.start})") from None
+    if not text.strip():
+        raise ConfigError.single(name, "file is empty")
+    return text
+
+
+def read_yaml_file(path: str | Path, label: str | None = None, max_bytes: int = MAX_YAML_BYTES) -> Any:
+    """Parse a YAML file with the guards of :mod:`vmcdp_cli.safe_yaml` (duplicate keys, depth)."""
+    text = read_text_file(path, max_bytes, label)
+    try:
+        return load_yaml_text(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError.single(label or str(path), describe_yaml_error(exc)) from None
+
+
+def read_csv_file(path: str | Path, required: list[str] | tuple[str, ...] = (), max_bytes: int = MAX_CSV_BYTES):
+    """A result CSV as a DataFrame, checked for truncation, ragged rows and required columns.
+
+    A last line without its line terminator is what a run cut off mid-write
+    leaves (kill -9, a full disk); it is dropped and reported through
+    ``DataFrame.attrs["dropped_partial_line"]``. Rows with more or fewer fields
+    than the header are refused, naming the line.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    import pandas as pd
+
+    name = str(path)
+    text = read_text_file(path, max_bytes, name)
+    dropped = False
+    if not text.endswith("\n"):
+        cut = text.rfind("\n")
+        text, dropped = (text[: cut + 1] if cut >= 0 else ""), True
+    lines = text.splitlines()
+    if not lines or not lines[0].strip():
+        raise ConfigError.single(name, "has no header line")
+    header_fields = len(next(csv.reader([lines[0]])))
+    for number, fields in enumerate(csv.reader(io.StringIO(text)), start=1):
+        if fields and len(fields) != header_fields:
+            raise ConfigError.single(
+                name, f"line {number} has {len(fields)} fields but the header has {header_fields} "
+                "(the file is truncated or was written by two runs at once)"
+            )  # fmt: skip
+    try:
+        frame = pd.read_csv(io.StringIO(text))
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+        raise ConfigError.single(name, f"is not a valid CSV file: {exc}") from None
+    missing = [c for c in required if c not in frame.columns]
+    if missing:
+        raise ConfigError.single(name, f"lacks the column(s) {', '.join(missing)}; is it a vmcdp result file?")
+    frame.attrs["dropped_partial_line"] = dropped
+    return frame
+
+
+def is_regular_file(path: Path) -> bool:
+    """True for an existing regular file (not a directory, device or FIFO); follows symlinks."""
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False

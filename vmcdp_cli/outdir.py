@@ -1,0 +1,208 @@
+"""Write, then publish: how every vmcdp command that writes a result directory touches the disk.
+
+A command that writes ``DIR`` (``run``, ``compare``, ``bench``)
+
+1. checks ``DIR`` before anything is computed: not a symbolic link, not a file,
+   its name short enough, its first existing ancestor a directory; when ``DIR``
+   already holds files, ``--overwrite`` is required and ``DIR`` must be a vmcdp
+   result (:func:`is_vmcdp_result`), so that no other directory is ever deleted;
+2. takes an exclusive lock, ``.DIR.vmcdp-lock`` beside ``DIR`` (``fcntl.flock``:
+   the kernel drops it when the process dies, even by ``kill -9``); a second
+   writer on the same ``DIR`` is refused (exit 2);
+3. writes everything into a fresh sibling ``.DIR.vmcdp-tmp-XXXXXXXX``, rows
+   flushed as they are produced;
+4. publishes at the end, whatever the outcome (complete, failed, interrupted; the
+   manifest says which): the old ``DIR`` is renamed aside, the new one renamed to
+   ``DIR``, the old one deleted. A process killed with ``kill -9`` never publishes:
+   ``DIR`` keeps its previous content and the partial rows stay in the hidden
+   ``.DIR.vmcdp-tmp-*`` sibling.
+
+A vmcdp result is recognised by its ``manifest.json``: a JSON object holding
+the field :data:`MARKER` (``"vmcdp_result"``, whose value is the kind of
+directory) or, for directories written before that field existed,
+``"vmcdp_version"``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import secrets
+import shutil
+import signal
+import stat
+import tempfile
+from pathlib import Path
+
+from .errors import ConfigError, ResultsExistError
+
+#: The manifest field that marks a directory as a vmcdp result; its value is "run", "compare" or "bench".
+MARKER = "vmcdp_result"
+#: Longest directory name accepted for --out (the staging sibling adds about 24 bytes to it).
+MAX_NAME_BYTES = 200
+_MAX_MANIFEST_BYTES = 1_000_000
+_SIGNALS = {s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None}
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old or the new content, never a mix.
+
+    The text goes to a temporary file in the same directory, is flushed to disk
+    (``fsync``) and then renamed over ``path`` with ``os.replace``.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
+    try:
+        with tmp.open("w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def read_manifest(directory: Path) -> dict | None:
+    """The manifest of ``directory`` as a dict, or None when it has none that parses."""
+    path = Path(directory) / "manifest.json"
+    try:
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode) or st.st_size > _MAX_MANIFEST_BYTES:
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def is_vmcdp_result(directory: Path) -> bool:
+    """True when ``directory`` holds a vmcdp manifest (see the module docstring)."""
+    manifest = read_manifest(directory)
+    return manifest is not None and (MARKER in manifest or "vmcdp_version" in manifest)
+
+
+def check_output_path(target: Path, overwrite: bool, option: str = "--out") -> None:
+    """Refuse (ConfigError, exit 2) an output path that cannot be written or must not be replaced."""
+    target = Path(target)
+    name = os.fsencode(target.name)
+    if not target.name or target.name in (".", ".."):
+        raise ConfigError.single(option, f"{target} does not name a directory")
+    if len(name) > MAX_NAME_BYTES:
+        raise ConfigError.single(option, f"the directory name is {len(name)} bytes long; at most {MAX_NAME_BYTES}")
+    if target.is_symlink():
+        raise ConfigError.single(option, f"{target} is a symbolic link; give the directory itself")
+    ancestor = target.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        if ancestor.is_symlink():
+            raise ConfigError.single(option, f"{ancestor} is a dangling symbolic link")
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError.single(option, f"{ancestor} is not a directory")
+    if target.exists():
+        if not target.is_dir():
+            raise ResultsExistError.single(str(target), "exists and is not a directory")
+        if any(target.iterdir()):
+            if not overwrite:
+                raise ResultsExistError.single(str(target), "already holds results; pass --overwrite to replace them")
+            if not is_vmcdp_result(target):
+                raise ResultsExistError.single(
+                    str(target), f"is not a vmcdp result directory (no manifest.json with a {MARKER!r} field); "
+                    "refusing to replace it"
+                )  # fmt: skip
+
+
+class OutputDirectory:
+    """One writer's claim on a result directory: lock, private staging directory, publish.
+
+    Parameters
+    ----------
+    target : Path
+        The directory the results end up in.
+    overwrite : bool
+        Replace a vmcdp result already in ``target``.
+
+    Examples
+    --------
+    >>> out = OutputDirectory(Path("results/runs/x"), overwrite=False)   # doctest: +SKIP
+    >>> stage = out.open()           # write files under stage
+    >>> out.publish(); out.release()
+    """
+
+    def __init__(self, target: Path, overwrite: bool, option: str = "--out"):
+        self.target = Path(target)
+        self.overwrite = overwrite
+        self.option = option
+        self.staging: Path | None = None
+        self._lock_fd: int | None = None
+        self._lock_path = self.target.parent / f".{self.target.name}.vmcdp-lock"
+
+    def open(self) -> Path:
+        """Check the target, take the lock and create the staging directory; returns the staging path."""
+        check_output_path(self.target, self.overwrite, self.option)
+        try:
+            self.target.parent.mkdir(parents=True, exist_ok=True)
+            self._lock()
+            check_output_path(self.target, self.overwrite, self.option)  # another writer may have published
+            self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.vmcdp-tmp-", dir=self.target.parent))
+        except OSError as exc:
+            self.release()
+            raise ConfigError.single(self.option, f"cannot write {self.target}: {exc.strerror or exc}") from None
+        except BaseException:
+            self.release()
+            raise
+        return self.staging
+
+    def _lock(self) -> None:
+        while True:
+            fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise ConfigError.single(
+                    self.option, f"another vmcdp process is writing to {self.target} (lock {self._lock_path})"
+                ) from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self._lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._lock_fd = fd
+                return
+            os.close(fd)  # the previous holder removed the file between our open and flock: retry
+
+    def publish(self) -> Path:
+        """Move the staging directory to the target (replacing the old one); returns the target."""
+        if self.staging is None:
+            raise RuntimeError("publish() before open()")
+        old = None
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)  # the two renames are not interrupted
+        try:
+            if os.path.lexists(self.target):
+                old = self.target.parent / f".{self.target.name}.vmcdp-old-{secrets.token_hex(4)}"
+                os.rename(self.target, old)
+            os.rename(self.staging, self.target)
+            self.staging = None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        return self.target
+
+    def discard(self) -> None:
+        """Delete the staging directory (nothing is published)."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+    def release(self) -> None:
+        """Drop the lock (and its file)."""
+        if self._lock_fd is not None:
+            try:
+                os.unlink(self._lock_path)
+            except OSError:
+                pass
+            os.close(self._lock_fd)
+            self._lock_fd = None

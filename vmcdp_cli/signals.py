@@ -1,0 +1,72 @@
+"""SIGINT, SIGTERM and SIGHUP end a command the same way: as an :class:`Interrupted` exception.
+
+:func:`interruptible` installs handlers (main thread only) that raise
+:class:`Interrupted` (a ``KeyboardInterrupt``, so code that cleans up after
+Ctrl-C cleans up after every one of these signals) on the first signal and
+ignore every later one, so a burst of signals cannot interrupt the cleanup that
+keeps the rows and writes the manifest. After an interruption the handlers stay
+in place (further signals are ignored while the process writes and exits);
+otherwise the previous handlers are restored. The CLI exits with
+``128 + signal number`` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP).
+
+A signal that arrives while a compiled (numba) kernel runs takes effect when
+that kernel returns to Python.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+
+#: The signals that interrupt a command.
+HANDLED = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command was stopped by a signal; ``signal_name`` says which (``"SIGTERM"``...)."""
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        self.signal_name = signal.Signals(signum).name
+        super().__init__(f"interrupted by {self.signal_name}")
+
+
+def signal_name(exc: BaseException) -> str:
+    """The signal behind an interruption (a plain KeyboardInterrupt counts as SIGINT)."""
+    return getattr(exc, "signal_name", "SIGINT")
+
+
+def exit_code(exc: BaseException) -> int:
+    """``128 + signal number`` of an interruption."""
+    return 128 + getattr(exc, "signum", int(signal.SIGINT))
+
+
+@contextmanager
+def interruptible():
+    """Turn the first SIGINT/SIGTERM/SIGHUP into :class:`Interrupted`; ignore the rest (see module docs)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    state = {"fired": False}
+
+    def ignore(signum, frame):  # noqa: ARG001 - signal handler signature
+        pass
+
+    def handler(signum, frame):  # noqa: ARG001
+        if state["fired"]:
+            return
+        state["fired"] = True
+        for s in HANDLED:
+            signal.signal(s, ignore)
+        raise Interrupted(signum)
+
+    previous = {s: signal.getsignal(s) for s in HANDLED}
+    for s in HANDLED:
+        signal.signal(s, handler)
+    try:
+        yield
+    finally:
+        if not state["fired"]:
+            for s, h in previous.items():
+                signal.signal(s, h if h is not None else signal.SIG_DFL)
