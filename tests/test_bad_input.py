@@ -119,6 +119,47 @@ CASES = {
     "declared name shadows a function": (lambda: _set(_expr(), "system.states.0", "sin"), "system.states.0:"),
     "cost expression with unknown name": (lambda: _set(_expr(), "cost.state", "(vx - target)**2"), "cost: unknown name"),
     "input matrix of wrong shape": (lambda: _set(_expr(), "system.input_matrix", [["T / m"]]), "system.input_matrix"),
+    # issue 18 item 8: sizes that overflowed a fixed-width estimate
+    "2**21 nodes per axis": (lambda: _set(_uav(), "grid.nodes", 2097152), "grid.nodes: must be <= 1000000 per axis"),
+    "2**32 nodes per axis": (
+        lambda: _set(_uav(), "grid.nodes", [4294967296, 4294967296, 2]), "grid.nodes: must be <= 1000000 per axis"
+    ),
+    "huge PCP": (lambda: _set(_uav(), "pcp.nodes", 10**30), "pcp.nodes:"),
+    "huge sweep limit": (lambda: _set(_uav(), "solver.max_sweeps", 10**30), "solver.max_sweeps:"),
+    # issue 18 item 10: unbounded or non-finite numbers
+    "infinite horizon": (lambda: _set(_uav(), "simulation.horizon", float("inf")), "simulation.horizon: Input should be a finite"),
+    "horizon 1e999": (lambda: _uav() | {"simulation": _uav()["simulation"] | {"horizon": 1e999}}, "simulation.horizon:"),
+    "denormal time step": (lambda: _set(_uav(), "simulation.dt", 1e-320), "simulation.horizon: horizon / dt must give"),
+    "too many steps": (lambda: _set(_uav(), "simulation.horizon", 1e9), "simulation.horizon: horizon / dt must give"),
+    "NaN in a command": (lambda: _set(_uav(), "command.steps.0.value", [2.0, float("nan"), 1.0]), "command.steps.0.value.1:"),
+    "infinite PCP range": (lambda: _set(_uav(), "pcp.v_max", float("inf")), "pcp.v_max: Input should be a finite"),
+    # issue 18 item 16: pydantic's union labels never reach the user
+    "step size of wrong type": (
+        lambda: _set(_uav(), "adaptation.step_size", [[1.0, "x"]]),
+        "adaptation.step_size: must be a number, a list of numbers or a list of lists of numbers",
+    ),
+    # issue 19 item 3
+    "state bound on a state that does not exist": (
+        lambda: _set(
+            _expr(), "constraints", {"state_bounds": {"lower": [-1.0], "upper": [1.0], "dims": [5]}}
+        ),
+        "constraints.state_bounds.dims.0: must index a state component 0..1, got 5",
+    ),
+    # issue 19 item 5
+    "initial estimate outside the adaptation bounds": (
+        lambda: _set(_expr(), "adaptation.initial_estimate", [7.0]),
+        "adaptation.initial_estimate.0: c = 7 lies outside [adaptation.lower, adaptation.upper] = [0, 5]",
+    ),
+    "adaptation bounds inverted": (lambda: _set(_expr(), "adaptation.upper", [-1.0]), "adaptation.upper.0: must exceed"),
+    # issue 19 item 9: ID-VMC-VI's tolerance against the PCP spacing along the line (3 x 1/40 = 0.075), not the
+    # 1.0 grid spacing of this coarse grid (which would accept 0.05)
+    "reach_tol above half the PCP spacing": (
+        lambda: _set(_uav(), "solver.lookahead.reach_tol", 0.05),
+        "solver.lookahead.reach_tol: must be below half the PCP candidate spacing along the VMC line (0.0375",
+    ),
+    # issue 19 item 10: the pruning bound and the stopping rule assume l >= 0
+    "negative state cost": (lambda: _set(_expr(), "cost.state", "vx - vx_d"), "cost.state: the stage cost is negative"),
+    "negative control cost": (lambda: _set(_expr(), "cost.control", "fx"), "cost.control: the stage cost is negative"),
 }
 
 RAW = {
@@ -128,6 +169,10 @@ RAW = {
     "empty file": ("", "file is empty"),
     "huge file": ("# " + "x" * 1_100_000 + "\n", "limited to"),
     "python object tag": ("!!python/object/apply:os.system ['true']\n", "YAML"),
+    "duplicate key": ("name: a\nname: b\n", "line 2, column 1: duplicate key 'name'"),
+    "duplicate nested key": ("grid: {nodes: 3, nodes: 4}\n", "duplicate key 'nodes'"),
+    "3000-deep brackets": ("name: " + "[" * 3000 + "]" * 3000 + "\n", "nesting deeper than 64 levels"),
+    "not UTF-8": ("\udcff", "is not UTF-8"),
 }
 
 
@@ -150,7 +195,7 @@ def test_bad_config(name, write_config, tmp_path):
 def test_bad_file(name, tmp_path):
     text, expected = RAW[name]
     cfg = tmp_path / "bad.yaml"
-    cfg.write_text(text)
+    cfg.write_bytes(text.encode("utf-8", "surrogateescape"))
     out = tmp_path / "run"
     _check(runner.invoke(app, ["run", str(cfg), "--out", str(out)]), expected, out)
 
@@ -242,3 +287,248 @@ def test_configs_never_execute_code(write_config, tmp_path):
     assert runner.invoke(app, ["validate", str(write_config(data))]).exit_code == 2
     assert not marker.exists()
     _ = yaml  # yaml is what the config is written with
+
+
+# ------------------------------------------- checks follow the methods that run (issue 18 item 7, 19 item 4)
+def _skid(**sim):
+    data = load_yaml("skid_steer.yaml")
+    data["grid"]["nodes"], data["pcp"]["nodes"] = 25, 25
+    data["simulation"].update(sim)
+    return data
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["-m", "id-vmc-vi", "--set", "methods=[id-vi]", "--set", "pcp.v_max=0.5"], "pcp.v_max: must be >= 1"),
+        (["-m", "vi", "--set", "simulation.horizon=0.3"], "vi needs the grid to cover the whole state"),
+    ],
+)
+def test_cross_field_checks_follow_dash_m(args, expected, write_config, tmp_path):
+    out = tmp_path / "run"
+    _check(runner.invoke(app, ["run", str(write_config(_skid())), *args, "--out", str(out)]), expected, out)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".run")]  # no staging or lock left either
+
+
+def test_vi_node_commands_are_checked_for_run_and_compare(write_config, tmp_path):
+    data = _set(_uav(), "command.steps.0.value", [2.1, 2.0, 1.0])  # off-node, but the config's methods skip vi
+    cfg = write_config(data)
+    assert runner.invoke(app, ["validate", str(cfg)]).exit_code == 0
+    out = tmp_path / "run"
+    _check(runner.invoke(app, ["run", str(cfg), "-m", "vi", "--out", str(out)]), "vi needs every command", out)
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "vi,id-vmc-vi", "--out", str(out)])
+    _check(result, "vi needs every command", out)
+
+
+def test_duplicate_methods_run_once_with_a_warning(write_config, tmp_path):
+    out = tmp_path / "run"
+    cfg = write_config(_uav() | {"methods": ["id-vmc-vi", "id-vmc-vi"]})
+    result = runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "-m", "id-vmc-vi", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "warning: --method: 'id-vmc-vi' is listed more than once; it runs once" in result.output
+    with (out / "summary.csv").open() as fh:
+        assert [r["method"] for r in csv.DictReader(fh)] == ["id-vmc-vi"]
+    result = runner.invoke(app, ["validate", str(cfg)])
+    assert "warning: methods: 'id-vmc-vi' is listed more than once" in result.output
+
+
+# ------------------------------------------------------- files and paths (issue 18 items 9, 12)
+def test_character_device_and_directory_are_refused():
+    for path, expected in (("/dev/zero", "is not a regular file"), ("/tmp", "is a directory")):
+        result = runner.invoke(app, ["validate", path])
+        assert result.exit_code == 2 and expected in result.output and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("kind", ["under a file", "long name", "dangling symlink", "symlink to a directory"])
+def test_unwritable_out_paths_exit_2(kind, write_config, tmp_path):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "real").mkdir()
+    (tmp_path / "dangling").symlink_to(tmp_path / "missing" / "target")
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    out, expected = {
+        "under a file": (tmp_path / "afile" / "sub", "is not a directory"),
+        "long name": (tmp_path / ("x" * 300), "at most 200"),
+        "dangling symlink": (tmp_path / "dangling", "symbolic link"),
+        "symlink to a directory": (tmp_path / "link", "symbolic link"),
+    }[kind]
+    result = runner.invoke(app, ["run", str(write_config(_uav())), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "--out:" in result.output and expected in result.output and "Traceback" not in result.output
+    assert not list((tmp_path / "real").iterdir())
+
+
+def test_overwrite_never_deletes_a_directory_that_is_not_a_vmcdp_result(write_config, tmp_path):
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "chapter1.tex").write_text("precious")
+    result = runner.invoke(app, ["run", str(write_config(_uav())), "--out", str(out), "--overwrite"])
+    assert result.exit_code == 2 and "is not a vmcdp result directory" in result.output
+    assert (out / "chapter1.tex").read_text() == "precious"
+
+
+# -------------------------------------------------------- inputs of plot and compare (issue 18 items 1, 5, 6, 13)
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """One tiny complete run and a compare of it, shared by the input checks below (read-only)."""
+    root = tmp_path_factory.mktemp("inputs")
+    cfg = root / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_uav()))
+    run_dir = root / "R"
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(run_dir)]).exit_code == 0
+    compare_dir = root / "C"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(run_dir), "--out", str(compare_dir)])
+    assert result.exit_code == 0, result.output
+    return cfg, run_dir, compare_dir
+
+
+def _copy(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _snapshot(directory):
+    return {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+
+
+def _damage_trajectory_number(d):
+    text = (d / "trajectory.csv").read_text()
+    (d / "trajectory.csv").write_text(text[: len(text) - 25])  # cut inside a number of the last row
+
+
+def _two_writers(d):
+    text = (d / "trajectory.csv").read_text()
+    (d / "trajectory.csv").write_text(text + "id-vmc-vi,9,0.9,1.0\n")  # a row of another width under one header
+
+
+PLOT_INPUTS = {
+    "empty trajectory.csv": (lambda d: (d / "trajectory.csv").write_text(""), "trajectory.csv: file is empty"),
+    "trajectory.csv of another width": (_two_writers, "line 5 has 4 fields but the header has"),
+    "trajectory.csv without columns": (lambda d: (d / "trajectory.csv").write_text("a,b\n1,2\n"), "lacks the column"),
+    "bad YAML in config.yaml": (lambda d: (d / "config.yaml").write_text("a: [\n"), "config.yaml: YAML syntax error"),
+    "invalid config.yaml": (lambda d: (d / "config.yaml").write_text("name: x\n"), "config.yaml: system: Field required"),
+    "plots is a file": (lambda d: (d / "plots").write_text(""), "plots: exists and is not a directory"),
+    "config.yaml of another system": (
+        lambda d: (d / "config.yaml").write_text(yaml.safe_dump(_set(load_yaml("skid_steer.yaml"), "grid.nodes", 5))),
+        "the two files come from different runs",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PLOT_INPUTS))
+def test_plot_checks_its_inputs(name, finished_run, tmp_path):
+    damage, expected = PLOT_INPUTS[name]
+    d = _copy(finished_run[1], tmp_path / "R")
+    damage(d)
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 2, result.output
+    assert expected in result.output and "Traceback" not in result.output
+
+
+def test_plot_checks_the_table_of_a_compare_directory(finished_run, tmp_path):
+    d = _copy(finished_run[2], tmp_path / "C")
+    (d / "table.csv").write_text("")
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 2 and "table.csv: file is empty" in result.output
+
+
+@pytest.mark.parametrize("cut", ["inside a number", "inside a method name"])
+def test_plot_drops_a_cut_off_last_line_with_a_warning(cut, finished_run, tmp_path):
+    d = _copy(finished_run[1], tmp_path / "R")
+    if cut == "inside a number":
+        _damage_trajectory_number(d)
+    else:
+        with (d / "trajectory.csv").open("a") as fh:
+            fh.write("id-")
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 0, result.output
+    assert "warning:" in result.output and "last line is incomplete" in result.output
+    assert (d / "plots" / "fig1_states.png").stat().st_size > 2000
+
+
+def test_compare_into_its_own_source_is_refused_and_the_source_kept(finished_run):
+    cfg, run_dir, _ = finished_run
+    before = _snapshot(run_dir)
+    args = ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(run_dir), "--out", str(run_dir), "--overwrite"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2 and "overlaps the --from directory" in result.output
+    assert _snapshot(run_dir) == before
+
+
+def test_compare_with_a_missing_source_leaves_the_old_output_untouched(finished_run, tmp_path):
+    cfg, _, compare_dir = finished_run
+    before = _snapshot(compare_dir)
+    args = ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(tmp_path / "nope"), "--out", str(compare_dir),
+            "--overwrite"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2 and "is not a directory" in result.output
+    assert _snapshot(compare_dir) == before
+
+
+@pytest.mark.parametrize("name", ["empty summary.csv", "summary.csv with a header only", "trajectory short of rows"])
+def test_compare_checks_each_source_file(name, finished_run, tmp_path):
+    cfg, run_dir, _ = finished_run
+    d = _copy(run_dir, tmp_path / "R")
+    if name == "empty summary.csv":
+        (d / "summary.csv").write_text("")
+        expected = "summary.csv: file is empty"
+    elif name == "summary.csv with a header only":
+        (d / "summary.csv").write_text((d / "summary.csv").read_text().splitlines()[0] + "\n")
+        expected = "summary.csv: has no rows"
+    else:
+        lines = (d / "trajectory.csv").read_text().splitlines(keepends=True)
+        (d / "trajectory.csv").write_text("".join(lines[:-1]))
+        expected = "holds 2 rows of id-vmc-vi but summary.csv says 3"
+    out = tmp_path / "C"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(d), "--out", str(out)])
+    _check(result, expected, out)
+
+
+def test_compare_refuses_a_run_of_another_config_unless_allowed(finished_run, tmp_path):
+    cfg, run_dir, _ = finished_run
+    out = tmp_path / "C"
+    other = tmp_path / "other.yaml"
+    other.write_text(yaml.safe_dump(_set(_uav(), "pcp.nodes", 81)))
+    args = ["compare", str(other), "--methods", "id-vmc-vi", "--from", str(run_dir), "--out", str(out)]
+    result = runner.invoke(app, args)
+    _check(result, "was run with a different config: pcp.nodes (81 here, 41 there)", out)
+    result = runner.invoke(app, [*args, "--allow-mismatch"])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config_mismatches"]["id-vmc-vi"] == ["pcp.nodes (81 here, 41 there)"]
+    skid = tmp_path / "skid.yaml"
+    skid.write_text(yaml.safe_dump(_set(load_yaml("skid_steer.yaml"), "grid.nodes", 25)))
+    out2 = tmp_path / "C2"
+    result = runner.invoke(app, ["compare", str(skid), "--methods", "id-vmc-vi", "--from", str(run_dir), "--out", str(out2)])
+    _check(result, "was run with a different config", out2)
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("", "paper_tables.yaml: file is empty"),
+        ("table1:\n  title: t\n", "paper_tables.yaml: table1.methods: Field required"),
+        ("- 1\n", "must be a mapping of table names"),
+        ("table1:\n  title: t\n  methods:\n    vi: {search_space: s, cpu_time_per_step: 1, memory: lots, "
+         "performance_index: 1}\n", "table1.methods.vi.memory: cannot read 'lots'"),
+    ],
+)
+def test_compare_checks_paper_tables(text, expected, finished_run, tmp_path):
+    _, run_dir, _ = finished_run
+    (tmp_path / "paper_tables.yaml").write_text(text)
+    cfg = tmp_path / "uav.yaml"
+    cfg.write_text(yaml.safe_dump(_uav() | {"paper_reference": "table1"}))
+    out = tmp_path / "C"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--out", str(out)])
+    _check(result, expected, out)
+
+
+def test_bench_with_nothing_to_time_exits_2(tmp_path):
+    from .conftest import CONFIGS
+
+    out = tmp_path / "bench"
+    result = runner.invoke(app, ["bench", str(CONFIGS / "skid_steer.yaml"), "-m", "id-vmc-vi", "--set", "grid.nodes=25",
+                                 "--set", "pcp.nodes=25", "--set", "simulation.initial_state=[9.95,9.95,0.0]",
+                                 "--steps", "5", "--repeat", "1", "--out", str(out)])  # fmt: skip
+    _check(result, "simulation.stop_at_target: id-vmc-vi reached the target after its first step", out)

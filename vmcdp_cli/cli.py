@@ -29,7 +29,7 @@ from rich.table import Table
 from .config import ConfigSpec, build_scenario, dump_config, load_config, unique_methods
 from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
-from .signals import exit_code, interruptible, signal_name
+from .signals import exit_code, interruptible, interruption_of, signal_name
 from .solvers import METHODS
 
 app = typer.Typer(
@@ -72,7 +72,15 @@ def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
         with interruptible(), warnings.catch_warnings():
             warnings.simplefilter("always", ConfigWarning)
             warnings.showwarning = _show_warning
-            yield
+            try:
+                yield
+            except (VmcdpError, OSError):
+                raise
+            except Exception as exc:  # a signal inside a compiled kernel arrives as a SystemError
+                stop = interruption_of(exc)
+                if stop is None:
+                    raise
+                raise stop from None
     except ConfigError as exc:
         _fail_config(exc)
     except SimulationError as exc:

@@ -21,7 +21,7 @@ from .config import Scenario, dump_config
 from .errors import SimulationError
 from .outdir import OutputDirectory, atomic_write_text
 from .results import CsvAppender, Manifest
-from .signals import signal_name
+from .signals import interruption_of, signal_name
 from .simulate import MethodSummary, simulate, trajectory_columns
 
 SUMMARY_COLUMNS = [
@@ -78,6 +78,12 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
         if key.startswith("clearance_"):
             out[f"min_{key}"] = min(float(r[key]) for r in rows)
     return out
+
+
+def _interrupted(manifest: Manifest, summaries: CsvAppender, method: str, written: list[dict], exc) -> None:
+    summaries.write(partial_summary_row(method, "interrupted", written))
+    manifest.method_done(method, "interrupted")
+    manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
 
 
 def run_experiment(
@@ -140,11 +146,13 @@ def run_experiment(
                 row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
                 problems.append(f"{method}: {exc}")
             except KeyboardInterrupt as exc:
-                summaries.write(partial_summary_row(method, "interrupted", written))
-                manifest.method_done(method, "interrupted")
-                manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
+                _interrupted(manifest, summaries, method, written, exc)
                 raise
             except Exception as exc:
+                stop = interruption_of(exc)  # a signal raised inside a compiled kernel arrives wrapped
+                if stop is not None:
+                    _interrupted(manifest, summaries, method, written, stop)
+                    raise stop from None
                 summaries.write(partial_summary_row(method, "failed", written))
                 manifest.method_done(method, "failed")
                 manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")

@@ -4,13 +4,16 @@
 :class:`Interrupted` (a ``KeyboardInterrupt``, so code that cleans up after
 Ctrl-C cleans up after every one of these signals) on the first signal and
 ignore every later one, so a burst of signals cannot interrupt the cleanup that
-keeps the rows and writes the manifest. After an interruption the handlers stay
-in place (further signals are ignored while the process writes and exits);
-otherwise the previous handlers are restored. The CLI exits with
+keeps the rows and writes the manifest. After an interruption the signals stay
+ignored at the operating-system level (``SIG_IGN``, which the interpreter keeps
+through its shutdown, unlike a Python handler); otherwise the previous handlers
+are restored. The CLI exits with
 ``128 + signal number`` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP).
 
 A signal that arrives while a compiled (numba) kernel runs takes effect when
-that kernel returns to Python.
+that kernel returns to Python; the dispatcher then reports the interruption as a
+``SystemError`` whose cause is the :class:`Interrupted`, which
+:func:`interruption_of` recovers.
 """
 
 from __future__ import annotations
@@ -32,6 +35,17 @@ class Interrupted(KeyboardInterrupt):
         super().__init__(f"interrupted by {self.signal_name}")
 
 
+def interruption_of(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interruption behind ``exc`` (itself, or its ``__cause__``/``__context__`` chain), if any."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def signal_name(exc: BaseException) -> str:
     """The signal behind an interruption (a plain KeyboardInterrupt counts as SIGINT)."""
     return getattr(exc, "signal_name", "SIGINT")
@@ -50,15 +64,12 @@ def interruptible():
         return
     state = {"fired": False}
 
-    def ignore(signum, frame):  # noqa: ARG001 - signal handler signature
-        pass
-
-    def handler(signum, frame):  # noqa: ARG001
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
         if state["fired"]:
             return
         state["fired"] = True
         for s in HANDLED:
-            signal.signal(s, ignore)
+            signal.signal(s, signal.SIG_IGN)
         raise Interrupted(signum)
 
     previous = {s: signal.getsignal(s) for s in HANDLED}
