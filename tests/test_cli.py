@@ -146,3 +146,128 @@ def test_dry_run_prints_estimates_and_computes_nothing(tmp_path):
     assert "vi: search space 68921 states x 68921 actions" in result.output
     assert "name: uav" in result.output
     assert not out.exists()
+
+
+# ------------------------------------------------------------ write, then publish (issue 18)
+def test_overwrite_replaces_the_whole_directory(write_config, tmp_path):
+    """A compare directory overwritten by a run keeps none of its old files (issue 18 item 6)."""
+    cfg = _tiny(write_config, methods=["id-vmc-vi"])
+    out = tmp_path / "out"
+    run = tmp_path / "run"
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(run)]).exit_code == 0
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(run), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert runner.invoke(app, ["plot", str(out)]).exit_code == 0
+    assert (out / "table.csv").is_file() and (out / "plots").is_dir()
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(out), "--overwrite"]).exit_code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "manifest.json", "summary.csv", "trajectory.csv"]
+    assert json.loads((out / "manifest.json").read_text())["vmcdp_result"] == "run"
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging, old copy or lock left
+
+
+def test_default_run_directories_are_unique(write_config, tmp_path, monkeypatch):
+    """Two runs started in the same second get different directories (issue 18 item 15)."""
+    from vmcdp_cli import cli
+
+    monkeypatch.chdir(tmp_path)
+    names = {cli._default_out("runs", "cfg.yaml") for _ in range(50)}
+    assert len(names) == 50
+    cfg = _tiny(write_config, methods=["id-vmc-vi"])
+    for _ in range(2):
+        assert runner.invoke(app, ["run", str(cfg)]).exit_code == 0
+    assert len(list((tmp_path / "results" / "runs").iterdir())) == 2
+
+
+def test_a_second_writer_on_the_same_out_is_refused(write_config, tmp_path):
+    """While one writer holds --out, another exits 2 and the first one's directory is untouched (issue 18 item 4)."""
+    from vmcdp_cli.outdir import OutputDirectory
+
+    out = tmp_path / "run"
+    holder = OutputDirectory(out, overwrite=True)
+    stage = holder.open()
+    try:
+        result = runner.invoke(app, ["run", str(_tiny(write_config)), "--out", str(out), "--overwrite"])
+        assert result.exit_code == 2, result.output
+        assert "another vmcdp process is writing to" in result.output
+        assert stage.is_dir() and not out.exists()
+    finally:
+        holder.discard()
+        holder.release()
+    assert runner.invoke(app, ["run", str(_tiny(write_config)), "-m", "id-vmc-vi", "--out", str(out)]).exit_code == 0
+
+
+def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
+    import os
+
+    from vmcdp_cli import outdir
+
+    path = tmp_path / "manifest.json"
+    outdir.atomic_write_text(path, '{"status": "complete"}\n')
+
+    def broken_replace(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    with pytest.raises(OSError):
+        outdir.atomic_write_text(path, '{"status": "running"}\n')
+    assert json.loads(path.read_text()) == {"status": "complete"}
+    assert [p.name for p in tmp_path.iterdir()] == ["manifest.json"]
+
+
+def test_a_method_that_does_not_complete_exits_1_after_the_others_ran(write_config, tmp_path, monkeypatch):
+    """Any status other than complete (here a planted constraint_violated) -> exit 1, every method run and kept."""
+    import vmcdp_cli.runner as runner_module
+
+    real = runner_module.simulate
+
+    def planted(scenario, method, write_row, on_step=None):
+        summary = real(scenario, method, write_row, on_step)
+        if method == "id-vmc-vi":
+            summary.status = "constraint_violated"
+        return summary
+
+    monkeypatch.setattr(runner_module, "simulate", planted)
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", str(_tiny(write_config)), "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "id-vmc-vi: ended with status constraint_violated" in result.output
+    with (out / "summary.csv").open() as fh:
+        assert [(r["method"], r["status"]) for r in csv.DictReader(fh)] == [
+            ("id-vmc-vi", "constraint_violated"), ("id-vi", "complete")
+        ]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "failed"
+    assert manifest["method_status"] == {"id-vmc-vi": "constraint_violated", "id-vi": "complete"}
+
+
+def test_a_failed_method_does_not_stop_the_next_one(write_config, tmp_path, monkeypatch):
+    import vmcdp_cli.runner as runner_module
+    from vmcdp_cli.errors import SimulationError
+
+    real = runner_module.simulate
+
+    def planted(scenario, method, write_row, on_step=None):
+        if method == "id-vmc-vi":
+            raise SimulationError("id-vmc-vi: planted failure")
+        return real(scenario, method, write_row, on_step)
+
+    monkeypatch.setattr(runner_module, "simulate", planted)
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", str(_tiny(write_config)), "--out", str(out)])
+    assert result.exit_code == 1 and "planted failure" in result.output
+    with (out / "summary.csv").open() as fh:
+        assert [(r["method"], r["status"]) for r in csv.DictReader(fh)] == [("id-vmc-vi", "failed"), ("id-vi", "complete")]
+
+
+def test_compare_without_paper_reference_has_no_paper_columns(write_config, tmp_path):
+    """Issue 13: a config that reproduces no paper table gets vmcdp's columns only, no columns of dashes."""
+    cfg = _tiny(write_config, methods=["id-vmc-vi", "id-vi"], paper_reference=None)
+    out = tmp_path / "cmp"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vi,id-vmc-vi", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    md = (out / "table.md").read_text()
+    header = next(line for line in md.splitlines() if line.startswith("| "))
+    assert [c.strip() for c in header.strip("|").split("|")] == ["", "ID-VI", "ID-VMC-VI"]
+    assert "(paper)" not in md
+    rows = [line for line in md.splitlines() if line.startswith("| ") and line != header]
+    assert all(len(line.strip("|").split("|")) == 3 for line in rows)

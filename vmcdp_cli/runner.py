@@ -50,9 +50,10 @@ def summary_columns(scenario: Scenario) -> list[str]:
 def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
     """The summary row of a method stopped before it returned its totals, computed from its trajectory rows.
 
-    Quantities the rows do not hold (table and peak bytes) are left empty.
+    Quantities the rows do not hold (table and peak bytes) are NaN.
     """
-    out: dict = {"method": method, "status": status, "steps": len(rows)}
+    out: dict = dict.fromkeys(SUMMARY_COLUMNS, float("nan"))
+    out.update(method=method, status=status, steps=len(rows), timed_steps=0, converged=False, reached=False)
     if not rows:
         return out
     times = np.asarray([r["plan_s"] for r in rows], dtype=float)
