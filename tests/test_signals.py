@@ -1,0 +1,168 @@
+"""Subprocess tests of what the README promises about interruptions and concurrent writers (issue 18 items 2-4).
+
+Four real ``vmcdp run`` processes are started at once on a tiny problem with a long
+horizon (ID-VMC-VI on the numpy backend, so that no process waits for JIT compilation); once each has written rows into its staging directory, one gets a burst of
+40 SIGINTs 0.5 ms apart, one SIGTERM (and, while it runs, a second writer on its
+``--out``), one three SIGHUPs, and one ``kill -9`` while it replaces a complete run.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from vmcdp_cli.cli import app
+
+from .conftest import ROOT, coarse_uav
+
+SIGNALS = {"SIGINT": (signal.SIGINT, 40), "SIGTERM": (signal.SIGTERM, 1), "SIGHUP": (signal.SIGHUP, 3)}
+
+
+def _start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen:
+    """``vmcdp run`` in a subprocess; its output goes to files (a full pipe would block it)."""
+    env = os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "vmcdp_cli.cli", "run", str(cfg), "-m", "id-vmc-vi", "--out", str(out), *extra]
+    log = out.parent / f"{out.name}-{len(list(out.parent.glob(out.name + '-*.log')))}"
+    proc = subprocess.Popen(
+        cmd, stdout=open(f"{log}.out.log", "w"), stderr=open(f"{log}.err.log", "w"), env=env, cwd=out.parent
+    )
+    proc.logs = (Path(f"{log}.out.log"), Path(f"{log}.err.log"))
+    return proc
+
+
+def _finish(proc: subprocess.Popen, timeout: float = 120.0) -> dict:
+    proc.wait(timeout=timeout)
+    return {"rc": proc.returncode, "stdout": proc.logs[0].read_text(), "stderr": proc.logs[1].read_text()}
+
+
+def _staged_rows(out: Path) -> int:
+    for stage in out.parent.glob(f".{out.name}.vmcdp-tmp-*"):
+        path = stage / "trajectory.csv"
+        if path.is_file():
+            return max(0, len(path.read_text().splitlines()) - 1)
+    return 0
+
+
+def _wait_for_rows(procs: dict[str, tuple[subprocess.Popen, Path]], rows: int = 3, timeout: float = 240.0):
+    """Block until every process has staged ``rows`` rows (fail if one exits first)."""
+    pending = dict(procs)
+    deadline = time.monotonic() + timeout
+    ready = []
+    while pending and time.monotonic() < deadline:
+        for name, (proc, out) in list(pending.items()):
+            assert proc.poll() is None, f"{name} ended early: {_finish(proc)}"
+            if _staged_rows(out) >= rows:
+                ready.append(name)
+                yield name
+                del pending[name]
+        time.sleep(0.05)
+    assert not pending, f"no rows from {sorted(pending)} within {timeout} s"
+
+
+def _tiny(horizon: float) -> dict:
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=horizon, methods=["id-vmc-vi"])
+    data["solver"]["backend"] = "numpy"
+    return data
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory):
+    root = tmp_path_factory.mktemp("signals")
+    cfg = root / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(horizon=5000.0)))
+    previous = root / "K"
+    short = root / "short.yaml"
+    short.write_text(yaml.safe_dump(_tiny(horizon=0.3)))
+    assert CliRunner().invoke(app, ["run", str(short), "--out", str(previous)]).exit_code == 0
+    before = (previous / "manifest.json").read_bytes()
+
+    procs = {name: (_start(cfg, root / name), root / name) for name in SIGNALS}
+    procs["SIGKILL"] = (_start(cfg, previous, "--overwrite"), previous)
+    results: dict[str, dict] = {}
+    for name in _wait_for_rows(procs):
+        proc, out = procs[name]
+        if name == "SIGKILL":
+            proc.kill()
+            proc.wait(timeout=60)
+            results[name] = {"rc": proc.returncode, "before": before}
+            continue
+        if name == "SIGTERM":  # a second writer while the first one holds --out
+            results["second"] = _finish(_start(cfg, out, "--overwrite"))
+        signum, burst = SIGNALS[name]
+        for _ in range(burst):
+            proc.send_signal(signum)
+            time.sleep(0.0005)
+        results[name] = _finish(proc)
+    return root, results
+
+
+@pytest.mark.parametrize("name", sorted(SIGNALS))
+def test_a_signal_ends_the_run_cleanly_and_keeps_the_rows(name, outcomes):
+    root, results = outcomes
+    r = results[name]
+    signum = SIGNALS[name][0]
+    assert r["rc"] == 128 + signum, r
+    assert "Traceback" not in r["stderr"] and f"interrupted by {name}" in r["stderr"]
+    out = root / name
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["signal"] == name
+    assert manifest["method_status"] == {"id-vmc-vi": "interrupted"}
+    with (out / "trajectory.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) >= 3 and [int(r["step"]) for r in rows] == list(range(len(rows)))
+    with (out / "summary.csv").open() as fh:
+        summary = list(csv.DictReader(fh))
+    assert [(s["method"], s["status"], int(s["steps"])) for s in summary] == [("id-vmc-vi", "interrupted", len(rows))]
+    assert not list(root.glob(f".{name}.vmcdp-*"))  # staging published, lock released
+
+
+def test_a_second_writer_on_a_running_out_is_refused(outcomes):
+    _, results = outcomes
+    r = results["second"]
+    assert r["rc"] == 2, r
+    assert "another vmcdp process is writing to" in r["stderr"] and "Traceback" not in r["stderr"]
+
+
+def test_kill_9_leaves_the_previous_results_readable(outcomes):
+    root, results = outcomes
+    assert results["SIGKILL"]["rc"] == -signal.SIGKILL
+    previous = root / "K"
+    assert (previous / "manifest.json").read_bytes() == results["SIGKILL"]["before"]
+    assert json.loads((previous / "manifest.json").read_text())["status"] == "complete"
+    stages = list(root.glob(".K.vmcdp-tmp-*"))
+    assert len(stages) == 1 and json.loads((stages[0] / "manifest.json").read_text())["status"] == "running"
+    # the dead writer's lock died with it: a new writer may replace K
+    short = root / "short.yaml"
+    assert CliRunner().invoke(app, ["run", str(short), "--out", str(previous), "--overwrite"]).exit_code == 0
+
+
+def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption(tmp_path, monkeypatch):
+    """numba reports a signal raised during a kernel as SystemError(cause=Interrupted): still exit 128 + N."""
+    import vmcdp_cli.runner as runner_module
+    from vmcdp_cli.signals import Interrupted
+
+    def kernel_interrupted(scenario, method, write_row, on_step=None):
+        try:
+            raise Interrupted(signal.SIGTERM)
+        except Interrupted as exc:
+            raise SystemError("CPUDispatcher(<function kernel>) returned a result with an exception set") from exc
+
+    monkeypatch.setattr(runner_module, "simulate", kernel_interrupted)
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(horizon=0.3)))
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["run", str(cfg), "--out", str(out)])
+    assert result.exit_code == 128 + signal.SIGTERM, result.output
+    assert "interrupted by SIGTERM" in result.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert (manifest["status"], manifest["signal"]) == ("interrupted", "SIGTERM")
