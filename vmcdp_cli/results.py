@@ -8,7 +8,7 @@ A run directory holds
   or ``interrupted``; ``signal`` names the signal of an interrupted run), written
   atomically (temporary file + ``os.replace``);
 * ``trajectory.csv``: one row per method and step, written and flushed as produced;
-* ``summary.csv``: one row per method, appended as each method ends (also for a method
+* ``summary.csv``: one row per method, rewritten atomically as each method ends (also for a method
   that failed or was interrupted, with its ``status``).
 
 The directory is written in a hidden sibling and published when the run ends
@@ -18,6 +18,7 @@ The directory is written in a hidden sibling and published when the run ends
 from __future__ import annotations
 
 import csv
+import io
 import json
 import platform
 import subprocess
@@ -118,6 +119,34 @@ class CsvAppender:
 
     def close(self) -> None:
         self._fh.close()
+
+
+class AtomicCsv:
+    """A small CSV file (summary.csv) rewritten whole and atomically on every new row.
+
+    A reader, or a process killed mid-write, sees the previous rows or the new
+    ones, never half a row.
+    """
+
+    def __init__(self, path: Path, columns: list[str]):
+        self.path = path
+        self.columns = list(columns)
+        self.rows: list[dict] = []
+        self._save()
+
+    def write(self, row: dict) -> None:
+        self.rows.append({k: _clean(v) for k, v in row.items()})
+        self._save()
+
+    def _save(self) -> None:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=self.columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        atomic_write_text(self.path, buffer.getvalue())
+
+    def close(self) -> None:
+        """Nothing to release (kept for symmetry with :class:`CsvAppender`)."""
 
 
 class Manifest:

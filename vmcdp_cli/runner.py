@@ -20,7 +20,7 @@ import numpy as np
 from .config import Scenario, dump_config
 from .errors import SimulationError
 from .outdir import OutputDirectory, atomic_write_text
-from .results import CsvAppender, Manifest
+from .results import AtomicCsv, CsvAppender, Manifest
 from .signals import interruption_of, signal_name
 from .simulate import MethodSummary, simulate, trajectory_columns
 
@@ -81,7 +81,7 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
     return out
 
 
-def _interrupted(manifest: Manifest, summaries: CsvAppender, method: str, written: list[dict], exc) -> None:
+def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc) -> None:
     summaries.write(partial_summary_row(method, "interrupted", written))
     manifest.method_done(method, "interrupted")
     manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
@@ -128,7 +128,7 @@ def run_experiment(
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
         manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
-        summaries = CsvAppender(stage / "summary.csv", summary_columns(scenario))
+        summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
         rows: list[dict] = []
         problems: list[str] = []
         for method in methods:
