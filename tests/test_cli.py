@@ -271,3 +271,24 @@ def test_compare_without_paper_reference_has_no_paper_columns(write_config, tmp_
     assert "(paper)" not in md
     rows = [line for line in md.splitlines() if line.startswith("| ") and line != header]
     assert all(len(line.strip("|").split("|")) == 3 for line in rows)
+
+
+def test_bench_directories_from_before_manifests_can_be_overwritten(write_config, tmp_path):
+    from vmcdp_cli.outdir import is_vmcdp_result
+
+    old = tmp_path / "bench"
+    old.mkdir()
+    (old / "bench.csv").write_text("method,search_space_nodes\nid-vmc-vi,41\n")
+    assert is_vmcdp_result(old)
+    (old / "notes.txt").write_text("mine")
+    assert not is_vmcdp_result(old)
+    (old / "notes.txt").unlink()
+    (old / "bench.csv").write_text("name,value\n")
+    assert not is_vmcdp_result(old)
+
+
+def test_validate_checks_the_methods_named(write_config):
+    from .conftest import CONFIGS
+
+    result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi"])
+    assert result.exit_code == 2 and "vi needs the grid to cover the whole state" in result.output

@@ -310,12 +310,17 @@ def bench(
 
 
 @app.command()
-def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> None:
+def validate(
+    config: str = typer.Argument(..., help="YAML problem spec"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Check for these methods instead"),
+) -> None:
     """Check a config and report every problem at once."""
     with _exit_codes():
-        spec = load_config(config)
+        requested = _requested_methods(method)
+        spec = load_config(config, methods=requested)
         build_scenario(spec)
-    out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
+    shown = requested or list(spec.methods)
+    out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
 
 
 @app.command()

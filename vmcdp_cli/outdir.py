@@ -20,7 +20,8 @@ A command that writes ``DIR`` (``run``, ``compare``, ``bench``)
 A vmcdp result is recognised by its ``manifest.json``: a JSON object holding
 the field :data:`MARKER` (``"vmcdp_result"``, whose value is the kind of
 directory) or, for directories written before that field existed,
-``"vmcdp_version"``.
+``"vmcdp_version"``; bench directories from before manifests are recognised by
+their files (:func:`is_vmcdp_result`).
 """
 
 from __future__ import annotations
@@ -77,10 +78,31 @@ def read_manifest(directory: Path) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
+#: What ``vmcdp bench`` wrote before bench directories had a manifest: exactly these files, CSVs headed "method,".
+_LEGACY_BENCH = ({"bench.csv"}, {"scaling.csv", "slopes.csv", "scaling.png"})
+
+
 def is_vmcdp_result(directory: Path) -> bool:
-    """True when ``directory`` holds a vmcdp manifest (see the module docstring)."""
+    """True when ``directory`` holds a vmcdp manifest (see the module docstring).
+
+    A bench or scaling directory written before manifests existed (exactly
+    ``bench.csv``, or ``scaling.csv``, ``slopes.csv`` and ``scaling.png``, each CSV
+    starting with the column ``method``) counts too.
+    """
     manifest = read_manifest(directory)
-    return manifest is not None and (MARKER in manifest or "vmcdp_version" in manifest)
+    if manifest is not None:
+        return MARKER in manifest or "vmcdp_version" in manifest
+    try:
+        names = {p.name for p in Path(directory).iterdir()}
+        if names not in _LEGACY_BENCH:
+            return False
+        for name in names - {"scaling.png"}:
+            with (Path(directory) / name).open("rb") as fh:
+                if not fh.read(7) == b"method,":
+                    return False
+    except OSError:
+        return False
+    return True
 
 
 def check_output_path(target: Path, overwrite: bool, option: str = "--out") -> None:
