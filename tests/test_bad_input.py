@@ -532,3 +532,31 @@ def test_bench_with_nothing_to_time_exits_2(tmp_path):
                                  "--set", "pcp.nodes=25", "--set", "simulation.initial_state=[9.95,9.95,0.0]",
                                  "--steps", "5", "--repeat", "1", "--out", str(out)])  # fmt: skip
     _check(result, "simulation.stop_at_target: id-vmc-vi reached the target after its first step", out)
+
+
+def test_memory_estimates_are_exact_integers(write_config, tmp_path):
+    """A million x a million x 2 ID-VI nodes: the estimate exceeds int64 and must not wrap (issue 18 item 8)."""
+    from vmcdp_cli.config import build_scenario, parse_config
+    from vmcdp_cli.estimate import estimate_method
+
+    data = _set(_uav(), "grid.nodes", [1_000_000, 1_000_000, 2])
+    scenario = build_scenario(parse_config(data, methods=["id-vi"]))
+    e = estimate_method(scenario, "id-vi")
+    assert isinstance(e["peak_bytes"], int) and e["search_space_nodes"] == 2 * 10**12
+    assert e["peak_bytes"] > 2 * 10**12 * 8  # at least one float per node, no wrap-around
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", str(write_config(data)), "-m", "id-vi", "--out", str(out)])
+    _check(result, "is available", out)
+
+
+def test_pcp_reach_tol_uses_the_tangent_reference_line(write_config, tmp_path):
+    """Skid steer: the line from the tangent point (~(6.97, 0)) to (10, 10) is ~10.45 long; 25 PCP nodes on [0, 1]
+    space candidates ~0.435 apart, so reach_tol 0.3 is refused for id-vmc-vi alone, 0.2 accepted."""
+    data = _set(load_yaml("skid_steer.yaml"), "pcp.nodes", 25)
+    out = tmp_path / "run"
+    cfg = write_config(_set(data, "solver.lookahead.reach_tol", 0.3))
+    result = runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi"])
+    assert result.exit_code == 2 and "half the PCP candidate spacing along the VMC line (0.2177" in result.output
+    cfg = write_config(_set(data, "solver.lookahead.reach_tol", 0.2))
+    assert runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi"]).exit_code == 0
+    assert not out.exists()

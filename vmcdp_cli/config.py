@@ -724,7 +724,16 @@ def _check_pcp_reach_tol(spec: ConfigSpec, system: ControlAffineSystem, k: int) 
             return []
         starts = [np.asarray(ref.point, dtype=float)] * len(steps)
     elif ref.rule == "tangent_to_obstacle":
-        return []  # the reference depends on the obstacle and is checked once the scenario is built
+        obstacles = spec.constraints.obstacles
+        if ref.obstacle is None or ref.obstacle >= len(obstacles) or k != 2:
+            return []
+        ob = obstacles[ref.obstacle]
+        target = np.asarray(steps[-1].value, dtype=float)
+        try:
+            point = tangent_to_obstacle(target, np.asarray(ob.center), ob.radius, ref.line_dim, ref.line_value, ref.side)
+        except ValueError:
+            return []  # reported by build_scenario
+        starts = [np.asarray(point, dtype=float)] * len(steps)
     else:
         x0 = system.project(np.asarray(spec.simulation.initial_state, dtype=float))
         starts = [x0] + [np.asarray(st.value, dtype=float) for st in steps[:-1]]
