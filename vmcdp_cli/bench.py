@@ -97,6 +97,9 @@ def fitted_slope(d: np.ndarray, y: np.ndarray) -> float:
 def scaling_study(spec: ConfigSpec, methods: list[str], steps: int, nodes: dict[str, list[int]] | None = None):
     """Rows (method, D, ...) of the scaling study, and the fitted slopes per method."""
     nodes = nodes or SCALING_NODES
+    for method in methods:
+        if method not in nodes:
+            raise ConfigError.single("--method", f"{method} has no grid whose node count could be scaled")
     rows = []
     for method in methods:
         for d in nodes[method]:

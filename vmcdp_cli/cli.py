@@ -30,7 +30,10 @@ from .config import ConfigSpec, build_scenario, dump_config, load_config, unique
 from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
 from .signals import exit_code, interruptible, interruption_of, signal_name
-from .solvers import METHODS
+from .solvers import BASELINES, METHODS
+
+#: The paper's methods, which ``compare`` runs by default (the baselines on request).
+PAPER_METHODS = tuple(m for m in METHODS if m not in BASELINES)
 
 app = typer.Typer(
     add_completion=False,
@@ -126,22 +129,53 @@ def _fmt_bytes(n: float) -> str:
     return str(n)
 
 
+def _fmt_ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.4g} ms"
+
+
 def _print_summary(rows: list[dict]) -> None:
+    """The table printed after ``run``: one column per method, one line per quantity.
+
+    Status, arrival, final error, the smallest clearance to any obstacle, infeasible steps
+    (the lookahead found no feasible candidate), violating steps (an executed step crossed a
+    constraint), and the per-step planning time: first step, median and mean over every step.
+    """
+    clearance_cols = sorted({c for r in rows for c in r if c.startswith("min_clearance_")})
+
+    def arrival(r):
+        a = r.get("arrival_time", float("nan"))
+        return "-" if a != a else f"{a:.4g} s"
+
+    def clearance(r):
+        values = [r[c] for c in clearance_cols if c in r]
+        return f"{min(values):.4g}" if values else "-"
+
+    lines: list[tuple[str, Callable[[dict], str]]] = [
+        ("status", lambda r: str(r.get("status", ""))),
+        ("steps", lambda r: str(r["steps"])),
+        ("performance index", lambda r: f"{r['performance_index']:.4g}"),
+        ("reached", lambda r: str(r.get("reached", ""))),
+        ("arrival", arrival),
+        ("final error", lambda r: f"{r['final_error']:.3g}"),
+    ]
+    if clearance_cols:
+        lines.append(("min clearance", clearance))
+    lines += [
+        ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("violating steps", lambda r: str(r.get("violating_steps", 0))),
+        ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
+        ("plan median", lambda r: _fmt_ms(r["plan_s_median"])),
+        ("plan mean", lambda r: _fmt_ms(r["plan_s_mean"])),
+        ("table", lambda r: _fmt_bytes(r["table_bytes"])),
+        ("peak", lambda r: _fmt_bytes(r["peak_bytes"])),
+        ("converged", lambda r: str(r["converged"])),
+    ]
     table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
-    for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
-        table.add_column(col)
+    table.add_column("")
     for r in rows:
-        table.add_row(
-            r["method"],
-            str(r["steps"]),
-            f"{r['performance_index']:.4g}",
-            f"{r['plan_s_median'] * 1e3:.3g} ms",
-            f"{r['plan_s_mean'] * 1e3:.3g} ms",
-            _fmt_bytes(r["table_bytes"]),
-            _fmt_bytes(r["peak_bytes"]),
-            f"{r['final_error']:.3g}",
-            str(r["converged"]),
-        )
+        table.add_column(r["method"], justify="right")
+    for label, cell in lines:
+        table.add_row(label, *[cell(r) for r in rows])
     out.print(table)
 
 
@@ -200,7 +234,7 @@ def _bar():
 @app.command()
 def compare(
     config: str = typer.Argument(..., help="YAML problem spec"),
-    methods: str = typer.Option(",".join(METHODS), "--methods", help="Comma-separated methods"),
+    methods: str = typer.Option(",".join(PAPER_METHODS), "--methods", help="Comma-separated methods"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Compare directory [results/compare/<stem>-<time>]"),
     sources: Optional[list[Path]] = typer.Option(None, "--from", help="Reuse methods from an existing run directory"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
@@ -318,8 +352,14 @@ def validate(
     with _exit_codes():
         requested = _requested_methods(method)
         spec = load_config(config, methods=requested)
-        build_scenario(spec)
+        scenario = build_scenario(spec)
     shown = requested or list(spec.methods)
+    if "id-vmc-vi" in shown:
+        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+        z0 = scenario.problem.system.project(scenario.initial_state)
+        warning = scenario.problem.reference.line_warning(z0, first)
+        if warning:
+            err.print(f"warning: {warning}", markup=False)
     out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
 
 

@@ -11,7 +11,7 @@ import copy
 import math
 import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -26,11 +26,13 @@ from .errors import ConfigError, ConfigWarning
 from .expressions import ExpressionError, check_name, parse
 from .grid import Grid
 from .inputs import MAX_YAML_BYTES, read_yaml_file
-from .problem import Problem, SolverSettings
+from .problem import NMPCSettings, Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
 from .safe_yaml import describe_yaml_error, load_yaml_text
+from .tracking import cost_tracked_dims
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
+from .solvers import METHODS, method_unavailable
 from .systems.expression import ExpressionSystem
 
 #: Larger config files are refused before parsing.
@@ -40,8 +42,8 @@ MAX_AXIS_NODES = 1_000_000
 #: Most closed-loop steps (``simulation.horizon / simulation.dt``) of one run.
 MAX_STEPS = 10_000_000
 
-METHOD_NAMES = ("vi", "id-vi", "id-vmc-vi")
-Method = Literal["vi", "id-vi", "id-vmc-vi"]
+METHOD_NAMES = METHODS  # the registry in vmcdp_cli.solvers
+Method = Literal[METHODS]
 
 
 class Strict(BaseModel):
@@ -205,6 +207,12 @@ class ReferenceSpec(Strict):
     line_dim: int = Field(1, ge=0, le=1)
     line_value: float = 0.0
     side: Literal["upper", "lower"] = "upper"
+    keep_clear: bool = Field(
+        True,
+        description="When the line from the reference to the command crosses an obstacle, re-choose the reference "
+        "on a tangent from the command (docs/method.md)",
+    )
+    margin: float = Field(0.01, ge=0, description="Relative inflation of obstacle radii for those tangent lines")
 
 
 class CommandStepSpec(Strict):
@@ -213,9 +221,14 @@ class CommandStepSpec(Strict):
 
 
 class CommandSpec(Strict):
-    """Piecewise-constant command: each step holds from its time until the next step."""
+    """Piecewise-constant command: each step holds from its time until the next step.
+
+    ``waypoints`` are states-to-go (planning coordinates) reached in order from t = 0, each
+    within ``simulation.target_tol``, before the command steps take over.
+    """
 
     steps: list[CommandStepSpec] = Field(min_length=1)
+    waypoints: list[list[float]] = Field([], description="States-to-go reached in order before the command")
 
 
 class LookaheadSpec(Strict):
@@ -248,6 +261,24 @@ class AdaptationSpec(Strict):
     )
 
 
+class NMPCSpec(Strict):
+    """The nmpc baseline: direct multiple shooting on CasADi + IPOPT (see vmcdp_cli.solvers.nmpc)."""
+
+    horizon: int = Field(NMPCSettings.horizon, ge=1, le=1000, description="Prediction steps N")
+    terminal_weight: float = Field(
+        NMPCSettings.terminal_weight, ge=0, description="Terminal cost = terminal_weight * T * l_x(x_N)"
+    )
+    max_iter: int = Field(NMPCSettings.max_iter, ge=1, description="IPOPT iteration limit per planning step")
+    tol: float = Field(NMPCSettings.tol, gt=0, description="IPOPT convergence tolerance")
+    constraint_tol: float = Field(
+        NMPCSettings.constraint_tol, gt=0,
+        description="An uncertified IPOPT point is still used when its constraint violation is below this",
+    )  # fmt: skip
+    obstacle_margin: float = Field(
+        NMPCSettings.obstacle_margin, ge=0, description="Clearance added to every obstacle radius in the predictions"
+    )
+
+
 class SimulationSpec(Strict):
     dt: float = Field(gt=0, description="Time step T, s")
     horizon: float = Field(gt=0, description="Simulated time, s")
@@ -255,6 +286,11 @@ class SimulationSpec(Strict):
     stop_at_target: bool = False
     target_tol: float = Field(0.1, gt=0, description="Distance to the command that counts as arrival")
     max_off_grid_steps: int = Field(20, ge=1, le=1_000_000_000, description="Fail after this many consecutive steps off the grid")
+    error_dims: list[int] | None = Field(
+        None,
+        description="Command components (planning-coordinate indices) that errors and arrival use; "
+        "default: those the cost tracks",
+    )
 
 
 class ConfigSpec(Strict):
@@ -273,6 +309,7 @@ class ConfigSpec(Strict):
     solver: SolverSpec = SolverSpec()
     adaptation: AdaptationSpec = AdaptationSpec()
     simulation: SimulationSpec
+    nmpc: NMPCSpec = NMPCSpec()
     methods: list[Method] = Field(default_factory=lambda: ["id-vmc-vi", "id-vi"], min_length=1)
 
     @field_validator("methods")
@@ -643,6 +680,7 @@ def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> lis
                     pt = np.asarray(st.value)[[plan.index(d) for d in ob.dims]]
                     if np.hypot(*(pt - np.asarray(ob.center))) < ob.radius:
                         out.append((f"constraints.obstacles.{i}", f"covers the target of command step {j}"))
+    out += _check_waypoints_and_error_dims(spec, system, run_methods)
     sb = spec.constraints.state_bounds
     if sb is not None:
         if not (len(sb.lower) == len(sb.upper) == len(sb.dims)):
@@ -684,6 +722,63 @@ def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> lis
         out.append(("adaptation", f"system {spec.system.kind} has no uncertain parameters"))
     if isinstance(c, ExpressionCostSpec) and not any(path == "cost" for path, _ in out) and grid_ok:
         out += _check_cost_sign(spec, system, k)
+    if not out:
+        out += _check_baselines(spec, system, run_methods)
+    return out
+
+
+def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]) -> list[tuple[str, str]]:
+    """The baselines that will run (lqr, nmpc) apply to this problem and their packages are installed."""
+    out: list[tuple[str, str]] = []
+    if not any(m in ("lqr", "nmpc") for m in methods):
+        return out
+    cost = _make_cost(spec, system)
+    for i, method in enumerate(methods):
+        why = method_unavailable(method, system, cost, None)
+        if why:
+            out.append((f"methods.{i}", why))
+    return out
+
+
+def _check_waypoints_and_error_dims(
+    spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]
+) -> list[tuple[str, str]]:
+    """``command.waypoints`` (length, inside the grid, a grid node for vi, not inside an obstacle)
+    and ``simulation.error_dims`` (valid, distinct planning-coordinate indices)."""
+    out: list[tuple[str, str]] = []
+    k = len(system.plan_dims)
+    plan = list(system.plan_dims)
+    g = spec.grid
+    grid_ok = len(g.lower) == k and len(g.upper) == k and np.all(np.asarray(g.upper) > np.asarray(g.lower))
+    grid_ok = grid_ok and (not isinstance(g.nodes, list) or len(g.nodes) == k)
+    for i, wp in enumerate(spec.command.waypoints):
+        path = f"command.waypoints.{i}"
+        if len(wp) != k:
+            out.append((path, f"must have {k} entries (planning coordinates)"))
+            continue
+        z = np.asarray(wp, dtype=float)
+        if grid_ok:
+            if np.any(z < np.asarray(g.lower)) or np.any(z > np.asarray(g.upper)):
+                out.append((path, "waypoint lies outside the grid"))
+                continue
+            if "vi" in methods:
+                nearest = Grid.uniform(g.lower, g.upper, g.nodes).nearest_node(z)
+                if np.linalg.norm(nearest - z) > max(spec.solver.lookahead.reach_tol, 1e-9):
+                    out.append((path, f"vi needs every waypoint to be a grid node; the nearest node is "
+                                      f"{np.round(nearest, 6).tolist()}"))  # fmt: skip
+        for j, ob in enumerate(spec.constraints.obstacles):
+            if all(d in plan for d in ob.dims):
+                pt = z[[plan.index(d) for d in ob.dims]]
+                if np.hypot(*(pt - np.asarray(ob.center))) < ob.radius:
+                    out.append((path, f"waypoint lies inside constraints.obstacles.{j}"))
+    dims = spec.simulation.error_dims
+    if dims is not None:
+        if not dims:
+            out.append(("simulation.error_dims", "must name at least one component"))
+        elif any(d < 0 or d >= k for d in dims):
+            out.append(("simulation.error_dims", f"must index the command's components 0..{k - 1}"))
+        elif len(set(dims)) != len(dims):
+            out.append(("simulation.error_dims", "must not repeat a component"))
     return out
 
 
@@ -710,8 +805,9 @@ def _check_pcp_reach_tol(spec: ConfigSpec, system: ControlAffineSystem, k: int) 
 
     The candidates are ``z_ref + v (z_d - z_ref)`` with ``v`` on the PCP, so their spacing
     is ``v_max / (nodes - 1) * |z_d - z_ref|``. The line starts at the fixed reference point
-    (rule ``point`` or ``tangent_to_obstacle``) or, for ``current_state``, where the state is
-    when the command step begins: the initial state for step 0, the previous command after.
+    (rule ``point``, or the tangent point of ``tangent_to_obstacle``) or, for ``current_state``,
+    where the state is when the command step begins: the initial state for step 0, the previous
+    command after.
     """
     steps = spec.command.steps
     if any(len(st.value) != k for st in steps) or len(spec.simulation.initial_state) != system.n:
@@ -837,6 +933,8 @@ class Scenario:
     initial_state: np.ndarray
     steps: int
     reference_point: np.ndarray | None
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (W, k) states-to-go, in order
+    error_dims: tuple[int, ...] = ()  # tracked planning coordinates (errors, arrival); empty means all
 
     def command(self, t: float) -> np.ndarray:
         j = int(np.searchsorted(self.command_times, t + 1e-12, side="right") - 1)
@@ -873,7 +971,19 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
             ref_point = tangent_to_obstacle(target, np.asarray(ob.center), ob.radius, ref.line_dim, ref.line_value, ref.side)
         except ValueError as exc:
             raise ConfigError.single("reference", str(exc)) from None
-    rule = ReferenceRule("current_state") if ref.rule == "current_state" else ReferenceRule("point", ref_point)
+    plan = list(system.plan_dims)
+    plan_obstacles = tuple(
+        CircleObstacle(o.center, o.radius, tuple(plan.index(d) for d in o.dims), o.name)
+        for o in items
+        if isinstance(o, CircleObstacle) and all(d in plan for d in o.dims)
+    )  # the obstacles in planning coordinates, for the VMC line
+    rule = ReferenceRule(
+        "current_state" if ref.rule == "current_state" else "point",
+        None if ref.rule == "current_state" else ref_point,
+        obstacles=plan_obstacles,
+        keep_clear=ref.keep_clear,
+        margin=ref.margin,
+    )
     sv = spec.solver
     settings = SolverSettings(
         tol=sv.tol,
@@ -886,7 +996,11 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         chunk_bytes=int(sv.chunk_mib * 2**20),
         backend=sv.backend,
     )
-    problem = Problem(system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings)
+    nm = spec.nmpc
+    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol, nm.obstacle_margin)
+    problem = Problem(
+        system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings, nmpc
+    )  # fmt: skip
     ad = spec.adaptation
     p = system.p
     rule_ad = AdaptationRule(
@@ -913,6 +1027,8 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         initial_state=np.asarray(sim.initial_state, dtype=float),
         steps=max(steps, 1),
         reference_point=ref_point,
+        waypoints=np.asarray(spec.command.waypoints, dtype=float).reshape(-1, len(system.plan_dims)),
+        error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
     )
 
 

@@ -27,7 +27,7 @@ from .simulate import MethodSummary, simulate, trajectory_columns
 SUMMARY_COLUMNS = [
     "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
     "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
-    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "reached",
+    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps", "reached",
     "arrival_time", "param_error_initial", "param_error_final", "warm_start",
 ]  # fmt: skip
 
@@ -160,7 +160,8 @@ def run_experiment(
                 raise
             else:
                 if row.get("status", "complete") != "complete":
-                    problems.append(f"{method}: ended with status {row['status']}")
+                    detail = getattr(summary, "first_violation", None) or "see summary.csv"
+                    problems.append(f"{method}: ended with status {row['status']} ({detail})")
             summaries.write(row)
             manifest.method_done(method, str(row.get("status", "complete")))
             rows.append(row)
