@@ -1,9 +1,11 @@
 """Subprocess tests of what the README promises about interruptions and concurrent writers (issue 18 items 2-4).
 
 Four real ``vmcdp run`` processes are started at once on a tiny problem with a long
-horizon (ID-VMC-VI on the numpy backend, so that no process waits for JIT compilation); once each has written rows into its staging directory, one gets a burst of
-40 SIGINTs 0.5 ms apart, one SIGTERM (and, while it runs, a second writer on its
-``--out``), one three SIGHUPs, and one ``kill -9`` while it replaces a complete run.
+horizon (ID-VMC-VI on the numpy backend, so that no process waits for JIT
+compilation); once each has written rows into its staging directory, one gets a
+burst of 40 SIGINTs 0.5 ms apart, one SIGTERM (and, while it runs, a second writer
+on its ``--out``), one three SIGHUPs, and one ``kill -9`` while it replaces a
+complete run.
 """
 
 from __future__ import annotations
