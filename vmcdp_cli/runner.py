@@ -95,6 +95,8 @@ def run_experiment(
     command_line: list[str] | None = None,
     config_path: str | None = None,
     progress: Callable[[str], Callable[[int, int], None]] | None = None,
+    manifest_extra: dict | None = None,
+    keep_going: bool = True,
 ) -> list[dict]:
     """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
 
@@ -102,6 +104,11 @@ def run_experiment(
     ----------
     progress : callable, optional
         ``progress(method)`` returns an ``on_step(step, total)`` callback.
+    manifest_extra : dict, optional
+        Extra fields for ``manifest.json`` (a sweep cell records its parameters and executor).
+    keep_going : bool
+        Run the remaining methods after one fails (the default), then raise one
+        :class:`RunIncomplete` naming every failure; ``False`` stops at the first failed method.
 
     Returns
     -------
@@ -127,6 +134,9 @@ def run_experiment(
     try:
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
         manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
+        if manifest_extra:
+            manifest.data.update(manifest_extra)
+            manifest.save()
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
         summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
         rows: list[dict] = []
@@ -165,6 +175,8 @@ def run_experiment(
             summaries.write(row)
             manifest.method_done(method, str(row.get("status", "complete")))
             rows.append(row)
+            if problems and not keep_going:
+                break
         if problems:
             manifest.finish("failed", "; ".join(problems))
             raise RunIncomplete("; ".join(problems), rows)
