@@ -560,3 +560,22 @@ def test_pcp_reach_tol_uses_the_tangent_reference_line(write_config, tmp_path):
     cfg = write_config(_set(data, "solver.lookahead.reach_tol", 0.2))
     assert runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi"]).exit_code == 0
     assert not out.exists()
+
+
+def test_compare_accepts_the_overrides_a_source_run_names(finished_run, tmp_path):
+    """A VI run shortened with --set simulation.horizon=... is the intended --from source (README, Table 1); the
+    fields its own --set named may differ, nothing else."""
+    cfg, _, _ = finished_run
+    short = tmp_path / "short"
+    result = runner.invoke(app, ["run", str(cfg), "--set", "simulation.horizon=0.2", "--out", str(short)])
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "C"
+    args = ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(short), "--out", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "2 steps run (0.2 s horizon)" in (out / "table.md").read_text()
+    other = tmp_path / "other.yaml"
+    other.write_text(yaml.safe_dump(_set(_set(_uav(), "pcp.nodes", 81), "simulation.horizon", 0.3)))
+    out2 = tmp_path / "C2"
+    result = runner.invoke(app, ["compare", str(other), "--methods", "id-vmc-vi", "--from", str(short), "--out", str(out2)])
+    _check(result, "was run with a different config: pcp.nodes (81 here, 41 there)", out2)

@@ -210,7 +210,7 @@ def run(
         with _bar() as bar:
             rows = run_experiment(
                 scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps),
+                progress=_progress_factory(bar, scenario.steps), manifest_extra={"overrides": list(overrides or [])},
             )  # fmt: skip
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)

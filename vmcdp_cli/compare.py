@@ -14,8 +14,9 @@ config's ``paper_reference``), never from code; a config without
 
 Every ``--from`` run is checked before anything is written: its files exist,
 parse and have the expected columns, the method completed, and its resolved
-config equals this one in everything but ``methods`` (``--allow-mismatch``
-accepts a difference and records it). ``--out`` may not be, contain or lie
+config equals this one in everything but ``methods``, ``name``,
+``paper_reference`` and the fields the run's own ``--set`` overrides named
+(``--allow-mismatch`` accepts any other difference and records it). ``--out`` may not be, contain or lie
 inside a ``--from`` directory.
 """
 
@@ -116,19 +117,46 @@ def load_paper(config_path: Path, key: str | None) -> dict | None:
     raise ConfigError.single("paper_reference", "paper_tables.yaml not found beside the config or in configs/")
 
 
-def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """Dotted paths where two resolved configs differ, ``methods`` excluded."""
+#: The summary.csv columns a compare table is built from (a run of an older vmcdp may lack newer ones).
+_SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first",
+                 "table_bytes", "peak_bytes", "search_space_nodes")  # fmt: skip
+#: Config fields that change no computed number (a --from run may differ in them).
+_NOT_COMPUTED = ("methods", "name", "paper_reference")
+
+
+def config_differences(a: dict, b: dict, prefix: str = "") -> list[tuple[str, str]]:
+    """(dotted path, description) where two resolved configs differ in what they compute.
+
+    ``methods``, ``name`` and ``paper_reference`` are excluded: they change no number.
+    """
     out = []
     for key in sorted(set(a) | set(b), key=str):
         path = f"{prefix}{key}"
-        if path == "methods":
+        if path in _NOT_COMPUTED:
             continue
         va, vb = a.get(key), b.get(key)
         if isinstance(va, dict) and isinstance(vb, dict):
             out += config_differences(va, vb, f"{path}.")
         elif va != vb:
-            out.append(f"{path} ({_short(va)} here, {_short(vb)} there)")
+            out.append((path, f"{path} ({_short(va)} here, {_short(vb)} there)"))
     return out
+
+
+def named_overrides(manifest: dict) -> list[str]:
+    """The field paths a run overrode with ``--set KEY=VALUE``: its manifest's ``overrides`` or, for manifests
+    written before that field, the ``--set`` items of its ``command_line``."""
+    if isinstance(manifest.get("overrides"), list):
+        values = [str(v) for v in manifest["overrides"]]
+    else:
+        items = [str(c) for c in manifest.get("command_line") or []]
+        values = [items[i + 1] for i, item in enumerate(items) if item == "--set" and i + 1 < len(items)]
+        values += [item[6:] for item in items if item.startswith("--set=")]
+    keys = [".".join(k for k in v.split("=", 1)[0].strip().split(".") if k) for v in values if "=" in v]
+    return [k for k in keys if k]
+
+
+def _covered(path: str, keys: list[str]) -> bool:
+    return any(path == k or path.startswith(k + ".") for k in keys)
 
 
 def _short(value) -> str:
@@ -139,13 +167,15 @@ def _short(value) -> str:
 def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: bool = False):
     """The trajectory, summary and resolved config of a run directory, each file checked.
 
+    The run's resolved config must equal ``scenario``'s in everything but ``methods``
+    and the fields its own command line overrode (``--set``, read from its
+    manifest: a VI run shortened with ``--set simulation.horizon=0.3`` is the
+    intended use); other differences are refused unless ``allow_mismatch``.
+
     Returns
     -------
     (trajectory, summary, config dict, differences from ``scenario``'s config)
     """
-    from .runner import summary_columns
-    from .simulate import trajectory_columns
-
     if not run_dir.is_dir():
         raise ConfigError.single("--from", f"{run_dir} is not a directory")
     for name in ("trajectory.csv", "summary.csv", "config.yaml"):
@@ -162,15 +192,23 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
         except ValidationError as exc:
             path, msg = schema_problems(exc)[0]
             raise ConfigError.single(str(cfg_path), f"is not a valid vmcdp config ({path}: {msg})") from None
-        differences = config_differences(config_dict(scenario.spec), theirs)
+        from .outdir import read_manifest
+
+        overridden = named_overrides(read_manifest(run_dir) or {})
+        found = config_differences(config_dict(scenario.spec), theirs)
+        differences = [text for path, text in found if not _covered(path, overridden)]
         if differences and not allow_mismatch:
             shown = "; ".join(differences[:5]) + (f"; and {len(differences) - 5} more" if len(differences) > 5 else "")
             raise ConfigError.single(
                 "--from", f"{run_dir} was run with a different config: {shown}. Pass --allow-mismatch to use it anyway"
             )
-    traj_required = trajectory_columns(scenario) if scenario is not None else ["method", "step", "t"]
+    traj_required = ["method", "step", "t"]
+    if scenario is not None:
+        system = scenario.problem.system
+        traj_required += [f"x{i}" for i in range(system.n)] + [f"xd{i}" for i in range(len(system.plan_dims))]
+        traj_required += [f"u{j}" for j in range(system.m)]
     trajectory = read_csv_file(run_dir / "trajectory.csv", traj_required)
-    summary = read_csv_file(run_dir / "summary.csv", summary_columns(scenario) if scenario is not None else ["method"])
+    summary = read_csv_file(run_dir / "summary.csv", _SUMMARY_USED)
     if summary.empty:
         raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
     return trajectory, summary, cfg, differences
