@@ -60,6 +60,7 @@ def bench_manifest(
 
     manifest = Manifest(target / "manifest.json", list(command_line), str(config_path), list(methods))
     manifest.data.update(
+        vmcdp_result=kind,
         kind=kind,
         machine=f"{cpu_model()}, {os.cpu_count()} cores",
         numba=numba.__version__,
@@ -97,6 +98,12 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
         peak = max(peak, summary.peak_bytes)
         nodes = summary.search_space_nodes
     t = np.asarray(times)
+    if t.size == 0:
+        raise ConfigError.single(
+            "simulation.stop_at_target",
+            f"{method} reached the target after its first step, leaving no step to time (step 0 is discarded); "
+            "start farther from the target or set simulation.stop_at_target=false",
+        )
     dt = scenario.problem.system.dt
     return {
         "method": method,
