@@ -128,7 +128,7 @@ CASES = {
     "huge sweep limit": (lambda: _set(_uav(), "solver.max_sweeps", 10**30), "solver.max_sweeps:"),
     # issue 18 item 10: unbounded or non-finite numbers
     "infinite horizon": (lambda: _set(_uav(), "simulation.horizon", float("inf")), "simulation.horizon: Input should be a finite"),
-    "horizon 1e999": (lambda: _uav() | {"simulation": _uav()["simulation"] | {"horizon": 1e999}}, "simulation.horizon:"),
+    "time step 1e999": (lambda: _uav() | {"simulation": _uav()["simulation"] | {"dt": 1e999}}, "simulation.dt:"),
     "denormal time step": (lambda: _set(_uav(), "simulation.dt", 1e-320), "simulation.horizon: horizon / dt must give"),
     "too many steps": (lambda: _set(_uav(), "simulation.horizon", 1e9), "simulation.horizon: horizon / dt must give"),
     "NaN in a command": (lambda: _set(_uav(), "command.steps.0.value", [2.0, float("nan"), 1.0]), "command.steps.0.value.1:"),
