@@ -14,3 +14,8 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = ["__version__"]
+
+# Before anything imports numba: its cache goes to a user-writable directory and cannot crash a run.
+from .jit_cache import configure_numba_cache as _configure_numba_cache  # noqa: E402
+
+_configure_numba_cache()

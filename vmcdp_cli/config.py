@@ -360,7 +360,7 @@ def make_system(spec: ConfigSpec) -> ControlAffineSystem:
         try:
             return ExpressionSystem(
                 s.states, s.controls, s.parameters, s.constants, s.drift, s.input_matrix, s.u_lower, s.u_upper, dt,
-                s.angles,
+                s.angles, compiled=spec.solver.backend == "numba",
             )  # fmt: skip
         except ExpressionError as exc:
             raise ConfigError.single("system", str(exc)) from None

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, fast_lookahead, supports_fast_path
+from .fastpath import CompiledModel, supports_fast_path
 
 
 class IDVIPlanner(Planner):
@@ -27,11 +27,15 @@ class IDVIPlanner(Planner):
         self.nodes = problem.state_grid.points()
         self._value: np.ndarray | None = None
         self.fast = CompiledModel(problem) if supports_fast_path(problem) else None
+        self.path = "compiled" if self.fast is not None else "numpy"
+        self._zeros = np.zeros(len(self.nodes))
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.fast is not None:
-            x = np.asarray(x, dtype=float)
-            fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
+            # a one-node grid compiles (or loads) the kernel; the result is discarded
+            z_d = np.asarray(z_d, dtype=float)
+            self.fast.id_vi_plan(np.asarray(x, float), z_d, np.asarray(theta_hat, float), self.nodes[:1],
+                                 self.problem.state_grid, np.zeros(1))  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:
@@ -55,11 +59,10 @@ class IDVIPlanner(Planner):
     def plan(self, x, z_d, theta_hat):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
-        value, sweeps, converged = self.value_function(z_d, theta_hat)
         if self.fast is not None:
-            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, self.nodes, value)
-        else:
-            score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
+            return self._plan_compiled(x, z_d, np.asarray(theta_hat, float))
+        value, sweeps, converged = self.value_function(z_d, theta_hat)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
         best = choose(score)
         sysm = self.problem.system
         if best is None:
@@ -67,3 +70,18 @@ class IDVIPlanner(Planner):
         target = self.nodes[best]
         u, _ = sysm.id_control(x[None], target, theta_hat)
         return u[0], PlanInfo(sweeps, converged, int(steps[best]), target.copy())
+
+    def _plan_compiled(self, x, z_d, theta_hat):
+        """The whole step (eq. 8, eq. 9, eq. 10) in one compiled call."""
+        st = self.problem.settings
+        initial = self._value if (st.warm_start and self._value is not None) else self._zeros
+        u, best, value, sweeps, converged, steps = self.fast.id_vi_plan(
+            x, z_d, theta_hat, self.nodes, self.problem.state_grid, initial
+        )
+        self._value = value
+        corners = 2 ** self.nodes.shape[1]
+        # V, its successor, the stage-cost base, the stencil (index + weight) and three flags per node
+        self._table_bytes = len(value) * (8 * 3 + corners * 16 + 3) + self.nodes.nbytes
+        if best < 0:
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+        return u, PlanInfo(sweeps, converged, int(steps), self.nodes[best].copy())

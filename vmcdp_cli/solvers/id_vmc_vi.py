@@ -20,7 +20,7 @@ from ..grid import Grid
 from ..pcp import is_degenerate, pcp_parameter, pcp_point
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, fast_control, fast_lookahead, fast_pcp_values, supports_fast_path
+from .fastpath import CompiledModel, supports_fast_path
 
 
 class IDVMCVIPlanner(Planner):
@@ -32,15 +32,17 @@ class IDVMCVIPlanner(Planner):
         self.pcp_grid = Grid.uniform([0.0], [problem.v_max], problem.pcp_nodes)
         self._value: np.ndarray | None = None
         self.fast = CompiledModel(problem) if supports_fast_path(problem) else None
+        self.path = "compiled" if self.fast is not None else "numpy"
+        self._zeros = np.zeros(len(self.pcp_nodes))
+        self._v_max = float(problem.v_max)
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.fast is not None:
             x = np.asarray(x, dtype=float)
             z_d = np.asarray(z_d, dtype=float)
-            # any reference away from z_d compiles the kernel; the result is discarded
-            fast_pcp_values(self.fast, self.problem, z_d + 1.0, z_d, theta_hat, self.pcp_nodes,
-                            np.zeros(len(self.pcp_nodes)))  # fmt: skip
-            fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
+            # any reference away from z_d compiles (or loads) the kernel; the result is discarded
+            self.fast.vmc_plan(x, z_d, z_d + 1.0, np.asarray(theta_hat, float), self.pcp_nodes,
+                               float(self.problem.v_max), np.zeros(len(self.pcp_nodes)))  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:
@@ -72,27 +74,31 @@ class IDVMCVIPlanner(Planner):
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)
         if self.fast is not None:
-            aux = sysm.kernel_aux(theta_hat)
-            initial = self._value if (self.problem.settings.warm_start and self._value is not None) else None
-            initial = np.zeros(len(self.pcp_nodes)) if initial is None else initial
-            points, value, sweeps, converged = fast_pcp_values(
-                self.fast, self.problem, reference_state, z_d, theta_hat, self.pcp_nodes, initial, aux
-            )
-            self._value = value
-            # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
-            self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
-            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, points, value, aux=aux)
-        else:
-            points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
-            score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
+            return self._plan_compiled(x, z_d, np.asarray(theta_hat, float), reference_state)
+        points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
         if best is None:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
-        if self.fast is not None:
-            u = fast_control(self.fast, x, points[best], aux)
-        else:
-            u = sysm.id_control(x[None], points[best], theta_hat)[0][0]
+        u = sysm.id_control(x[None], points[best], theta_hat)[0][0]
         return u, PlanInfo(
             sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]),
             reference=np.asarray(reference_state, float).copy(),
         )
+
+    def _plan_compiled(self, x, z_d, theta_hat, reference_state):
+        """The whole step (eq. 15, eq. 16, eq. 18) in one compiled call."""
+        st = self.problem.settings
+        initial = self._value if (st.warm_start and self._value is not None) else self._zeros
+        u, best, points, value, sweeps, converged, steps = self.fast.vmc_plan(
+            x, z_d, np.asarray(reference_state, float), theta_hat, self.pcp_nodes, self._v_max, initial
+        )
+        self._value = value
+        # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
+        self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
+        if best < 0:
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+        return u, PlanInfo(
+            sweeps, converged, int(steps), points[best].copy(), pcp=float(self.pcp_nodes[best]),
+            reference=np.asarray(reference_state, float).copy(),
+        )  # fmt: skip

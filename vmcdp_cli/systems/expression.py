@@ -6,6 +6,14 @@ controls, which keeps the system control-affine. ``dF/dtheta`` and
 ``dG/dtheta`` are differentiated symbolically with sympy; ``du/dtheta`` of the
 ID law then follows from the derivative of the pseudo-inverse (Golub and
 Pereyra, 1973): ``d(G+) = -G+ dG G+ + G+ G+^T dG^T (I - G G+) + (I - G+ G) dG^T G+^T G+``.
+
+Compiled path: the trees (and their derivatives) are printed to numba source by
+:mod:`vmcdp_cli.codegen` at construction (only internal names and float literals reach the
+source) and imported through the kernel cache on first use. ``drift``, ``input_matrix``,
+``step`` and the parameter derivatives then run compiled for batches; with ``compiled=False``
+(``solver.backend: numpy``) they use the numpy interpreter :func:`vmcdp_cli.expressions.evaluate`,
+the reference. Symbols are declared real, so the derivative of ``abs`` is ``sign`` (and of
+``sign``, ``min``, ``max`` a Dirac delta or a Heaviside step, evaluated as 0 and a step).
 """
 
 from __future__ import annotations
@@ -13,8 +21,12 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
+from ..codegen import KernelSpec, expression_system_source
 from ..expressions import evaluate, parse
+from ..jit_cache import load_kernel_module
 from .base import ControlAffineSystem
+
+_NO_CONSTS = np.zeros(0)
 
 
 class ExpressionSystem(ControlAffineSystem):
@@ -32,6 +44,7 @@ class ExpressionSystem(ControlAffineSystem):
         u_upper,
         dt: float,
         angles: list[str] = (),
+        compiled: bool = True,
     ):
         self.state_names = tuple(states)
         self.control_names = tuple(controls)
@@ -40,8 +53,8 @@ class ExpressionSystem(ControlAffineSystem):
         self.u_lower = np.asarray(u_lower, dtype=float)
         self.u_upper = np.asarray(u_upper, dtype=float)
         self.angle_dims = tuple(states.index(a) for a in angles)
-        self._x = [sp.Symbol(f"x_{i}") for i in range(len(states))]
-        self._theta = [sp.Symbol(f"theta_{k}") for k in range(len(parameters))]
+        self._x = [sp.Symbol(f"x_{i}", real=True) for i in range(len(states))]
+        self._theta = [sp.Symbol(f"theta_{k}", real=True) for k in range(len(parameters))]
         symbols: dict[str, object] = {name: s for name, s in zip(states, self._x)}
         symbols.update({name: s for name, s in zip(parameters, self._theta)})
         symbols.update({name: sp.Float(v) for name, v in constants.items()})
@@ -50,6 +63,21 @@ class ExpressionSystem(ControlAffineSystem):
         self._g = [[parse(e, symbols) for e in row] for row in input_matrix]
         self._df = [[sp.diff(f, t) for t in self._theta] for f in self._f]
         self._dg = [[[sp.diff(g, t) for t in self._theta] for g in row] for row in self._g]
+        self.compiled = bool(compiled)
+        self._source = expression_system_source(
+            self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
+            self.dt,
+        )  # fmt: skip
+        self._kernels = None
+
+    def kernel_spec(self) -> KernelSpec:
+        """The compiled path's view of the system (printed from the sympy trees)."""
+        return KernelSpec(self._source, (), np.zeros(0))
+
+    def _module(self):
+        if self._kernels is None:
+            self._kernels = load_kernel_module(self._source)
+        return self._kernels
 
     def _values(self, x: np.ndarray, theta: np.ndarray) -> dict:
         vals = {s: x[:, i] for i, s in enumerate(self._x)}
@@ -58,17 +86,32 @@ class ExpressionSystem(ControlAffineSystem):
 
     def drift(self, x, theta):
         x = np.atleast_2d(np.asarray(x, dtype=float))
+        if self.compiled:
+            return self._module().drift_batch(np.ascontiguousarray(x), np.asarray(theta, float), _NO_CONSTS)
         vals = self._values(x, np.asarray(theta, dtype=float))
         return np.stack([evaluate(f, vals, (x.shape[0],)) for f in self._f], axis=-1)
 
     def input_matrix(self, x, theta):
         x = np.atleast_2d(np.asarray(x, dtype=float))
+        if self.compiled:
+            return self._module().input_matrix_batch(np.ascontiguousarray(x), np.asarray(theta, float), _NO_CONSTS)
         vals = self._values(x, np.asarray(theta, dtype=float))
         shape = (x.shape[0],)
         return np.stack([np.stack([evaluate(g, vals, shape) for g in row], axis=-1) for row in self._g], axis=-2)
 
+    def step(self, x, u, theta):
+        if not self.compiled:
+            return super().step(x, u, theta)
+        x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float)))
+        u = np.ascontiguousarray(np.broadcast_to(np.atleast_2d(np.asarray(u, dtype=float)), (x.shape[0], self.m)))
+        return self._module().step_batch(x, u, np.asarray(theta, float), _NO_CONSTS)
+
     def _param_derivatives(self, x: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
+        if self.compiled:
+            df, dg = np.zeros((self.n, self.p)), np.zeros((self.n, self.m, self.p))
+            self._module().param_derivatives(np.asarray(x, float)[0], np.asarray(theta, float), df, dg)
+            return df, dg
         vals = self._values(x, theta)
         df = np.array([[evaluate(d, vals, (1,))[0] for d in row] for row in self._df]).reshape(self.n, self.p)
         dg = np.array([[[evaluate(d, vals, (1,))[0] for d in col] for col in row] for row in self._dg])

@@ -44,6 +44,12 @@ def _skid_node_state(z, z_goal, aux, x):
     x[2] = 0.0 if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
 
 
+@njit(cache=True)
+def _skid_make_aux(theta, consts):
+    """aux = [T, V_max, omega_max, b_c] from theta (1,) and consts = [T, V_max, omega_max]."""
+    return np.array([consts[0], consts[1], consts[2], theta[0]])
+
+
 def bearing(frm: np.ndarray, to: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Bearing atan2 from planar point(s) ``frm`` to ``to``; ``fallback`` where they coincide."""
     d = np.asarray(to, dtype=float) - np.asarray(frm, dtype=float)
@@ -95,6 +101,13 @@ class SkidSteer(ControlAffineSystem):
     def compiled_kernels(self):
         """Compiled ``(id_step, node_state)`` for the fast planning path."""
         return _skid_id_step, _skid_node_state
+
+    def kernel_spec(self):
+        """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
+        from ..codegen import KernelSpec, builtin_system_source
+
+        src = builtin_system_source(__name__, "_skid_id_step", "_skid_node_state", "_skid_make_aux")
+        return KernelSpec(src, (__file__,), np.array([self.dt, self.u_upper[0], self.u_upper[1]]))
 
     def kernel_aux(self, theta):
         return np.array([self.dt, self.u_upper[0], self.u_upper[1], float(np.asarray(theta).reshape(-1)[0])])

@@ -40,6 +40,25 @@ def _uav_node_state(z, z_goal, aux, x):
     for a in range(3):
         x[a] = z[a]
 
+
+@njit(cache=True)
+def _uav_make_aux(theta, consts):
+    """The aux array of :func:`_uav_id_step` from theta (6,) and consts = [T, u_max (3)]."""
+    inertia = np.empty((3, 3))
+    inertia[0, 0], inertia[1, 1], inertia[2, 2] = theta[0], theta[1], theta[2]
+    inertia[0, 1] = inertia[1, 0] = theta[3]
+    inertia[0, 2] = inertia[2, 0] = theta[4]
+    inertia[1, 2] = inertia[2, 1] = theta[5]
+    inv = np.linalg.inv(inertia)
+    aux = np.empty(22)
+    for a in range(4):
+        aux[a] = consts[a]
+    for i in range(3):
+        for j in range(3):
+            aux[4 + 3 * i + j] = inertia[i, j]
+            aux[13 + 3 * i + j] = inv[i, j]
+    return aux
+
 #: Symmetric basis matrices E_k with I = sum_k theta_k E_k.
 _BASIS = np.zeros((6, 3, 3))
 for _k, (_i, _j) in enumerate([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]):
@@ -115,6 +134,13 @@ class UAVRates(ControlAffineSystem):
     def compiled_kernels(self):
         """Compiled ``(id_step, node_state)`` for the fast planning path."""
         return _uav_id_step, _uav_node_state
+
+    def kernel_spec(self):
+        """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
+        from ..codegen import KernelSpec, builtin_system_source
+
+        src = builtin_system_source(__name__, "_uav_id_step", "_uav_node_state", "_uav_make_aux")
+        return KernelSpec(src, (__file__,), np.array([self.dt, *self.u_upper]))
 
     def kernel_aux(self, theta):
         t = [float(v) for v in theta]

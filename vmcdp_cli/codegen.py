@@ -1,0 +1,511 @@
+"""Print validated sympy trees as numba source, and assemble per-system kernel modules.
+
+Security (issue 9): no config text reaches ``exec``, ``eval`` or ``compile``. The printer sees
+only the sympy tree that :func:`vmcdp_cli.expressions.parse` built from the whitelisted AST, and
+emits only
+
+* internal names: array slots ``x[i]``, ``u[j]``, ``zd[i]``, ``aux[k]``, ``theta[k]`` and locals
+  ``c_<n>`` (never a name from the config: states, parameters and constants were replaced by
+  internal symbols or by their float values at parse time);
+* float literals written with ``repr(float(value))``;
+* the allow-listed functions as ``np.<name>`` and the helpers ``_sq`` and ``_heaviside``;
+* the operators ``+ - * / **`` and parentheses.
+
+Every printed expression is checked token by token (:mod:`tokenize`) against exactly that list
+before it is placed in a module (:func:`check_tokens`); anything else raises
+:class:`CodegenError`. The rest of a module is fixed text written in this package.
+
+Evaluation order
+----------------
+The printer mirrors :func:`vmcdp_cli.expressions.evaluate` node for node (left-to-right ``Add``
+and ``Mul`` over ``args``, ``x**2`` as ``x*x``, ``x**-1`` as ``1/x``, ``x**(1/2)`` as ``sqrt``),
+so the compiled and the numpy reference evaluations give the same floating-point result.
+Identical sub-trees are computed once (exact: the same sub-tree, evaluated the same way), and
+maximal sub-trees that depend on the parameters only are hoisted into ``make_aux``, computed once
+per planning step.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import tokenize
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from .expressions import ExpressionError
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """What a system gives the compiled path.
+
+    Attributes
+    ----------
+    source : str
+        Module header defining ``make_aux(theta, consts)``, ``id_step(x, z, aux, u, xn)`` and
+        ``node_state(z, z_goal, aux, x)`` (printed, or imported from a built-in's module).
+    dependencies : tuple of str
+        Files the header imports ``@njit`` functions from (part of the cache key).
+    consts : ndarray, shape (c,)
+        Fixed numbers ``make_aux`` needs besides theta (time step, control bounds).
+    """
+
+    source: str
+    dependencies: tuple[str, ...]
+    consts: np.ndarray
+
+
+class CodegenError(ExpressionError):
+    """A tree holds something the printer does not emit, or printed text failed the token check."""
+
+
+_FUNCS = {
+    sp.sin: "np.sin", sp.cos: "np.cos", sp.tan: "np.tan", sp.asin: "np.arcsin", sp.acos: "np.arccos",
+    sp.atan: "np.arctan", sp.sinh: "np.sinh", sp.cosh: "np.cosh", sp.tanh: "np.tanh", sp.exp: "np.exp",
+    sp.log: "np.log", sp.Abs: "np.abs", sp.sign: "np.sign",
+}  # fmt: skip
+_NP_ATTRS = {"sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh", "exp", "log",
+             "abs", "sign", "sqrt", "minimum", "maximum"}  # fmt: skip
+_SLOTS = {"x", "u", "zd", "aux", "theta"}
+_HELPERS = {"np", "_sq", "_heaviside"}
+_OPS = {"+", "-", "*", "/", "**", "(", ")", "[", "]", ",", "."}
+_LOCAL = re.compile(r"^c_[0-9]+$")
+
+
+def check_tokens(code: str) -> None:
+    """Raise :class:`CodegenError` unless ``code`` uses only the printer's whitelisted tokens."""
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(code).readline))
+    except (tokenize.TokenError, SyntaxError) as exc:
+        raise CodegenError(f"generated code does not tokenize: {exc}") from None
+    prev = None
+    for tok in tokens:
+        kind, text = tok.type, tok.string
+        if kind in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER):
+            continue
+        if kind == tokenize.NUMBER:
+            float(text)  # a plain decimal literal (no complex 'j' suffix survives this)
+            if text.lower().endswith("j"):
+                raise CodegenError(f"token {text!r} is not allowed in generated code")
+        elif kind == tokenize.OP:
+            if text not in _OPS:
+                raise CodegenError(f"operator {text!r} is not allowed in generated code")
+        elif kind == tokenize.NAME:
+            if prev == ".":
+                if text not in _NP_ATTRS:
+                    raise CodegenError(f"attribute {text!r} is not allowed in generated code")
+            elif not (text in _SLOTS or text in _HELPERS or _LOCAL.match(text)):
+                raise CodegenError(f"name {text!r} is not allowed in generated code")
+        else:
+            raise CodegenError(f"token {text!r} is not allowed in generated code")
+        prev = text
+
+
+def _number(e) -> str:
+    v = float(e)
+    if v != v or v in (float("inf"), float("-inf")):
+        raise CodegenError(f"non-finite constant {e} in an expression")
+    text = repr(v)
+    return f"({text})" if v < 0 or text.startswith("-") else text
+
+
+class ExpressionPrinter:
+    """Prints sympy trees to code lines with shared and hoisted sub-trees.
+
+    Parameters
+    ----------
+    names : dict
+        Symbol -> slot text (``"x[0]"``, ``"aux[2]"``); every free symbol needs one.
+    hoist : set of Symbol, optional
+        Symbols that are per-step constants (the parameters). A maximal sub-tree over these only
+        is printed once into :attr:`hoisted` (for ``make_aux``) and referred to as ``aux[first + j]``.
+    hoist_names : dict, optional
+        Slot text of the hoist symbols inside ``make_aux`` (``theta[k]``).
+    hoist_first : int
+        Index in ``aux`` of the first hoisted value.
+    """
+
+    def __init__(self, names: dict, hoist=frozenset(), hoist_names=None, hoist_first: int = 0):
+        self.names = dict(names)
+        self.hoist = frozenset(hoist)
+        self.hoist_names = dict(hoist_names or {})
+        self.hoist_first = hoist_first
+        self.lines: list[str] = []  # local assignments, in dependency order
+        self.hoisted: list[str] = []  # make_aux lines: aux[...] = ...
+        self._counts: Counter = Counter()
+        self._local: dict = {}
+        self._aux: dict = {}
+        self._aux_locals: dict = {}
+        self._counter = [0]  # local names c_1, c_2, ... (shared with the make_aux printer)
+
+    def count(self, exprs) -> None:
+        """Register trees (before printing) so that repeated sub-trees are shared."""
+        stack = list(exprs)
+        while stack:
+            e = stack.pop()
+            self._counts[e] += 1
+            if self._counts[e] == 1:
+                stack.extend(e.args)
+
+    def _hoistable(self, e) -> bool:
+        return bool(self.hoist) and not e.is_Atom and bool(e.free_symbols) and e.free_symbols <= self.hoist
+
+    def expr(self, e) -> str:
+        """Code of ``e`` (an expression over slots and locals)."""
+        if e in self._local:
+            return self._local[e]
+        if self._hoistable(e):
+            if e not in self._aux:
+                inner = ExpressionPrinter(self.hoist_names)
+                inner._counts = self._counts
+                inner._local = self._aux_locals
+                inner._counter = self._counter
+                code = inner.expr(e)
+                self.hoisted.extend(inner.lines)
+                inner.lines.clear()
+                slot = f"aux[{self.hoist_first + len(self._aux)}]"
+                self.hoisted.append(f"{slot} = {_checked(code)}")
+                self._aux[e] = slot
+            return self._aux[e]
+        code = self._node(e)
+        if self._counts[e] > 1 and not e.is_Atom:
+            self._counter[0] += 1
+            name = f"c_{self._counter[0]}"
+            self.lines.append(f"{name} = {_checked(code)}")
+            self._local[e] = name
+            return name
+        return code
+
+    def _node(self, e) -> str:
+        if e.is_Number or e in (sp.pi, sp.E):
+            return _number(e)
+        if e.is_Symbol:
+            try:
+                return self.names[e]
+            except KeyError:
+                raise CodegenError(f"symbol {e} has no slot") from None
+        if e.is_Add or e.is_Mul:
+            op = " + " if e.is_Add else " * "
+            return "(" + op.join(self.expr(a) for a in e.args) + ")"
+        if e.is_Pow:
+            base, power = e.args
+            if power == sp.Rational(1, 2):
+                return f"np.sqrt({self.expr(base)})"
+            if power.is_Integer and int(power) == -1:
+                return f"(1.0 / {self.expr(base)})"
+            if power.is_Integer and int(power) == 2:
+                return f"_sq({self.expr(base)})"
+            return f"({self.expr(base)} ** {self.expr(power)})"
+        if isinstance(e, sp.atan2):
+            return f"np.arctan2({self.expr(e.args[0])}, {self.expr(e.args[1])})"
+        if isinstance(e, (sp.Min, sp.Max)):
+            fn = "np.minimum" if isinstance(e, sp.Min) else "np.maximum"
+            code = self.expr(e.args[0])
+            for a in e.args[1:]:
+                code = f"{fn}({code}, {self.expr(a)})"
+            return code
+        func = _FUNCS.get(e.func)
+        if func is not None:
+            return f"{func}({self.expr(e.args[0])})"
+        if isinstance(e, sp.Heaviside):
+            return f"_heaviside({self.expr(e.args[0])})"
+        if isinstance(e, sp.DiracDelta):
+            return "0.0"
+        raise CodegenError(f"cannot compile {e} ({e.func})")
+
+
+def _checked(code: str) -> str:
+    check_tokens(code)
+    return code
+
+
+HEADER = '''"""Generated by vmcdp (vmcdp_cli.codegen); do not edit. Regenerated from its hash when missing."""
+import numpy as np
+from numba import njit
+
+_CACHE = globals().get("_CACHE", True)
+
+
+@njit(cache=_CACHE, inline="always")
+def _sq(a):
+    return a * a
+
+
+@njit(cache=_CACHE)
+def _heaviside(a):
+    if a > 0.0:
+        return 1.0
+    if a < 0.0:
+        return 0.0
+    return 0.5 if a == 0.0 else a
+
+
+@njit(cache=_CACHE)
+def _wrap(a):
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.pi if w == -np.pi else w
+'''
+
+# Least squares G u = r through Householder QR (the pseudo-inverse solution when G has full
+# column rank); a rank-deficient G falls back to numba's SVD pseudo-inverse, as numpy's pinv.
+LSTSQ = '''
+
+@njit(cache=_CACHE, error_model="numpy")
+def _lstsq(g, r, u):
+    n, m = g.shape
+    a = g.copy()
+    b = r.copy()
+    scale = 0.0
+    for i in range(n):
+        for j in range(m):
+            scale = max(scale, abs(a[i, j]))
+    ok = m <= n and scale > 0.0 and np.isfinite(scale)
+    if ok:
+        for k in range(m):
+            norm = 0.0
+            for i in range(k, n):
+                norm += a[i, k] * a[i, k]
+            norm = np.sqrt(norm)
+            if norm <= 1e-13 * scale * max(n, m):
+                ok = False
+                break
+            alpha = -norm if a[k, k] >= 0.0 else norm
+            v0 = a[k, k] - alpha
+            vnorm2 = v0 * v0
+            for i in range(k + 1, n):
+                vnorm2 += a[i, k] * a[i, k]
+            a[k, k] = alpha
+            if vnorm2 > 0.0:
+                for j in range(k + 1, m):
+                    s = v0 * a[k, j]
+                    for i in range(k + 1, n):
+                        s += a[i, k] * a[i, j]
+                    s = 2.0 * s / vnorm2
+                    a[k, j] -= s * v0
+                    for i in range(k + 1, n):
+                        a[i, j] -= s * a[i, k]
+                s = v0 * b[k]
+                for i in range(k + 1, n):
+                    s += a[i, k] * b[i]
+                s = 2.0 * s / vnorm2
+                b[k] -= s * v0
+                for i in range(k + 1, n):
+                    b[i] -= s * a[i, k]
+    if ok:
+        for k in range(m - 1, -1, -1):
+            s = b[k]
+            for j in range(k + 1, m):
+                s -= a[k, j] * u[j]
+            u[k] = s / a[k, k]
+        return
+    if not np.all(np.isfinite(g)):
+        for j in range(m):
+            u[j] = np.nan
+        return
+    gp = np.linalg.pinv(g)
+    for j in range(m):
+        s = 0.0
+        for i in range(n):
+            s += gp[j, i] * r[i]
+        u[j] = s
+'''
+
+
+def _indent(lines: list[str], depth: int = 1) -> str:
+    pad = "    " * depth
+    return "\n".join(pad + line for line in lines)
+
+
+def expression_system_source(
+    f: list, g: list, df: list, dg: list, x_syms: list, theta_syms: list, u_lower, u_upper, angle_dims, dt: float
+) -> str:
+    """Module header for an expression system: ``make_aux``, ``id_step``, ``node_state`` and batches.
+
+    Parameters
+    ----------
+    f : list of n sympy trees; g : n lists of m trees; df : n lists of p trees (dF/dtheta);
+    dg : n lists of m lists of p trees (dG/dtheta)
+    x_syms, theta_syms : the internal symbols of the state and the parameters
+    u_lower, u_upper : (m,) control box; angle_dims : wrapped state components
+    """
+    n, m, p = len(f), len(g[0]) if g else 0, len(theta_syms)
+    names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"aux[{k}]" for k, t in enumerate(theta_syms)}
+    pr = ExpressionPrinter(names, hoist=theta_syms, hoist_names={t: f"theta[{k}]" for k, t in enumerate(theta_syms)},
+                           hoist_first=p)  # fmt: skip
+    pr.count([*f, *[e for row in g for e in row]])
+    body = [f"f[{i}] = {_checked(pr.expr(e))}" for i, e in enumerate(f)]
+    body += [f"g[{i}, {j}] = {_checked(pr.expr(e))}" for i, row in enumerate(g) for j, e in enumerate(row)]
+    fg_lines = pr.lines + body
+    n_aux = p + len(pr._aux)
+    aux_lines = [f"aux = np.empty({n_aux})"] + [f"aux[{k}] = theta[{k}]" for k in range(p)] + pr.hoisted
+    dnames = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"theta[{k}]" for k, t in enumerate(theta_syms)}
+    dpr = ExpressionPrinter(dnames)
+    dpr.count([e for row in df for e in row] + [e for row in dg for col in row for e in col])
+    dbody = [f"df[{i}, {k}] = {_checked(dpr.expr(e))}" for i, row in enumerate(df) for k, e in enumerate(row)]
+    dbody += [
+        f"dg[{i}, {j}, {k}] = {_checked(dpr.expr(e))}"
+        for i, row in enumerate(dg) for j, col in enumerate(row) for k, e in enumerate(col)
+    ]  # fmt: skip
+    d_lines = dpr.lines + dbody or ["pass"]
+    lo = ", ".join(_number(v) for v in u_lower)
+    hi = ", ".join(_number(v) for v in u_upper)
+    wrap = "".join(f"\n    r[{a}] = _wrap(r[{a}])" for a in angle_dims)
+    return (
+        HEADER
+        + LSTSQ
+        + f'''
+
+N_STATES, N_CONTROLS, N_PARAMS, N_AUX = {n}, {m}, {p}, {n_aux}
+U_LOWER = np.array([{lo}])
+U_UPPER = np.array([{hi}])
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def make_aux(theta, consts):
+    """Per-step data: the parameters, then every parameter-only sub-tree of F and G."""
+{_indent(aux_lines)}
+    return aux
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def drift_and_input(x, aux, f, g):
+    """F (n,) and G (n, m) at one state."""
+{_indent(fg_lines)}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def id_step(x, z, aux, u, xn):
+    """Eq. 7 toward z (the target state is z: the planning space is the state), saturation, eq. 1."""
+    f = np.empty({n})
+    g = np.empty(({n}, {m}))
+    drift_and_input(x, aux, f, g)
+    r = np.empty({n})
+    for i in range({n}):
+        r[i] = z[i] - f[i]{wrap}
+    _lstsq(g, r, u)
+    for j in range({m}):
+        u[j] = min(max(u[j], U_LOWER[j]), U_UPPER[j])
+    for i in range({n}):
+        acc = 0.0
+        for j in range({m}):
+            acc += g[i, j] * u[j]
+        xn[i] = f[i] + acc
+
+
+@njit(cache=_CACHE)
+def node_state(z, z_goal, aux, x):
+    for i in range({n}):
+        x[i] = z[i]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def param_derivatives(x, theta, df, dg):
+    """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
+{_indent(d_lines)}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def drift_batch(xs, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}))
+    g = np.empty(({n}, {m}))
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, out[k], g)
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def input_matrix_batch(xs, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}, {m}))
+    f = np.empty({n})
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, f, out[k])
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def step_batch(xs, us, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}))
+    f = np.empty({n})
+    g = np.empty(({n}, {m}))
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, f, g)
+        for i in range({n}):
+            acc = 0.0
+            for j in range({m}):
+                acc += g[i, j] * us[k, j]
+            out[k, i] = f[i] + acc
+    return out
+'''
+    )
+
+
+def builtin_system_source(module: str, id_step: str, node_state: str, make_aux: str) -> str:
+    """Module header for a built-in system whose ``@njit`` kernels live in ``module``."""
+    for name in (id_step, node_state, make_aux):
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name):
+            raise CodegenError(f"bad kernel name {name!r}")
+    if not re.match(r"^vmcdp_cli(\.[A-Za-z_][A-Za-z0-9_]*)+$", module):
+        raise CodegenError(f"bad module {module!r}")
+    return HEADER + f"\nfrom {module} import {id_step} as id_step, {node_state} as node_state, {make_aux} as make_aux\n"
+
+
+QUADRATIC_COST = '''
+
+@njit(cache=_CACHE)
+def stage(x, u, zd, q, r, dt):
+    """Quadratic tracking: T [(z_d - z)^T Q (z_d - z) + u^T R u] over the planning coordinates."""
+    total = 0.0
+    k = PLAN_DIMS.shape[0]
+    for a in range(k):
+        ea = zd[a] - x[PLAN_DIMS[a]]
+        for b in range(k):
+            total += ea * q[a, b] * (zd[b] - x[PLAN_DIMS[b]])
+    m = u.shape[0]
+    for a in range(m):
+        for b in range(m):
+            total += u[a] * r[a, b] * u[b]
+    return dt * total
+'''
+
+MINIMUM_TIME_COST = '''
+
+@njit(cache=_CACHE)
+def stage(x, u, zd, q, r, dt):
+    """Minimum time: every step costs T."""
+    return dt
+'''
+
+
+def expression_cost_source(lx, lu, x_syms, zd_syms, u_syms) -> str:
+    """``stage`` for an expression cost ``T (l_x(x, z_d) + l_u(u))``."""
+    names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {s: f"zd[{i}]" for i, s in enumerate(zd_syms)}
+    names |= {s: f"u[{j}]" for j, s in enumerate(u_syms)}
+    pr = ExpressionPrinter(names)
+    pr.count([lx, lu])
+    a, b = _checked(pr.expr(lx)), _checked(pr.expr(lu))
+    lines = pr.lines + [f"return dt * ({a} + {b})"]
+    return f'''
+
+@njit(cache=_CACHE, error_model="numpy")
+def stage(x, u, zd, q, r, dt):
+    """Expression cost T (l_x + l_u)."""
+{_indent(lines)}
+'''
+
+
+TEMPLATE_PATH = Path(__file__).with_name("solvers") / "kernel_template.py"
+
+
+def kernel_module_source(system_source: str, cost_source: str, plan_dims) -> str:
+    """A complete kernel module: system header, cost, and the generic kernels of the template."""
+    dims = ", ".join(str(int(d)) for d in plan_dims)
+    template = TEMPLATE_PATH.read_text(encoding="utf-8")
+    return system_source + f"\nPLAN_DIMS = np.array([{dims}], dtype=np.int64)\n" + cost_source + "\n" + template

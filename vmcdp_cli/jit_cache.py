@@ -1,0 +1,181 @@
+"""Where compiled kernels live, and how a generated kernel module is written and imported.
+
+Design (issue 17)
+-----------------
+* One user-writable cache directory: ``$VMCDP_CACHE_DIR``, else ``$XDG_CACHE_HOME/vmcdp``, else
+  ``~/.cache/vmcdp``. :func:`configure_numba_cache` points numba's own cache there
+  (``NUMBA_CACHE_DIR``, unless the user set it) before numba is first imported, so a read-only
+  install still caches.
+* Per-system kernel modules are *generated source* (see :mod:`vmcdp_cli.codegen`), written once
+  to ``<cache>/kernels/vmcdp_kernels_<hash>.py`` where the hash covers the source itself, the
+  sources it imports from, the vmcdp version and the numba version. The file is written to a
+  temporary name and moved into place with :func:`os.replace` (atomic; concurrent writers write
+  identical bytes), never rewritten once correct, and imported with :mod:`importlib`. Every
+  function in it is ``@njit(cache=True)`` with only arrays and scalars as arguments, so numba's
+  index for it holds one entry per signature and stops growing after the first run.
+* A corrupt or unreadable cache never crashes a run: numba's cache load and save are wrapped so
+  that any failure there is a cache miss (compile in memory), reported once on stderr; a kernel
+  directory that cannot be written falls back to a private temporary directory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+import types
+from pathlib import Path
+
+_WARNED: set[str] = set()
+_MODULES: dict[str, types.ModuleType] = {}
+
+
+def cache_dir() -> Path:
+    """The vmcdp cache directory (not created here)."""
+    env = os.environ.get("VMCDP_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "vmcdp"
+
+
+def warn_once(key: str, message: str) -> None:
+    """Print ``message`` on stderr the first time ``key`` is seen in this process."""
+    if key not in _WARNED:
+        _WARNED.add(key)
+        print(f"vmcdp: {message}", file=sys.stderr)
+
+
+def configure_numba_cache() -> None:
+    """Point numba's cache at the vmcdp cache directory unless the user chose one; make it fail-safe.
+
+    Called from ``vmcdp_cli/__init__.py`` before anything else imports numba (every solver module
+    does). If numba was already imported (a user's script imported it first), its live
+    configuration is updated too.
+    """
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        os.environ["NUMBA_CACHE_DIR"] = str(cache_dir() / "numba")
+        if "numba" in sys.modules:  # configuration was read at numba's import: update it
+            from numba.core import config
+
+            config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    install_failsafe_cache()
+
+
+def install_failsafe_cache() -> None:
+    """Make numba's on-disk cache load and save failures a miss instead of a crash.
+
+    A garbage index or data file (``pickle`` errors), a vanished object while saving the index
+    (``ReferenceError``) or a directory without permission would otherwise propagate out of the
+    first call of a kernel. Idempotent.
+    """
+    from numba.core import caching
+
+    cls = caching.Cache
+    if getattr(cls, "_vmcdp_failsafe", False):
+        return
+    load, save = cls.load_overload, cls.save_overload
+
+    def load_overload(self, sig, target_context):
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:  # noqa: BLE001 - any cache failure is a miss
+            warn_once("cache-load", f"the JIT cache is unreadable ({type(exc).__name__}: {exc}); compiling in memory")
+            return None
+
+    def save_overload(self, sig, data):
+        try:
+            save(self, sig, data)
+        except Exception as exc:  # noqa: BLE001 - a failed save only costs a recompile next time
+            warn_once("cache-save", f"the JIT cache could not be written ({type(exc).__name__}: {exc}); "
+                      "compiled kernels are kept in memory only")  # fmt: skip
+
+    cls.load_overload, cls.save_overload = load_overload, save_overload
+    cls._vmcdp_failsafe = True
+
+
+def _versions() -> str:
+    import numba
+
+    from . import __version__
+
+    return f"vmcdp {__version__}; numba {numba.__version__}; python {sys.version_info[:2]}"
+
+
+def source_key(source: str, dependencies: tuple[str, ...] = ()) -> str:
+    """Hash of a generated module: its text, the text of the files it imports from, and versions."""
+    h = hashlib.sha256()
+    h.update(_versions().encode())
+    h.update(source.encode())
+    for path in dependencies:
+        h.update(b"\0" + Path(path).read_bytes())
+    return h.hexdigest()[:24]
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _ensure_file(directory: Path, name: str, source: str) -> Path:
+    """``directory/name`` holding exactly ``source``, written only if missing or different."""
+    path = directory / name
+    try:
+        if path.read_text(encoding="utf-8") == source:
+            return path
+    except (OSError, UnicodeDecodeError):
+        pass
+    _write_atomic(path, source)
+    return path
+
+
+_PRIVATE_DIR: Path | None = None
+
+
+def load_kernel_module(source: str, dependencies: tuple[str, ...] = ()) -> types.ModuleType:
+    """Import generated kernel source through the cache directory (one module object per hash).
+
+    Parameters
+    ----------
+    source : str
+        Module text from :mod:`vmcdp_cli.codegen` (already checked against its token whitelist).
+    dependencies : tuple of str
+        Files whose ``@njit`` functions the source imports; their text is part of the key, since
+        numba does not invalidate a caller's cache when a callee changes.
+    """
+    global _PRIVATE_DIR
+    key = source_key(source, dependencies)
+    if key in _MODULES:
+        return _MODULES[key]
+    install_failsafe_cache()
+    name = f"vmcdp_kernels_{key}"
+    try:
+        path = _ensure_file(cache_dir() / "kernels", name + ".py", source)
+    except OSError as exc:
+        warn_once("kernel-dir", f"cannot write kernels under {cache_dir()} ({exc}); using a temporary directory")
+        if _PRIVATE_DIR is None:
+            _PRIVATE_DIR = Path(tempfile.mkdtemp(prefix="vmcdp-kernels-"))
+        path = _ensure_file(_PRIVATE_DIR, name + ".py", source)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    _MODULES[key] = module
+    return module

@@ -1,0 +1,375 @@
+# ruff: noqa: F821
+"""Generic planning kernels, specialised per system by :mod:`vmcdp_cli.codegen` (never imported as is).
+
+This file is *source text*: :func:`vmcdp_cli.codegen.kernel_module_source` appends it to a
+generated header that defines, as module-level ``@njit`` functions,
+
+* ``make_aux(theta, consts) -> aux``: per-step data of the system (computed once per step);
+* ``id_step(x, z, aux, u, xn)``: the saturated ID control toward planning point ``z`` and the
+  nominal next state;
+* ``node_state(z, z_goal, aux, x)``: the full state standing at planning node ``z``;
+* ``stage(x, u, z_d, q, r, dt)``: the stage cost ``L = T l``;
+
+and the resulting module is imported from the vmcdp cache directory. The kernels below call
+those functions as globals, so no dispatcher is ever an argument and numba's cache hits across
+processes (issue 17). ``_CACHE`` is defined by the header.
+
+Constraints are data: circles ``(centers (C, 2), radii (C,), cdims (C, 2))`` and state-box rows
+``(bdim (R,), blo (R,), bhi (R,))``, one row per bounded coordinate of every box (a point violates
+the union of boxes iff it violates some row). A box is convex, so a segment violates it iff an
+end does.
+
+The numpy code in :mod:`vmcdp_cli.solvers.common` is the reference; every rule here mirrors it.
+"""
+
+
+@njit(cache=_CACHE)
+def _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
+    for c in range(radii.shape[0]):
+        px, py = x[cdims[c, 0]] - centers[c, 0], x[cdims[c, 1]] - centers[c, 1]
+        if np.sqrt(px * px + py * py) - radii[c] < 0.0:
+            return True
+    for b in range(bdim.shape[0]):
+        v = x[bdim[b]]
+        if v < blo[b] or v > bhi[b]:
+            return True
+    return False
+
+
+@njit(cache=_CACHE)
+def _segment_hits(xa, xb, centers, radii, cdims, bdim, blo, bhi):
+    for c in range(radii.shape[0]):
+        ax, ay = xa[cdims[c, 0]], xa[cdims[c, 1]]
+        bx, by = xb[cdims[c, 0]], xb[cdims[c, 1]]
+        cx, cy = centers[c, 0], centers[c, 1]
+        dx, dy = bx - ax, by - ay
+        den = dx * dx + dy * dy
+        t = 0.0
+        if den > 0:
+            t = ((cx - ax) * dx + (cy - ay) * dy) / den
+            t = min(max(t, 0.0), 1.0)
+        px, py = ax + t * dx - cx, ay + t * dy - cy
+        if np.sqrt(px * px + py * py) - radii[c] < 0.0:
+            return True
+    for b in range(bdim.shape[0]):
+        va, vb = xa[bdim[b]], xb[bdim[b]]
+        if va < blo[b] or va > bhi[b] or vb < blo[b] or vb > bhi[b]:
+            return True
+    return False
+
+
+@njit(cache=_CACHE)
+def _dist(x, plan_dims, z):
+    s = 0.0
+    for a in range(plan_dims.shape[0]):
+        d = x[plan_dims[a]] - z[a]
+        s += d * d
+    return np.sqrt(s)
+
+
+@njit(cache=_CACHE)
+def _dist_z(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += (a[i] - b[i]) ** 2
+    return np.sqrt(s)
+
+
+@njit(cache=_CACHE)
+def control_toward(x, z, aux, n, m):
+    """The saturated ID control toward ``z``, shape (m,)."""
+    u = np.empty(m)
+    id_step(x, z, aux, u, np.empty(n))
+    return u
+
+
+@njit(cache=_CACHE)
+def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
+                     bdim, blo, bhi, n, m, prune):  # fmt: skip
+    """Eq. 9 / 16 rollouts, one candidate at a time; returns (score (K,), steps (K,)).
+
+    Same rules as :func:`vmcdp_cli.solvers.common.lookahead`; a rollout is abandoned (+inf) once
+    cost so far + V exceeds the best finished score, when ``prune``.
+    """
+    k = cands.shape[0]
+    score = np.full(k, np.inf)
+    steps = np.zeros(k, np.int64)
+    best = np.inf
+    x = np.empty(n)
+    xn = np.empty(n)
+    u = np.empty(m)
+    # candidates with small V first: they tend to finish cheaply and tighten the pruning bound early
+    order = np.argsort(values, kind="mergesort") if prune else np.arange(k)
+    for i in order:
+        z = cands[i]
+        if _dist(x0, plan_dims, z) <= reach_tol and _dist_z(z, z_d) > reach_tol:
+            continue  # already here and not the command: not a state-to-reach
+        for a in range(n):
+            x[a] = x0[a]
+        total = 0.0
+        done = False
+        for step in range(1, max_steps + 1):
+            id_step(x, z, aux, u, xn)
+            total += stage(x, u, z_d, q, r, dt)
+            steps[i] = step
+            finite = True
+            for a in range(n):
+                if not np.isfinite(xn[a]):
+                    finite = False
+            if not finite or _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi):
+                break
+            for a in range(n):
+                x[a] = xn[a]
+            if _dist(x, plan_dims, z) <= reach_tol:
+                done = True
+                break
+            if prune and total + values[i] > best:
+                break
+        if done:
+            score[i] = total + values[i]
+            if score[i] < best:
+                best = score[i]
+    return score, steps
+
+
+@njit(cache=_CACHE)
+def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol, plan_dims,
+                     q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+    """Eq. 15 over the PCP nodes; returns (points (K, k), V (K,), sweeps, converged)."""
+    kn = v_nodes.shape[0]
+    kd = z_ref.shape[0]
+    axis = z_d - z_ref
+    length2 = 0.0
+    for a in range(kd):
+        length2 += axis[a] * axis[a]
+    points = np.empty((kn, kd))
+    cost = np.empty(kn)
+    j0 = np.zeros(kn, np.int64)
+    w1 = np.zeros(kn)
+    status = np.zeros(kn, np.int64)  # 0 live, 1 next at target, 2 next bad, 3 pinned 0, 4 pinned penalty
+    x = np.empty(n)
+    xn = np.empty(n)
+    u = np.empty(m)
+    h = v_max / (kn - 1)
+    for i in range(kn):
+        for a in range(kd):
+            points[i, a] = z_ref[a] + v_nodes[i] * axis[a]
+        node_state(points[i], z_d, aux, x)
+        id_step(x, z_d, aux, u, xn)
+        cost[i] = stage(x, u, z_d, q, r, dt)
+        vn = 0.0
+        for a in range(kd):
+            vn += (xn[plan_dims[a]] - z_ref[a]) * axis[a]
+        vn /= length2
+        at_target = _dist_z(points[i], z_d) <= reach_tol
+        outside = vn < -1e-9 * h or vn > v_max + 1e-9 * h
+        if at_target:
+            status[i] = 3
+        elif _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
+            status[i] = 4
+        elif outside or _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi):
+            status[i] = 2
+        elif _dist(xn, plan_dims, z_d) <= reach_tol:
+            status[i] = 1
+        else:
+            pos = vn / h
+            b = min(max(int(np.floor(pos)), 0), kn - 2)
+            j0[i] = b
+            w1[i] = min(max(pos - b, 0.0), 1.0)
+    value = initial.copy()
+    for i in range(kn):
+        if status[i] == 3:
+            value[i] = 0.0
+        elif status[i] == 4:
+            value[i] = penalty
+    new = np.empty(kn)
+    sweeps = 0
+    converged = False
+    for sweep in range(1, max_sweeps + 1):
+        sweeps = sweep
+        delta = 0.0
+        for i in range(kn):
+            s = status[i]
+            if s == 0:
+                val = cost[i] + (1.0 - w1[i]) * value[j0[i]] + w1[i] * value[j0[i] + 1]
+            elif s == 1:
+                val = cost[i]
+            elif s == 2:
+                val = cost[i] + penalty
+            elif s == 3:
+                val = 0.0
+            else:
+                val = penalty
+            new[i] = min(val, penalty)
+            delta = max(delta, abs(new[i] - value[i]))
+        for i in range(kn):
+            value[i] = new[i]
+        if delta < tol:
+            converged = True
+            break
+    return points, value, sweeps, converged
+
+
+@njit(cache=_CACHE)
+def _choose(score):
+    """Index of the smallest finite score (first on ties), -1 if none is finite."""
+    best = -1
+    top = np.inf
+    for i in range(score.shape[0]):
+        if score[i] < top:
+            top = score[i]
+            best = i
+    return best
+
+
+@njit(cache=_CACHE)
+def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
+             max_steps, prune, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+    """One ID-VMC-VI planning step (eq. 11-18) in one call, for a non-degenerate VMC line.
+
+    Returns
+    -------
+    u : (m,) control toward the chosen PCP point (meaningless when ``best == -1``)
+    best : int, chosen PCP node, -1 if no candidate was feasible
+    points : (K, k); value : (K,); sweeps : int; converged : bool; steps : int (l of the choice)
+    """
+    aux = make_aux(theta, consts)
+    points, value, sweeps, converged = pcp_value_kernel(
+        z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt,
+        centers, radii, cdims, bdim, blo, bhi, n, m)  # fmt: skip
+    use_prune = prune
+    if use_prune:
+        for i in range(value.shape[0]):
+            if not (value[i] >= 0.0):
+                use_prune = False
+    score, steps = lookahead_kernel(x, z_d, aux, points, value, max_steps, reach_tol, plan_dims, q, r, dt,
+                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune)  # fmt: skip
+    best = _choose(score)
+    u = np.zeros(m)
+    chosen_steps = 0
+    if best >= 0:
+        xn = np.empty(n)
+        id_step(x, points[best], aux, u, xn)
+        chosen_steps = steps[best]
+    return u, best, points, value, sweeps, converged, chosen_steps
+
+
+@njit(cache=_CACHE)
+def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol,
+                 plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+    """Policy evaluation of eq. 8 on the state grid; returns (V (K,), sweeps, converged).
+
+    The stencil, flags and stopping rule are those of :func:`vmcdp_cli.solvers.common.id_policy_step`,
+    :meth:`vmcdp_cli.grid.Grid.stencil` and :func:`vmcdp_cli.solvers.common.evaluate_policy`; the
+    corner order and the summation order are the same, so the values agree to round-off.
+    """
+    kn, kd = nodes.shape
+    s_count = 1 << kd
+    index = np.zeros((kn, s_count), np.int64)
+    weight = np.zeros((kn, s_count))
+    base = np.empty(kn)
+    live = np.zeros(kn, np.bool_)
+    pin_zero = np.zeros(kn, np.bool_)
+    pin_pen = np.zeros(kn, np.bool_)
+    x = np.empty(n)
+    xn = np.empty(n)
+    u = np.empty(m)
+    zn = np.empty(kd)
+    cell = np.empty(kd, np.int64)
+    frac = np.empty(kd)
+    for i in range(kn):
+        node_state(nodes[i], z_d, aux, x)
+        id_step(x, z_d, aux, u, xn)
+        cost = stage(x, u, z_d, q, r, dt)
+        for a in range(kd):
+            zn[a] = xn[plan_dims[a]]
+        terminal = _dist_z(zn, z_d) <= reach_tol
+        node_bad = _point_hits(x, centers, radii, cdims, bdim, blo, bhi)
+        step_bad = _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi)
+        inside = True
+        flat = 0
+        for a in range(kd):
+            slack = 1e-9 * spacing[a]
+            if not (zn[a] >= lower[a] - slack and zn[a] <= upper[a] + slack):
+                inside = False
+            pos = (zn[a] - lower[a]) / spacing[a]
+            b = np.floor(pos)
+            if not (b >= 0.0):  # also NaN
+                b = 0.0
+            if b > counts[a] - 2:
+                b = counts[a] - 2
+            cell[a] = int(b)
+            frac[a] = min(max(pos - cell[a], 0.0), 1.0)
+            flat += cell[a] * strides[a]
+        at_target = _dist_z(nodes[i], z_d) <= reach_tol
+        next_terminal = terminal and not step_bad
+        next_bad = (not inside) or step_bad
+        pin_zero[i] = at_target
+        pin_pen[i] = node_bad and not at_target
+        live[i] = not (next_terminal or next_bad or pin_zero[i] or pin_pen[i])
+        base[i] = cost + (penalty if next_bad else 0.0)
+        for c in range(s_count):
+            w = 1.0
+            idx = flat
+            for a in range(kd):
+                bit = (c >> (kd - 1 - a)) & 1
+                w *= frac[a] if bit == 1 else 1.0 - frac[a]
+                idx += bit * strides[a]
+            index[i, c] = idx
+            weight[i, c] = w if live[i] else 0.0
+    value = initial.copy()
+    for i in range(kn):
+        if pin_zero[i]:
+            value[i] = 0.0
+        if pin_pen[i]:
+            value[i] = penalty
+    new = np.empty(kn)
+    sweeps = 0
+    converged = False
+    for sweep in range(1, max_sweeps + 1):
+        sweeps = sweep
+        delta = 0.0
+        for i in range(kn):
+            acc = 0.0
+            for c in range(s_count):
+                acc += weight[i, c] * value[index[i, c]]
+            val = min(base[i] + acc, penalty)
+            if pin_zero[i]:
+                val = 0.0
+            if pin_pen[i]:
+                val = penalty
+            new[i] = val
+            d = abs(val - value[i])
+            if d > delta or d != d:
+                delta = d if d == d else np.inf
+        for i in range(kn):
+            value[i] = new[i]
+        if delta < tol:
+            converged = True
+            break
+    return value, sweeps, converged
+
+
+@njit(cache=_CACHE)
+def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty,
+               reach_tol, max_steps, prune, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+    """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points)."""
+    aux = make_aux(theta, consts)
+    value, sweeps, converged = id_vi_values(
+        nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol, plan_dims,
+        q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m)  # fmt: skip
+    use_prune = prune
+    if use_prune:
+        for i in range(value.shape[0]):
+            if not (value[i] >= 0.0):
+                use_prune = False
+    score, steps = lookahead_kernel(x, z_d, aux, nodes, value, max_steps, reach_tol, plan_dims, q, r, dt,
+                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune)  # fmt: skip
+    best = _choose(score)
+    u = np.zeros(m)
+    chosen_steps = 0
+    if best >= 0:
+        xn = np.empty(n)
+        id_step(x, nodes[best], aux, u, xn)
+        chosen_steps = steps[best]
+    return u, best, value, sweeps, converged, chosen_steps
