@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ast
 import keyword
+import math
 import re
 
 import numpy as np
@@ -97,6 +98,8 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error in {text!r}: {exc.msg}") from None
+    except (RecursionError, MemoryError, ValueError):
+        raise ExpressionError(f"expression nested too deeply: {text[:40]!r}...") from None
 
     def seg(node) -> str:
         return ast.get_source_segment(text.strip(), node) or type(node).__name__
@@ -107,6 +110,7 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ExpressionError(f"only numbers are allowed as literals, not {seg(node)!r}")
+            _check_magnitude(node.value, seg(node))
             return sp.Integer(node.value) if isinstance(node.value, int) else sp.Float(node.value)
         if isinstance(node, ast.Name):
             if node.id == "pi":
@@ -119,17 +123,21 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
             if op not in _BINOPS:
                 raise ExpressionError(f"operator {_token(node.op)!r} is not allowed (in {seg(node)!r})")
             a, b = walk(node.left), walk(node.right)
+            if _is_constant(a) and _is_constant(b):
+                return _fold_binop(op, a, b, seg(node))
+            if op is ast.Pow and _is_constant(b):
+                _check_magnitude(float(b), seg(node))
             if op is ast.Add:
-                return a + b
+                return _checked(a + b, seg(node))
             if op is ast.Sub:
-                return a - b
+                return _checked(a - b, seg(node))
             if op is ast.Mult:
-                return a * b
+                return _checked(a * b, seg(node))
             if op is ast.Div:
                 if b.is_number and b == 0:
                     raise ExpressionError(f"division by zero in {seg(node)!r}")
-                return a / b
-            return a**b
+                return _checked(a / b, seg(node))
+            return _checked(a**b, seg(node))
         if isinstance(node, ast.UnaryOp):
             if isinstance(node.op, ast.USub):
                 return -walk(node.operand)
@@ -147,7 +155,10 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
             func, arity = FUNCTIONS[name]
             if len(node.args) != arity:
                 raise ExpressionError(f"{name} takes {arity} argument(s), got {len(node.args)}")
-            return func(*[walk(a) for a in node.args])
+            args = [walk(a) for a in node.args]
+            if all(_is_constant(a) for a in args):
+                return _fold_call(name, args, seg(node))
+            return _checked(func(*args), seg(node))
         kind = {
             ast.Attribute: "attribute access",
             ast.Subscript: "subscript",
@@ -163,10 +174,115 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
         }.get(type(node), type(node).__name__)
         raise ExpressionError(f"{kind} is not allowed: {seg(node)!r}")
 
-    expr = walk(tree)
+    try:
+        expr = walk(tree)
+    except RecursionError:
+        raise ExpressionError(f"expression nested too deeply: {text[:40]!r}...") from None
     if expr.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
         raise ExpressionError(f"{text!r} is infinite or undefined (division by zero?)")
+    if expr.has(sp.I) or any(not n.is_real for n in expr.atoms(sp.Number)):
+        raise ExpressionError(f"{text!r} has a complex value")
     return expr
+
+
+#: Constants (literals and every constant sub-expression) are refused above this magnitude.
+MAX_MAGNITUDE = 1e300
+
+
+def _check_magnitude(value, token: str) -> None:
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ExpressionError(f"constant {token!r} exceeds {MAX_MAGNITUDE:g} in magnitude") from None
+    if v != v:
+        raise ExpressionError(f"constant {token!r} is undefined (NaN)")
+    if abs(v) > MAX_MAGNITUDE:
+        raise ExpressionError(f"constant {token!r} exceeds {MAX_MAGNITUDE:g} in magnitude")
+
+
+def _is_constant(e) -> bool:
+    return bool(e.is_number)
+
+
+def _checked(e, token: str):
+    """``e`` after checking that no constant inside it is complex, infinite or too large."""
+    for n in e.atoms(sp.Number):
+        if not n.is_real or n.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+            raise ExpressionError(f"{token!r} is infinite, undefined or complex")
+        _check_magnitude(n, token)
+    return e
+
+
+def _constant(value, token: str):
+    """A checked sympy number from a Python int or float result of constant folding."""
+    if isinstance(value, complex):
+        raise ExpressionError(f"{token!r} has a complex value")
+    _check_magnitude(value, token)
+    return sp.Integer(value) if isinstance(value, int) else sp.Float(value)
+
+
+def _as_python(e):
+    """A folded constant as a Python int (exact integers) or float."""
+    if e.is_Integer:
+        return int(e)
+    return float(e)
+
+
+def _fold_binop(op, a, b, token: str):
+    """Fold ``a op b`` for two constants with Python numbers, refusing overflow, complex and undefined results.
+
+    Never builds an exact big integer: the magnitude of a power is bounded through logarithms
+    before it is computed.
+    """
+    fa, fb = _as_python(a), _as_python(b)
+    if op is ast.Add:
+        return _constant(fa + fb, token)
+    if op is ast.Sub:
+        return _constant(fa - fb, token)
+    if op is ast.Mult:
+        return _constant(fa * fb, token)
+    if op is ast.Div:
+        if fb == 0:
+            raise ExpressionError(f"division by zero in {token!r}")
+        if isinstance(fa, int) and isinstance(fb, int):
+            return _checked(sp.Rational(fa, fb), token)
+        return _constant(fa / fb, token)
+    # power
+    if fa == 0:
+        if fb < 0:
+            raise ExpressionError(f"division by zero in {token!r}")
+        return _constant(1 if fb == 0 else 0, token)
+    if fa < 0 and float(fb) != int(fb):
+        raise ExpressionError(f"{token!r} has a complex value (negative base, fractional exponent)")
+    if abs(float(fb)) * math.log10(abs(float(fa))) > math.log10(MAX_MAGNITUDE):
+        raise ExpressionError(f"{token!r} exceeds {MAX_MAGNITUDE:g} in magnitude")
+    if isinstance(fa, int) and isinstance(fb, int) and fb >= 0:
+        return _constant(fa**fb, token)  # bounded by the check above
+    try:
+        return _constant(float(fa) ** float(fb), token)
+    except (OverflowError, ZeroDivisionError):
+        raise ExpressionError(f"{token!r} exceeds {MAX_MAGNITUDE:g} in magnitude") from None
+
+
+_MATH = {
+    "sin": math.sin, "cos": math.cos, "tan": math.tan, "asin": math.asin, "acos": math.acos, "atan": math.atan,
+    "atan2": math.atan2, "sinh": math.sinh, "cosh": math.cosh, "tanh": math.tanh, "exp": math.exp,
+    "log": math.log, "sqrt": math.sqrt, "abs": abs, "sign": lambda v: float((v > 0) - (v < 0)),
+    "min": min, "max": max,
+}  # fmt: skip
+
+
+def _fold_call(name: str, args, token: str):
+    """Fold an allow-listed function of constants in floating point, refusing undefined results."""
+    try:
+        value = _MATH[name](*[float(a) for a in args])
+    except ValueError:
+        raise ExpressionError(f"{token!r} is undefined or complex (outside the domain of {name})") from None
+    except OverflowError:
+        raise ExpressionError(f"{token!r} exceeds {MAX_MAGNITUDE:g} in magnitude") from None
+    if name == "log" and float(args[0]) == 0:
+        raise ExpressionError(f"{token!r} is undefined (log of zero)")
+    return _constant(float(value), token)
 
 
 def _token(op) -> str:
