@@ -35,8 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
+from ._lazy import sympy as sp
 from .expressions import ExpressionError
 
 
@@ -64,11 +64,18 @@ class CodegenError(ExpressionError):
     """A tree holds something the printer does not emit, or printed text failed the token check."""
 
 
-_FUNCS = {
-    sp.sin: "np.sin", sp.cos: "np.cos", sp.tan: "np.tan", sp.asin: "np.arcsin", sp.acos: "np.arccos",
-    sp.atan: "np.arctan", sp.sinh: "np.sinh", sp.cosh: "np.cosh", sp.tanh: "np.tanh", sp.exp: "np.exp",
-    sp.log: "np.log", sp.Abs: "np.abs", sp.sign: "np.sign",
+_FUNC_NAMES = {
+    "sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "asin": "np.arcsin", "acos": "np.arccos",
+    "atan": "np.arctan", "sinh": "np.sinh", "cosh": "np.cosh", "tanh": "np.tanh", "exp": "np.exp",
+    "log": "np.log", "Abs": "np.abs", "sign": "np.sign",
 }  # fmt: skip
+_FUNCS: dict = {}
+
+
+def _functions() -> dict:
+    if not _FUNCS:
+        _FUNCS.update({getattr(sp, name): code for name, code in _FUNC_NAMES.items()})
+    return _FUNCS
 _NP_ATTRS = {"sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh", "exp", "log",
              "abs", "sign", "sqrt", "minimum", "maximum"}  # fmt: skip
 _SLOTS = {"x", "u", "zd", "aux", "theta"}
@@ -209,7 +216,7 @@ class ExpressionPrinter:
             for a in e.args[1:]:
                 code = f"{fn}({code}, {self.expr(a)})"
             return code
-        func = _FUNCS.get(e.func)
+        func = _functions().get(e.func)
         if func is not None:
             return f"{func}({self.expr(e.args[0])})"
         if isinstance(e, sp.Heaviside):

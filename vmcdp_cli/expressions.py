@@ -24,34 +24,43 @@ import math
 import re
 
 import numpy as np
-import sympy as sp
 
-#: Allow-listed functions: name -> (sympy constructor, number of arguments).
-FUNCTIONS: dict[str, tuple[object, int]] = {
-    "sin": (sp.sin, 1),
-    "cos": (sp.cos, 1),
-    "tan": (sp.tan, 1),
-    "asin": (sp.asin, 1),
-    "acos": (sp.acos, 1),
-    "atan": (sp.atan, 1),
-    "atan2": (sp.atan2, 2),
-    "sinh": (sp.sinh, 1),
-    "cosh": (sp.cosh, 1),
-    "tanh": (sp.tanh, 1),
-    "exp": (sp.exp, 1),
-    "log": (sp.log, 1),
-    "sqrt": (sp.sqrt, 1),
-    "abs": (sp.Abs, 1),
-    "sign": (sp.sign, 1),
-    "min": (sp.Min, 2),
-    "max": (sp.Max, 2),
+from ._lazy import sympy as sp
+
+#: Allow-listed functions: name -> (name of the sympy constructor, number of arguments).
+FUNCTIONS: dict[str, tuple[str, int]] = {
+    "sin": ("sin", 1),
+    "cos": ("cos", 1),
+    "tan": ("tan", 1),
+    "asin": ("asin", 1),
+    "acos": ("acos", 1),
+    "atan": ("atan", 1),
+    "atan2": ("atan2", 2),
+    "sinh": ("sinh", 1),
+    "cosh": ("cosh", 1),
+    "tanh": ("tanh", 1),
+    "exp": ("exp", 1),
+    "log": ("log", 1),
+    "sqrt": ("sqrt", 1),
+    "abs": ("Abs", 1),
+    "sign": ("sign", 1),
+    "min": ("Min", 2),
+    "max": ("Max", 2),
 }
 
-_NUMPY = {
-    sp.sin: np.sin, sp.cos: np.cos, sp.tan: np.tan, sp.asin: np.arcsin, sp.acos: np.arccos, sp.atan: np.arctan,
-    sp.sinh: np.sinh, sp.cosh: np.cosh, sp.tanh: np.tanh, sp.exp: np.exp, sp.log: np.log, sp.Abs: np.abs,
-    sp.sign: np.sign,
+_NUMPY_NAMES = {
+    "sin": np.sin, "cos": np.cos, "tan": np.tan, "asin": np.arcsin, "acos": np.arccos, "atan": np.arctan,
+    "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh, "exp": np.exp, "log": np.log, "Abs": np.abs,
+    "sign": np.sign,
 }  # fmt: skip
+_NUMPY: dict = {}
+
+
+def _numpy_functions() -> dict:
+    """sympy function class -> numpy ufunc (built on first use, so sympy is imported lazily)."""
+    if not _NUMPY:
+        _NUMPY.update({getattr(sp, name): f for name, f in _NUMPY_NAMES.items()})
+    return _NUMPY
 
 NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 RESERVED = set(FUNCTIONS) | {"T", "pi", "E"}
@@ -152,7 +161,8 @@ def parse(text: str, symbols: dict[str, sp.Symbol]) -> sp.Expr:
                 raise ExpressionError(f"function {name!r} is not allowed; allowed: {', '.join(sorted(FUNCTIONS))}")
             if node.keywords:
                 raise ExpressionError(f"keyword arguments are not allowed in {seg(node)!r}")
-            func, arity = FUNCTIONS[name]
+            func_name, arity = FUNCTIONS[name]
+            func = getattr(sp, func_name)
             if len(node.args) != arity:
                 raise ExpressionError(f"{name} takes {arity} argument(s), got {len(node.args)}")
             args = [walk(a) for a in node.args]
@@ -335,7 +345,7 @@ def evaluate(expr: sp.Expr, values: dict[sp.Symbol, np.ndarray], shape: tuple[in
             return np.minimum.reduce([ev(a) for a in e.args])
         if isinstance(e, sp.Max):
             return np.maximum.reduce([ev(a) for a in e.args])
-        func = _NUMPY.get(e.func)
+        func = _numpy_functions().get(e.func)
         if func is not None:
             return func(ev(e.args[0]))
         if isinstance(e, sp.Heaviside):

@@ -19,8 +19,8 @@ the reference. Symbols are declared real, so the derivative of ``abs`` is ``sign
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
+from .._lazy import sympy as sp
 from ..codegen import KernelSpec, expression_system_source
 from ..expressions import evaluate, parse
 from ..jit_cache import load_kernel_module
