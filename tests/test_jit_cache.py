@@ -1,0 +1,114 @@
+"""The JIT cache (issue 17): it hits across processes, stays bounded, survives garbage and concurrent runs.
+
+Kind: property tests on real subprocesses (``vmcdp run`` of Example 1, short horizon) with a
+private cache directory through ``VMCDP_CACHE_DIR``. The steps share one cache, in order:
+two cold runs at once, then warm runs that must not add or rewrite a single file, then a copy of
+the cache with every file overwritten by garbage, which must still run (compiling in memory) and
+say so once on stderr.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vmcdp_cli.jit_cache import cache_dir, source_key
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMAND = ["run", str(ROOT / "configs" / "uav.yaml"), "-m", "id-vmc-vi", "--set", "simulation.horizon=0.2"]
+
+
+def _env(cache: Path) -> dict:
+    env = dict(os.environ)
+    env["VMCDP_CACHE_DIR"] = str(cache)
+    env.pop("NUMBA_CACHE_DIR", None)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _start(cache: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "vmcdp_cli.cli", *COMMAND, "--out", str(out), "--overwrite"],
+        env=_env(cache), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+    )  # fmt: skip
+
+
+def _finish(proc: subprocess.Popen) -> tuple[int, str]:
+    out, err = proc.communicate(timeout=600)
+    return proc.returncode, out + err
+
+
+def _files(cache: Path) -> dict:
+    return {str(p.relative_to(cache)): (p.stat().st_size, p.stat().st_mtime_ns) for p in cache.rglob("*") if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def warm_cache(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("jit") / "cache"
+    outs = tmp_path_factory.mktemp("runs")
+    procs = [_start(cache, outs / f"concurrent{i}") for i in range(2)]
+    results = [_finish(p) for p in procs]
+    return cache, outs, results
+
+
+def test_two_cold_runs_at_once_into_one_cache_both_succeed(warm_cache):
+    cache, _, results = warm_cache
+    for rc, text in results:
+        assert rc == 0, text
+    files = _files(cache)
+    assert any(name.startswith("kernels/vmcdp_kernels_") for name in files)
+    assert any(name.endswith(".nbi") for name in files)  # numba's cache lives in the vmcdp cache dir
+    assert not any(name.endswith(".tmp") for name in files)  # atomic writes leave no temporaries
+
+
+def test_a_warm_run_compiles_nothing_and_adds_no_file(warm_cache):
+    cache, outs, _ = warm_cache
+    rc, text = _finish(_start(cache, outs / "settle"))  # absorbs a concurrent writer's lost index entry
+    assert rc == 0, text
+    before = _files(cache)
+    for i in range(2):
+        rc, text = _finish(_start(cache, outs / f"warm{i}"))
+        assert rc == 0, text
+        assert _files(cache) == before  # same files, same sizes, not rewritten: every kernel was a cache hit
+
+
+def test_a_cache_full_of_garbage_still_runs_and_says_so_once(warm_cache, tmp_path):
+    cache, outs, _ = warm_cache
+    bad = tmp_path / "bad"
+    shutil.copytree(cache, bad)
+    numba_files = [p for p in bad.rglob("*") if p.is_file() and p.suffix in (".nbi", ".nbc")]
+    assert numba_files
+    for p in numba_files:
+        p.write_bytes(b"\x80\x04garbage" * 7)
+    rc, text = _finish(_start(bad, outs / "garbage"))
+    assert rc == 0, text
+    assert text.count("the JIT cache is unreadable") == 1, text
+    assert "Traceback" not in text
+
+
+def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch):
+    from vmcdp_cli import jit_cache
+
+    monkeypatch.setenv("VMCDP_CACHE_DIR", str(tmp_path))
+    source = '"""probe"""\nVALUE = 41\n'
+    key = source_key(source)
+    path = cache_dir() / "kernels" / f"vmcdp_kernels_{key}.py"
+    path.parent.mkdir(parents=True)
+    path.write_text("VALUE = 'tampered'\n")
+    monkeypatch.setattr(jit_cache, "_MODULES", {})
+    module = jit_cache.load_kernel_module(source)
+    assert module.VALUE == 41
+    assert path.read_text() == source
+
+
+def test_cache_key_covers_source_and_dependencies(tmp_path):
+    dep = tmp_path / "dep.py"
+    dep.write_text("a = 1\n")
+    k1 = source_key("x = 1\n", (str(dep),))
+    assert source_key("x = 1\n", (str(dep),)) == k1
+    assert source_key("x = 2\n", (str(dep),)) != k1
+    dep.write_text("a = 2\n")
+    assert source_key("x = 1\n", (str(dep),)) != k1
