@@ -96,9 +96,8 @@ def check_tokens(code: str) -> None:
         if kind in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER):
             continue
         if kind == tokenize.NUMBER:
-            float(text)  # a plain decimal literal (no complex 'j' suffix survives this)
-            if text.lower().endswith("j"):
-                raise CodegenError(f"token {text!r} is not allowed in generated code")
+            if not re.fullmatch(r"[0-9]+(\.[0-9]*)?([eE][-+]?[0-9]+)?", text):
+                raise CodegenError(f"number {text!r} is not allowed in generated code")
         elif kind == tokenize.OP:
             if text not in _OPS:
                 raise CodegenError(f"operator {text!r} is not allowed in generated code")

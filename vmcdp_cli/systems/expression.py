@@ -22,7 +22,7 @@ import numpy as np
 
 from .._lazy import sympy as sp
 from ..codegen import KernelSpec, expression_system_source
-from ..expressions import evaluate, parse
+from ..expressions import ExpressionError, evaluate, parse
 from ..jit_cache import load_kernel_module
 from .base import ControlAffineSystem
 
@@ -63,6 +63,16 @@ class ExpressionSystem(ControlAffineSystem):
         self._g = [[parse(e, symbols) for e in row] for row in input_matrix]
         self._df = [[sp.diff(f, t) for t in self._theta] for f in self._f]
         self._dg = [[[sp.diff(g, t) for t in self._theta] for g in row] for row in self._g]
+        bad = (sp.nan, sp.zoo, sp.oo, -sp.oo)
+        for i, row in enumerate(self._df):
+            for k, d in enumerate(row):
+                if d.has(*bad):
+                    raise ExpressionError(f"drift.{i}: its derivative by {parameters[k]!r} is undefined")
+        for i, row in enumerate(self._dg):
+            for j, col in enumerate(row):
+                for k, d in enumerate(col):
+                    if d.has(*bad):
+                        raise ExpressionError(f"input_matrix.{i}.{j}: its derivative by {parameters[k]!r} is undefined")
         self.compiled = bool(compiled)
         self._source = expression_system_source(
             self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
