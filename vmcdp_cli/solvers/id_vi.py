@@ -79,9 +79,8 @@ class IDVIPlanner(Planner):
             x, z_d, theta_hat, self.nodes, self.problem.state_grid, initial
         )
         self._value = value
-        corners = 2 ** self.nodes.shape[1]
-        # V, its successor, the stage-cost base, the stencil (index + weight) and three flags per node
-        self._table_bytes = len(value) * (8 * 3 + corners * 16 + 3) + self.nodes.nbytes
+        # V, its successor, the stage-cost base, the cell index and fractions, and three flags per node
+        self._table_bytes = len(value) * (8 * 4 + 8 * self.nodes.shape[1] + 3) + self.nodes.nbytes
         if best < 0:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
         return u, PlanInfo(sweeps, converged, int(steps), self.nodes[best].copy())

@@ -265,18 +265,20 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
     """
     kn, kd = nodes.shape
     s_count = 1 << kd
-    index = np.zeros((kn, s_count), np.int64)
-    weight = np.zeros((kn, s_count))
+    offset = np.zeros(s_count, np.int64)  # flat offset of each cell corner, in Grid.stencil's order
+    for c in range(s_count):
+        for a in range(kd):
+            offset[c] += ((c >> (kd - 1 - a)) & 1) * strides[a]
+    cell0 = np.empty(kn, np.int64)  # flat index of the cell's first corner
+    frac = np.empty((kn, kd))
     base = np.empty(kn)
-    live = np.zeros(kn, np.bool_)
-    pin_zero = np.zeros(kn, np.bool_)
-    pin_pen = np.zeros(kn, np.bool_)
+    live = np.empty(kn, np.bool_)
+    pin_zero = np.empty(kn, np.bool_)
+    pin_pen = np.empty(kn, np.bool_)
     x = np.empty(n)
     xn = np.empty(n)
     u = np.empty(m)
     zn = np.empty(kd)
-    cell = np.empty(kd, np.int64)
-    frac = np.empty(kd)
     for i in range(kn):
         node_state(nodes[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
@@ -298,9 +300,10 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
                 b = 0.0
             if b > counts[a] - 2:
                 b = counts[a] - 2
-            cell[a] = int(b)
-            frac[a] = min(max(pos - cell[a], 0.0), 1.0)
-            flat += cell[a] * strides[a]
+            cell = int(b)
+            frac[i, a] = min(max(pos - cell, 0.0), 1.0)
+            flat += cell * strides[a]
+        cell0[i] = flat
         at_target = _dist_z(nodes[i], z_d) <= reach_tol
         next_terminal = terminal and not step_bad
         next_bad = (not inside) or step_bad
@@ -308,15 +311,6 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
         pin_pen[i] = node_bad and not at_target
         live[i] = not (next_terminal or next_bad or pin_zero[i] or pin_pen[i])
         base[i] = cost + (penalty if next_bad else 0.0)
-        for c in range(s_count):
-            w = 1.0
-            idx = flat
-            for a in range(kd):
-                bit = (c >> (kd - 1 - a)) & 1
-                w *= frac[a] if bit == 1 else 1.0 - frac[a]
-                idx += bit * strides[a]
-            index[i, c] = idx
-            weight[i, c] = w if live[i] else 0.0
     value = initial.copy()
     for i in range(kn):
         if pin_zero[i]:
@@ -331,8 +325,12 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
         delta = 0.0
         for i in range(kn):
             acc = 0.0
-            for c in range(s_count):
-                acc += weight[i, c] * value[index[i, c]]
+            if live[i]:
+                for c in range(s_count):
+                    w = 1.0  # the corner weight, multiplied in Grid.stencil's axis order
+                    for a in range(kd):
+                        w *= frac[i, a] if (c >> (kd - 1 - a)) & 1 else 1.0 - frac[i, a]
+                    acc += w * value[cell0[i] + offset[c]]
             val = min(base[i] + acc, penalty)
             if pin_zero[i]:
                 val = 0.0
