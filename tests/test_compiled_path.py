@@ -154,3 +154,22 @@ def test_compiled_expression_batches_and_derivatives_match_the_interpreter(rng):
         z = x[i] + 0.1
         np.testing.assert_allclose(fs.control_param_jacobian(x[i : i + 1], z, theta),
                                    rs.control_param_jacobian(x[i : i + 1], z, theta), rtol=1e-10, atol=1e-12)  # fmt: skip
+
+
+def test_id_vi_takes_an_off_node_command_as_a_candidate_on_both_paths():
+    """Issue 19 item 8: the command itself is a candidate, so ID-VI can settle on it instead of chattering."""
+    runs = {}
+    for backend in ("numba", "numpy"):
+        data = _data("drag", backend)
+        data["command"]["steps"] = [{"t": 0.0, "value": [1.1, 0.4]}]  # between nodes of the 15-node grid
+        rows: list[dict] = []
+        summary = simulate(build_scenario(parse_config(data)), "id-vi", rows.append)
+        runs[backend] = (summary, rows)
+    (s_f, r_f), (s_r, r_r) = runs["numba"], runs["numpy"]
+    np.testing.assert_allclose(_columns(r_f, "target"), _columns(r_r, "target"), atol=1e-12)
+    np.testing.assert_allclose(_columns(r_f, "u"), _columns(r_r, "u"), atol=1e-9)
+    assert s_f.performance_index == pytest.approx(s_r.performance_index, rel=1e-10)
+    targets = _columns(r_r, "target")
+    assert np.any(np.all(np.abs(targets - [1.1, 0.4]) < 1e-12, axis=1))  # the command was chosen
+    # once near, the planner keeps aiming at the command (no chatter between the surrounding nodes)
+    np.testing.assert_allclose(targets[-5:], np.broadcast_to([1.1, 0.4], (5, 2)), atol=1e-12)

@@ -95,13 +95,17 @@ class CompiledModel:
             max_steps, prune, self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
         )  # fmt: skip
 
-    def id_vi_plan(self, x, z_d, theta, nodes, grid, initial):
-        """One ID-VI step; returns (u (m,), best (-1: none feasible), V, sweeps, converged, l)."""
+    def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
+        """One ID-VI step; returns (u (m,), best, V, sweeps, converged, l).
+
+        ``best`` is a node index, ``len(nodes)`` for the command itself (a candidate when
+        ``command_candidate``), or -1 when no candidate is feasible.
+        """
         tol, max_sweeps, penalty, reach_tol = self._settings
         max_steps, prune = self._lookahead
         return self.module.id_vi_plan(
             x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
-            reach_tol, max_steps, prune, self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
+            reach_tol, max_steps, prune, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
         )  # fmt: skip
 
 

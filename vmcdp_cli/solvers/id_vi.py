@@ -8,6 +8,10 @@ with V interpolated multilinearly at off-grid ``z+`` and the stopping rule of
 :func:`~vmcdp_cli.solvers.common.evaluate_policy`. The state-to-reach is then
 chosen by the l-step lookahead of eq. 9 over every grid node, and the control
 is eq. 10, ``u = sat(pi(x, z*))``.
+
+A command that is not a grid node is a candidate too (with V = 0, as the target), as the
+command is for ID-VMC-VI (its PCP node v = 1): otherwise the state can only be steered to
+nodes around the command and chatters between them (issue 19 item 8).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ class IDVIPlanner(Planner):
             # a one-node grid compiles (or loads) the kernel; the result is discarded
             z_d = np.asarray(z_d, dtype=float)
             self.fast.id_vi_plan(np.asarray(x, float), z_d, np.asarray(theta_hat, float), self.nodes[:1],
-                                 self.problem.state_grid, np.zeros(1))  # fmt: skip
+                                 self.problem.state_grid, np.zeros(1), True)  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:
@@ -62,12 +66,15 @@ class IDVIPlanner(Planner):
         if self.fast is not None:
             return self._plan_compiled(x, z_d, np.asarray(theta_hat, float))
         value, sweeps, converged = self.value_function(z_d, theta_hat)
-        score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
+        cands, values = self.nodes, value
+        if self._command_off_grid(z_d):
+            cands, values = np.vstack([self.nodes, z_d[None]]), np.append(value, 0.0)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, cands, values)
         best = choose(score)
         sysm = self.problem.system
         if best is None:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
-        target = self.nodes[best]
+        target = cands[best]
         u, _ = sysm.id_control(x[None], target, theta_hat)
         return u[0], PlanInfo(sweeps, converged, int(steps[best]), target.copy())
 
@@ -76,11 +83,17 @@ class IDVIPlanner(Planner):
         st = self.problem.settings
         initial = self._value if (st.warm_start and self._value is not None) else self._zeros
         u, best, value, sweeps, converged, steps = self.fast.id_vi_plan(
-            x, z_d, theta_hat, self.nodes, self.problem.state_grid, initial
+            x, z_d, theta_hat, self.nodes, self.problem.state_grid, initial, self._command_off_grid(z_d)
         )
         self._value = value
         # V, its successor, the stage-cost base, the cell index and fractions, and three flags per node
         self._table_bytes = len(value) * (8 * 4 + 8 * self.nodes.shape[1] + 3) + self.nodes.nbytes
         if best < 0:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
-        return u, PlanInfo(sweeps, converged, int(steps), self.nodes[best].copy())
+        target = z_d.copy() if best == len(self.nodes) else self.nodes[best].copy()
+        return u, PlanInfo(sweeps, converged, int(steps), target)
+
+    def _command_off_grid(self, z_d: np.ndarray) -> bool:
+        """Whether no grid node lies within ``reach_tol`` of the command (then it is a candidate itself)."""
+        grid = self.problem.state_grid
+        return bool(np.linalg.norm(grid.nearest_node(z_d) - z_d) > self.problem.settings.reach_tol)

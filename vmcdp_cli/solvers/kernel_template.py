@@ -350,8 +350,14 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
 
 @njit(cache=_CACHE)
 def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty,
-               reach_tol, max_steps, prune, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
-    """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points)."""
+               reach_tol, max_steps, prune, command_candidate, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo,
+               bhi, n, m):  # fmt: skip
+    """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points).
+
+    With ``command_candidate`` the command ``z_d`` (V = 0) is scored after the nodes and wins only
+    when strictly better (the numpy reference appends it last and takes the first minimum);
+    ``best == K`` then stands for it.
+    """
     aux = make_aux(theta, consts)
     value, sweeps, converged = id_vi_values(
         nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol, plan_dims,
@@ -366,8 +372,16 @@ def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, stri
     best = _choose(score)
     u = np.zeros(m)
     chosen_steps = 0
+    xn = np.empty(n)
+    if command_candidate:
+        cmd = np.empty((1, z_d.shape[0]))
+        cmd[0] = z_d
+        score_c, steps_c = lookahead_kernel(x, z_d, aux, cmd, np.zeros(1), max_steps, reach_tol, plan_dims, q, r,
+                                            dt, centers, radii, cdims, bdim, blo, bhi, n, m, False)  # fmt: skip
+        if score_c[0] < (score[best] if best >= 0 else np.inf):
+            id_step(x, z_d, aux, u, xn)
+            return u, nodes.shape[0], value, sweeps, converged, steps_c[0]
     if best >= 0:
-        xn = np.empty(n)
         id_step(x, nodes[best], aux, u, xn)
         chosen_steps = steps[best]
     return u, best, value, sweeps, converged, chosen_steps

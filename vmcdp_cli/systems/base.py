@@ -20,6 +20,13 @@ A system whose planning space is smaller than its state (the skid-steer vehicle
 plans over position only) says how to lift a planning point to a full target
 state (:meth:`target_state`) and which full state stands at a planning node
 (:meth:`node_state`).
+
+Compiled path
+-------------
+A system that provides ``kernel_spec()`` (a :class:`vmcdp_cli.codegen.KernelSpec`: ``@njit``
+``make_aux``, ``id_step`` and ``node_state``, printed or imported by module path) runs every ID
+planner in compiled code (:mod:`vmcdp_cli.solvers.fastpath`); the built-ins, expression systems
+and ``linear`` do. A subclass without one uses the numpy reference path.
 """
 
 from __future__ import annotations

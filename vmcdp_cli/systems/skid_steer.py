@@ -98,19 +98,12 @@ class SkidSteer(ControlAffineSystem):
         z = np.atleast_2d(np.asarray(z, dtype=float))
         return np.column_stack([z, bearing(z, z_goal, np.zeros(len(z)))])
 
-    def compiled_kernels(self):
-        """Compiled ``(id_step, node_state)`` for the fast planning path."""
-        return _skid_id_step, _skid_node_state
-
     def kernel_spec(self):
         """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
         from ..codegen import KernelSpec, builtin_system_source
 
         src = builtin_system_source(__name__, "_skid_id_step", "_skid_node_state", "_skid_make_aux")
         return KernelSpec(src, (__file__,), np.array([self.dt, self.u_upper[0], self.u_upper[1]]))
-
-    def kernel_aux(self, theta):
-        return np.array([self.dt, self.u_upper[0], self.u_upper[1], float(np.asarray(theta).reshape(-1)[0])])
 
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.

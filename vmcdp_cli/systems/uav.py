@@ -131,26 +131,12 @@ class UAVRates(ControlAffineSystem):
         # u is linear in I: du/dtheta_k = E_k (z - w) / T + w x (E_k w)
         return (_BASIS @ (z - w)).T / self.dt + np.cross(w, _BASIS @ w).T
 
-    def compiled_kernels(self):
-        """Compiled ``(id_step, node_state)`` for the fast planning path."""
-        return _uav_id_step, _uav_node_state
-
     def kernel_spec(self):
         """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
         from ..codegen import KernelSpec, builtin_system_source
 
         src = builtin_system_source(__name__, "_uav_id_step", "_uav_node_state", "_uav_make_aux")
         return KernelSpec(src, (__file__,), np.array([self.dt, *self.u_upper]))
-
-    def kernel_aux(self, theta):
-        t = [float(v) for v in theta]
-        inertia = np.array([[t[0], t[3], t[4]], [t[3], t[1], t[5]], [t[4], t[5], t[2]]])
-        aux = np.empty(22)
-        aux[0] = self.dt
-        aux[1:4] = self.u_upper
-        aux[4:13] = inertia.ravel()
-        aux[13:22] = np.linalg.inv(inertia).ravel()
-        return aux
 
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)
