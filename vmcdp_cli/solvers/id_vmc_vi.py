@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import Grid
-from ..pcp import is_degenerate, pcp_parameter, pcp_point
+from ..pcp import DEGENERATE_LENGTH, pcp_parameter, pcp_point
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
 from .fastpath import CompiledModel, supports_fast_path
@@ -69,8 +69,9 @@ class IDVMCVIPlanner(Planner):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
         sysm = self.problem.system
-        reference_state = self.problem.reference.reference(sysm.project(x), z_d)
-        if is_degenerate(reference_state, z_d):
+        reference_state = np.asarray(self.problem.reference.reference(sysm.project(x), z_d), dtype=float)
+        gap = z_d - reference_state
+        if float(gap @ gap) <= DEGENERATE_LENGTH**2:  # is_degenerate without its norm call
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)
         if self.fast is not None:
@@ -91,7 +92,7 @@ class IDVMCVIPlanner(Planner):
         st = self.problem.settings
         initial = self._value if (st.warm_start and self._value is not None) else self._zeros
         u, best, points, value, sweeps, converged, steps = self.fast.vmc_plan(
-            x, z_d, np.asarray(reference_state, float), theta_hat, self.pcp_nodes, self._v_max, initial
+            x, z_d, reference_state, theta_hat, self.pcp_nodes, self._v_max, initial
         )
         self._value = value
         # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
@@ -100,5 +101,5 @@ class IDVMCVIPlanner(Planner):
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
         return u, PlanInfo(
             sweeps, converged, int(steps), points[best].copy(), pcp=float(self.pcp_nodes[best]),
-            reference=np.asarray(reference_state, float).copy(),
+            reference=reference_state.copy(),
         )  # fmt: skip

@@ -129,7 +129,10 @@ class ControlAffineSystem(ABC):
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """Planning coordinates z of full states, shape (..., k)."""
-        return np.asarray(x)[..., list(self.plan_dims)]
+        index = self.__dict__.get("_plan_index")
+        if index is None:  # cached: project runs every planning step
+            index = self.__dict__["_plan_index"] = np.asarray(self.plan_dims, dtype=np.intp)
+        return np.asarray(x)[..., index]
 
     def target_state(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Full target state for planning point(s) ``z`` seen from state(s) ``x``.
