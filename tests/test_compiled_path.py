@@ -173,3 +173,25 @@ def test_id_vi_takes_an_off_node_command_as_a_candidate_on_both_paths():
     assert np.any(np.all(np.abs(targets - [1.1, 0.4]) < 1e-12, axis=1))  # the command was chosen
     # once near, the planner keeps aiming at the command (no chatter between the surrounding nodes)
     np.testing.assert_allclose(targets[-5:], np.broadcast_to([1.1, 0.4], (5, 2)), atol=1e-12)
+
+
+def test_every_allow_listed_function_compiles_and_matches_the_interpreter(rng):
+    """Each function of the whitelist (and the derivatives they produce: sign, Heaviside, DiracDelta)."""
+    from vmcdp_cli.systems.expression import ExpressionSystem
+
+    drift = [
+        "a + T * (sin(a) + cos(b) + tan(0.3 * a) + asin(0.2 * tanh(b)) + acos(0.1 * tanh(a)) + atan(k * b))",
+        "b + T * (atan2(a, b + 3) + sinh(0.1 * a) + cosh(0.1 * b) + exp(-a**2) + log(1 + a**2) + sqrt(1 + b**2))",
+        "c + T * (abs(k) * a + sign(k - 0.5) * b + min(a, k) + max(b, k) + a**3 / (1 + c**2) + c**0.5 * 0)",
+    ]
+    gmat = [["T * (1 + abs(k))", "0"], ["0", "T"], ["T * min(k, 1)", "T * max(k, 0.2)"]]
+    args = (["a", "b", "c"], ["u", "v"], ["k"], {}, drift, gmat, [-1.0, -1.0], [1.0, 1.0], 0.1)
+    fast, ref = ExpressionSystem(*args), ExpressionSystem(*args, compiled=False)
+    x = rng.uniform(-1, 1, (40, 3))
+    for theta in (np.array([0.4]), np.array([0.6]), np.array([-0.3])):
+        np.testing.assert_allclose(fast.drift(x, theta), ref.drift(x, theta), rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(fast.input_matrix(x, theta), ref.input_matrix(x, theta), rtol=1e-13, atol=1e-14)
+        for i in range(3):
+            np.testing.assert_allclose(fast.control_param_jacobian(x[i : i + 1], x[i] + 0.05, theta),
+                                       ref.control_param_jacobian(x[i : i + 1], x[i] + 0.05, theta),
+                                       rtol=1e-9, atol=1e-11)  # fmt: skip

@@ -190,3 +190,19 @@ def test_abs_of_a_parameter_adapts_without_crashing(rng):
         # u = (z - a + T |k| a) / T, so du/dk = sign(k) a
         np.testing.assert_allclose(jf, [[np.sign(theta[0]) * 0.7]], rtol=1e-12)
         np.testing.assert_allclose(jr, jf, rtol=1e-12)
+
+
+def test_a_validated_system_that_blows_up_runs_or_fails_cleanly(tmp_path):
+    """Finite-escape dynamics on the compiled path: exit 0 or 1 with a sentence, never a traceback."""
+    data = load_yaml("drag_velocity.yaml")
+    data["system"]["drift"] = ["vx + T * exp(40 * vx) / (vy - 0.3)", "vy + T * vx**9 * 1e250"]
+    data["grid"]["nodes"] = 15
+    data["simulation"]["horizon"] = 0.5
+    data["methods"] = ["id-vmc-vi", "id-vi"]
+    path = tmp_path / "wild.yaml"
+    path.write_text(yaml.safe_dump(data))
+    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli", "run", str(path), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    text = proc.stdout + proc.stderr
+    assert proc.returncode in (0, 1), text
+    assert "Traceback" not in text
