@@ -195,3 +195,22 @@ def test_every_allow_listed_function_compiles_and_matches_the_interpreter(rng):
             np.testing.assert_allclose(fast.control_param_jacobian(x[i : i + 1], x[i] + 0.05, theta),
                                        ref.control_param_jacobian(x[i : i + 1], x[i] + 0.05, theta),
                                        rtol=1e-9, atol=1e-11)  # fmt: skip
+
+
+@pytest.mark.parametrize("method", ["id-vmc-vi", "id-vi"])
+def test_a_compile_failure_falls_back_to_the_numpy_path_and_says_so(method, capsys):
+    from numba.core.errors import TypingError
+
+    sc = _scenario("uav", "numba")
+    planner = make_planner(method, sc.problem)
+
+    def planted(*args, **kwargs):
+        raise TypingError("planted")
+
+    setattr(planner.fast, "vmc_plan" if method == "id-vmc-vi" else "id_vi_plan", planted)
+    planner.warm_up(sc.initial_state, sc.command(0.0), sc.theta_initial)
+    assert planner.path == "numpy" and planner.fast is None
+    u, info = planner.plan(sc.initial_state, sc.command(0.0), sc.theta_initial)
+    reference = make_planner(method, _scenario("uav", "numpy").problem)
+    np.testing.assert_allclose(u, reference.plan(sc.initial_state, sc.command(0.0), sc.theta_initial)[0], atol=1e-12)
+    assert "failed to compile" in capsys.readouterr().err

@@ -19,6 +19,8 @@ states-to-reach and controls.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from ..codegen import (
@@ -29,7 +31,7 @@ from ..codegen import (
 )
 from ..constraints import CircleObstacle, StateBox
 from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
-from ..jit_cache import load_kernel_module
+from ..jit_cache import load_kernel_module, warn_once
 
 
 def _cost_source(cost) -> str:
@@ -168,3 +170,21 @@ def fast_id_vi_values(model: CompiledModel, problem, z_d, theta_hat, initial, au
 def fast_control(model: CompiledModel, x, z, aux) -> np.ndarray:
     """The saturated ID control toward ``z`` through the system's compiled kernel, shape (m,)."""
     return model.module.control_toward(np.asarray(x, float), np.asarray(z, float), aux, model.n, model.m)
+
+
+@contextmanager
+def compile_guard(planner):
+    """Around a planner's first compiled call: a numba compilation error switches it to the numpy path.
+
+    Defence in depth (every construct the printer emits is tested to compile): a validated config
+    must not end in a traceback. Says so once on stderr.
+    """
+    from numba.core.errors import NumbaError
+
+    try:
+        yield
+    except NumbaError as exc:
+        warn_once(f"compile-{planner.name}", f"{planner.name}: the compiled path failed to compile "
+                  f"({type(exc).__name__}); using the numpy path")  # fmt: skip
+        planner.fast = None
+        planner.path = "numpy"

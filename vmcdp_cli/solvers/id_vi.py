@@ -20,7 +20,7 @@ import numpy as np
 
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, supports_fast_path
+from .fastpath import CompiledModel, compile_guard, supports_fast_path
 
 
 class IDVIPlanner(Planner):
@@ -38,8 +38,9 @@ class IDVIPlanner(Planner):
         if self.fast is not None:
             # a one-node grid compiles (or loads) the kernel; the result is discarded
             z_d = np.asarray(z_d, dtype=float)
-            self.fast.id_vi_plan(np.asarray(x, float), z_d, np.asarray(theta_hat, float), self.nodes[:1],
-                                 self.problem.state_grid, np.zeros(1), True)  # fmt: skip
+            with compile_guard(self):
+                self.fast.id_vi_plan(np.asarray(x, float), z_d, np.asarray(theta_hat, float), self.nodes[:1],
+                                     self.problem.state_grid, np.zeros(1), True)  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:

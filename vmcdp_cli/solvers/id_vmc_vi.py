@@ -20,7 +20,7 @@ from ..grid import Grid
 from ..pcp import DEGENERATE_LENGTH, pcp_parameter, pcp_point
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, supports_fast_path
+from .fastpath import CompiledModel, compile_guard, supports_fast_path
 
 
 class IDVMCVIPlanner(Planner):
@@ -41,8 +41,9 @@ class IDVMCVIPlanner(Planner):
             x = np.asarray(x, dtype=float)
             z_d = np.asarray(z_d, dtype=float)
             # any reference away from z_d compiles (or loads) the kernel; the result is discarded
-            self.fast.vmc_plan(x, z_d, z_d + 1.0, np.asarray(theta_hat, float), self.pcp_nodes,
-                               float(self.problem.v_max), np.zeros(len(self.pcp_nodes)))  # fmt: skip
+            with compile_guard(self):
+                self.fast.vmc_plan(x, z_d, z_d + 1.0, np.asarray(theta_hat, float), self.pcp_nodes,
+                                   float(self.problem.v_max), np.zeros(len(self.pcp_nodes)))  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:
