@@ -112,3 +112,25 @@ def test_cache_key_covers_source_and_dependencies(tmp_path):
     assert source_key("x = 2\n", (str(dep),)) != k1
     dep.write_text("a = 2\n")
     assert source_key("x = 1\n", (str(dep),)) != k1
+
+
+def test_generated_source_of_an_expression_system_is_the_same_in_every_process():
+    """The cache key must not depend on hash randomisation (sympy argument order, dict order)."""
+    script = (
+        "import yaml\n"
+        "from vmcdp_cli.config import build_scenario, parse_config\n"
+        "from vmcdp_cli.codegen import kernel_module_source\n"
+        "from vmcdp_cli.jit_cache import source_key\n"
+        "from vmcdp_cli.solvers.fastpath import _cost_source\n"
+        "sc = build_scenario(parse_config(yaml.safe_load(open('configs/drag_velocity.yaml'))))\n"
+        "s = sc.problem.system\n"
+        "print(source_key(kernel_module_source(s.kernel_spec().source, _cost_source(sc.problem.cost), s.plan_dims)))\n"
+    )
+    keys = set()
+    for seed in ("1", "2"):
+        env = _env(ROOT / "unused-cache") | {"PYTHONHASHSEED": seed}
+        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, cwd=ROOT,
+                              timeout=120)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        keys.add(proc.stdout.strip())
+    assert len(keys) == 1
