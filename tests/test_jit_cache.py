@@ -114,7 +114,7 @@ def test_cache_key_covers_source_and_dependencies(tmp_path):
     assert source_key("x = 1\n", (str(dep),)) != k1
 
 
-def test_generated_source_of_an_expression_system_is_the_same_in_every_process():
+def test_generated_source_of_an_expression_system_is_the_same_in_every_process(tmp_path):
     """The cache key must not depend on hash randomisation (sympy argument order, dict order)."""
     script = (
         "import yaml\n"
@@ -128,7 +128,7 @@ def test_generated_source_of_an_expression_system_is_the_same_in_every_process()
     )
     keys = set()
     for seed in ("1", "2"):
-        env = _env(ROOT / "unused-cache") | {"PYTHONHASHSEED": seed}
+        env = _env(tmp_path / "cache") | {"PYTHONHASHSEED": seed}
         proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, cwd=ROOT,
                               timeout=120)  # fmt: skip
         assert proc.returncode == 0, proc.stderr
