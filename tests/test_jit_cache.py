@@ -134,3 +134,12 @@ def test_generated_source_of_an_expression_system_is_the_same_in_every_process(t
         assert proc.returncode == 0, proc.stderr
         keys.add(proc.stdout.strip())
     assert len(keys) == 1
+
+
+def test_an_unwritable_cache_directory_still_runs_and_says_so_once(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    rc, text = _finish(_start(blocker / "cache", tmp_path / "out"))
+    assert rc == 0, text
+    assert text.count("cannot write the cache under") == 1, text
+    assert "Traceback" not in text

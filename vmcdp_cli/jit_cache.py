@@ -20,9 +20,11 @@ Design (issue 17)
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 import types
@@ -30,6 +32,7 @@ from pathlib import Path
 
 _WARNED: set[str] = set()
 _MODULES: dict[str, types.ModuleType] = {}
+_PRIVATE_DIR: Path | None = None  # used when the cache directory cannot be written
 
 
 def cache_dir() -> Path:
@@ -57,12 +60,39 @@ def configure_numba_cache() -> None:
     configuration is updated too.
     """
     if not os.environ.get("NUMBA_CACHE_DIR"):
-        os.environ["NUMBA_CACHE_DIR"] = str(cache_dir() / "numba")
+        os.environ["NUMBA_CACHE_DIR"] = str(_writable(cache_dir() / "numba"))
         if "numba" in sys.modules:  # configuration was read at numba's import: update it
             from numba.core import config
 
             config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
     install_failsafe_cache()
+
+
+def _private_dir() -> Path:
+    """A temporary cache directory for this process, removed at exit."""
+    global _PRIVATE_DIR
+    if _PRIVATE_DIR is None:
+        _PRIVATE_DIR = Path(tempfile.mkdtemp(prefix="vmcdp-cache-"))
+        atexit.register(shutil.rmtree, _PRIVATE_DIR, True)
+    return _PRIVATE_DIR
+
+
+def _writable(directory: Path) -> Path:
+    """``directory`` if it can be created and written, else a private temporary directory (said once).
+
+    numba refuses to decorate a ``cache=True`` function when no cache location is writable, so an
+    unwritable cache directory must be replaced before any kernel module is imported.
+    """
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+        return directory
+    except OSError as exc:
+        private = _private_dir()
+        warn_once("cache-dir", f"cannot write the cache under {directory} ({exc}); using {private} for this run")
+        return private / "numba"
 
 
 def install_failsafe_cache() -> None:
@@ -142,9 +172,6 @@ def _ensure_file(directory: Path, name: str, source: str) -> Path:
     return path
 
 
-_PRIVATE_DIR: Path | None = None
-
-
 def load_kernel_module(source: str, dependencies: tuple[str, ...] = ()) -> types.ModuleType:
     """Import generated kernel source through the cache directory (one module object per hash).
 
@@ -156,7 +183,6 @@ def load_kernel_module(source: str, dependencies: tuple[str, ...] = ()) -> types
         Files whose ``@njit`` functions the source imports; their text is part of the key, since
         numba does not invalidate a caller's cache when a callee changes.
     """
-    global _PRIVATE_DIR
     key = source_key(source, dependencies)
     if key in _MODULES:
         return _MODULES[key]
@@ -165,10 +191,9 @@ def load_kernel_module(source: str, dependencies: tuple[str, ...] = ()) -> types
     try:
         path = _ensure_file(cache_dir() / "kernels", name + ".py", source)
     except OSError as exc:
-        warn_once("kernel-dir", f"cannot write kernels under {cache_dir()} ({exc}); using a temporary directory")
-        if _PRIVATE_DIR is None:
-            _PRIVATE_DIR = Path(tempfile.mkdtemp(prefix="vmcdp-kernels-"))
-        path = _ensure_file(_PRIVATE_DIR, name + ".py", source)
+        private = _private_dir()
+        warn_once("cache-dir", f"cannot write the cache under {cache_dir()} ({exc}); using {private} for this run")
+        path = _ensure_file(private / "kernels", name + ".py", source)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
