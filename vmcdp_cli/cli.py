@@ -25,6 +25,7 @@ from rich.table import Table
 from .config import ConfigSpec, build_scenario, dump_config, load_config
 from .errors import ConfigError, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
+from .formatting import format_bytes, format_seconds
 from .solvers import METHODS
 
 app = typer.Typer(
@@ -70,29 +71,56 @@ def _methods(requested: list[str] | None, spec: ConfigSpec) -> list[str]:
 
 
 def _fmt_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(n) < 1024 or unit == "TiB":
-            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
-        n /= 1024
-    return str(n)
+    return format_bytes(n)
+
+
+def _fmt_ms(seconds: float) -> str:
+    return format_seconds(seconds)
 
 
 def _print_summary(rows: list[dict]) -> None:
+    """The table printed after ``run``: one column per method, one line per quantity.
+
+    Status, arrival, final error, the smallest clearance to any obstacle, infeasible steps
+    (the lookahead found no feasible candidate), violating steps (an executed step crossed a
+    constraint), and the per-step planning time: first step, median and mean over every step.
+    """
+    clearance_cols = sorted({c for r in rows for c in r if c.startswith("min_clearance_")})
+
+    def arrival(r):
+        a = r.get("arrival_time", float("nan"))
+        return "-" if a != a else f"{a:.4g} s"
+
+    def clearance(r):
+        values = [r[c] for c in clearance_cols if c in r]
+        return f"{min(values):.4g}" if values else "-"
+
+    lines: list[tuple[str, Callable[[dict], str]]] = [
+        ("status", lambda r: str(r.get("status", ""))),
+        ("steps", lambda r: str(r["steps"])),
+        ("performance index", lambda r: f"{r['performance_index']:.4g}"),
+        ("reached", lambda r: str(r.get("reached", ""))),
+        ("arrival", arrival),
+        ("final error", lambda r: f"{r['final_error']:.3g}"),
+    ]
+    if clearance_cols:
+        lines.append(("min clearance", clearance))
+    lines += [
+        ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("violating steps", lambda r: str(r.get("violating_steps", 0))),
+        ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
+        ("plan median", lambda r: _fmt_ms(r["plan_s_median"])),
+        ("plan mean", lambda r: _fmt_ms(r["plan_s_mean"])),
+        ("table", lambda r: _fmt_bytes(r["table_bytes"])),
+        ("peak", lambda r: _fmt_bytes(r["peak_bytes"])),
+        ("converged", lambda r: str(r["converged"])),
+    ]
     table = Table(title="vmcdp summary", box=box.SIMPLE_HEAD)
-    for col in ("method", "steps", "PI", "plan median", "plan mean", "table", "peak", "final error", "converged"):
-        table.add_column(col)
+    table.add_column("")
     for r in rows:
-        table.add_row(
-            r["method"],
-            str(r["steps"]),
-            f"{r['performance_index']:.4g}",
-            f"{r['plan_s_median'] * 1e3:.3g} ms",
-            f"{r['plan_s_mean'] * 1e3:.3g} ms",
-            _fmt_bytes(r["table_bytes"]),
-            _fmt_bytes(r["peak_bytes"]),
-            f"{r['final_error']:.3g}",
-            str(r["converged"]),
-        )
+        table.add_column(r["method"], justify="right")
+    for label, cell in lines:
+        table.add_row(label, *[cell(r) for r in rows])
     out.print(table)
 
 
@@ -126,11 +154,16 @@ def run(
         target = out_dir or Path("results/runs") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}"
         from .runner import run_experiment
 
-        with _bar() as bar:
-            rows = run_experiment(
-                scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps),
-            )  # fmt: skip
+        try:
+            with _bar() as bar:
+                rows = run_experiment(
+                    scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
+                    progress=_progress_factory(bar, scenario.steps),
+                )  # fmt: skip
+        except SimulationError as exc:
+            if getattr(exc, "rows", None):
+                _print_summary(exc.rows)  # every method finished, one with a non-complete status
+            raise
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
 
@@ -176,14 +209,17 @@ def compare(
 
 @app.command()
 def plot(
-    run_dir: Path = typer.Argument(..., help="A run or compare directory"),
+    run_dir: Path = typer.Argument(..., help="A run, compare or sweep directory"),
     fmt: str = typer.Option("png", "--format", help="png, pdf or svg"),
+    metric: Optional[str] = typer.Option(
+        None, "--metric", help="Sweep directories: the sweep.csv column to draw [performance_index]"
+    ),
 ) -> None:
-    """Draw the figures of a run or compare directory from its CSV files (nothing is recomputed)."""
+    """Draw the figures of a run, compare or sweep directory from its CSV files (nothing is recomputed)."""
     from .plotting import plot_directory
 
     with _exit_codes():
-        written = plot_directory(run_dir, fmt)
+        written = plot_directory(run_dir, fmt, metric)
     for path in written:
         out.print(str(path), markup=False)
 
@@ -228,7 +264,7 @@ def bench(
     for r in rows:
         cells = [r["method"]] + ([str(r["nodes_per_axis"])] if scaling else [])
         cells += [str(r["search_space_nodes"])]
-        cells += [f"{r[k] * 1e3:.4g} ms" for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
+        cells += [format_seconds(r[k]) for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
         cells += [f"{r['realtime_factor']:.3g}", _fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["threads"])]
         table.add_row(*cells)
     out.print(table)
@@ -243,11 +279,94 @@ def bench(
 
 
 @app.command()
+def sweep(
+    config: Optional[str] = typer.Argument(None, help="Base YAML problem spec (optional with --sweep FILE naming one)"),
+    grid: Optional[list[str]] = typer.Option(
+        None, "--grid", help="Grid key and YAML list: 'adaptation.step_size=[1e-3, 2e-3]' (repeatable; Cartesian product)"
+    ),
+    random: Optional[list[str]] = typer.Option(
+        None, "--random", help="Monte Carlo key: 'KEY=uniform(lo, hi)', loguniform(lo, hi), "
+        "normal(mu, sigma, lower=, upper=); scale=path.to.field multiplies each draw (repeatable)",
+    ),
+    samples: Optional[int] = typer.Option(None, "--samples", min=1, help="Monte Carlo draws (with --random)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws [0]"),
+    method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods per cell (repeatable)"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Fixed override for every cell: path=value"),
+    out_dir: Optional[Path] = typer.Option(
+        None, "--out", help="Sweep directory (default results/sweeps/<stem>-<time>; give it to resume)"
+    ),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); a local cluster otherwise"
+    ),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", min=1, help="Local worker processes [CPU count]; ignored with --scheduler"
+    ),
+    sweep_file: Optional[Path] = typer.Option(None, "--sweep", help="Sweep file (YAML) with config, grid, random ..."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Start over instead of resuming into --out"),
+) -> None:
+    """Run a parameter study or Monte Carlo study, one run directory per cell, on Dask."""
+    import os
+
+    from .sweep import run_sweep, prepare_cells, summarise
+    from .sweep_definition import define_sweep
+
+    target: Path | None = None
+    with _exit_codes(lambda: target):
+        definition = define_sweep(
+            config, str(sweep_file) if sweep_file else None, grid, random, samples, seed, method, overrides
+        )
+        cells = prepare_cells(definition)
+        stem = sweep_file.stem if sweep_file else Path(definition.config_path).stem
+        target = out_dir or Path("results/sweeps") / f"{stem}-{datetime.now():%Y%m%d-%H%M%S}"
+        n_workers = workers or os.cpu_count() or 1
+        where = scheduler or f"a local cluster of {n_workers} worker process(es)"
+        err.print(f"{len(cells)} cells x {len(definition.methods)} method(s) on {where}", markup=False)
+        with Progress(
+            TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+            TimeElapsedColumn(), console=err,
+        ) as bar:  # fmt: skip
+            task = bar.add_task("", total=len(cells))
+
+            def progress(c) -> None:
+                bar.update(
+                    task, completed=c.done + c.failed + c.skipped,
+                    description=f"done {c.done} failed {c.failed} running {c.running} skipped {c.skipped}",
+                )  # fmt: skip
+
+            result = run_sweep(
+                definition, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
+                command_line=sys.argv, progress=progress, cells=cells,
+            )  # fmt: skip
+    table = Table(title="vmcdp sweep: performance index over complete cells", box=box.SIMPLE_HEAD)
+    for col in ("method", "rows", "complete", "failed", "mean", "min", "max"):
+        table.add_column(col)
+    for r in summarise(result.table).to_dict("records"):
+        table.add_row(r["method"], str(r["rows"]), str(r["complete"]), str(r["failed"]),
+                      *(f"{r[k]:.4g}" for k in ("mean", "min", "max")))  # fmt: skip
+    out.print(table)
+    c = result.counts
+    out.print(
+        f"{c.total} cells: {c.done + c.failed} run, {c.skipped} already complete, {c.failed} failed; "
+        f"sweep written to {target}",
+        markup=False,
+    )
+    if c.failed:
+        for r in result.table[result.table["status"] != "complete"].drop_duplicates("cell").to_dict("records"):
+            err.print(f"{r['cell']} failed: {r['reason']}", markup=False)
+
+
+@app.command()
 def validate(config: str = typer.Argument(..., help="YAML problem spec")) -> None:
     """Check a config and report every problem at once."""
     with _exit_codes():
         spec = load_config(config)
-        build_scenario(spec)
+        scenario = build_scenario(spec)
+    if "id-vmc-vi" in spec.methods:
+        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+        z0 = scenario.problem.system.project(scenario.initial_state)
+        warning = scenario.problem.reference.line_warning(z0, first)
+        if warning:
+            err.print(f"warning: {warning}", markup=False)
     out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(spec.methods)})", markup=False)
 
 

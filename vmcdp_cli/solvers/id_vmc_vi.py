@@ -81,7 +81,7 @@ class IDVMCVIPlanner(Planner):
         score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
         if best is None:
-            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged, reference=reference_state)
         u = sysm.id_control(x[None], points[best], theta_hat)[0][0]
         return u, PlanInfo(
             sweeps, converged, int(steps[best]), points[best].copy(), pcp=float(self.pcp_nodes[best]),
@@ -99,7 +99,7 @@ class IDVMCVIPlanner(Planner):
         # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
         self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
         if best < 0:
-            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged, reference=reference_state)
         return u, PlanInfo(
             sweeps, converged, int(steps), points[best].copy(), pcp=float(self.pcp_nodes[best]),
             reference=reference_state.copy(),
