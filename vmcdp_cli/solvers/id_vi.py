@@ -8,6 +8,10 @@ with V interpolated multilinearly at off-grid ``z+`` and the stopping rule of
 :func:`~vmcdp_cli.solvers.common.evaluate_policy`. The state-to-reach is then
 chosen by the l-step lookahead of eq. 9 over every grid node, and the control
 is eq. 10, ``u = sat(pi(x, z*))``.
+
+A command that is not a grid node is a candidate too (with V = 0, as the target), as the
+command is for ID-VMC-VI (its PCP node v = 1): otherwise the state can only be steered to
+nodes around the command and chatters between them (issue 19 item 8).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import numpy as np
 
 from ..problem import Problem
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
-from .fastpath import CompiledModel, fast_lookahead, supports_fast_path
+from .fastpath import CompiledModel, compile_guard, supports_fast_path
 
 
 class IDVIPlanner(Planner):
@@ -27,11 +31,16 @@ class IDVIPlanner(Planner):
         self.nodes = problem.state_grid.points()
         self._value: np.ndarray | None = None
         self.fast = CompiledModel(problem) if supports_fast_path(problem) else None
+        self.path = "compiled" if self.fast is not None else "numpy"
+        self._zeros = np.zeros(len(self.nodes))
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.fast is not None:
-            x = np.asarray(x, dtype=float)
-            fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, np.asarray(z_d, float)[None], np.zeros(1))
+            # a one-node grid compiles (or loads) the kernel; the result is discarded
+            z_d = np.asarray(z_d, dtype=float)
+            with compile_guard(self):
+                self.fast.id_vi_plan(np.asarray(x, float), z_d, np.asarray(theta_hat, float), self.nodes[:1],
+                                     self.problem.state_grid, np.zeros(1), True)  # fmt: skip
 
     @property
     def search_space_nodes(self) -> int:
@@ -55,15 +64,37 @@ class IDVIPlanner(Planner):
     def plan(self, x, z_d, theta_hat):
         x = np.asarray(x, dtype=float)
         z_d = np.asarray(z_d, dtype=float)
-        value, sweeps, converged = self.value_function(z_d, theta_hat)
         if self.fast is not None:
-            score, steps = fast_lookahead(self.fast, self.problem, x, z_d, theta_hat, self.nodes, value)
-        else:
-            score, steps = lookahead(self.problem, x, z_d, theta_hat, self.nodes, value)
+            return self._plan_compiled(x, z_d, np.asarray(theta_hat, float))
+        value, sweeps, converged = self.value_function(z_d, theta_hat)
+        cands, values = self.nodes, value
+        if self._command_off_grid(z_d):
+            cands, values = np.vstack([self.nodes, z_d[None]]), np.append(value, 0.0)
+        score, steps = lookahead(self.problem, x, z_d, theta_hat, cands, values)
         best = choose(score)
         sysm = self.problem.system
         if best is None:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
-        target = self.nodes[best]
+        target = cands[best]
         u, _ = sysm.id_control(x[None], target, theta_hat)
         return u[0], PlanInfo(sweeps, converged, int(steps[best]), target.copy())
+
+    def _plan_compiled(self, x, z_d, theta_hat):
+        """The whole step (eq. 8, eq. 9, eq. 10) in one compiled call."""
+        st = self.problem.settings
+        initial = self._value if (st.warm_start and self._value is not None) else self._zeros
+        u, best, value, sweeps, converged, steps = self.fast.id_vi_plan(
+            x, z_d, theta_hat, self.nodes, self.problem.state_grid, initial, self._command_off_grid(z_d)
+        )
+        self._value = value
+        # V, its successor, the stage-cost base, the cell index and fractions, and three flags per node
+        self._table_bytes = len(value) * (8 * 4 + 8 * self.nodes.shape[1] + 3) + self.nodes.nbytes
+        if best < 0:
+            return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged)
+        target = z_d.copy() if best == len(self.nodes) else self.nodes[best].copy()
+        return u, PlanInfo(sweeps, converged, int(steps), target)
+
+    def _command_off_grid(self, z_d: np.ndarray) -> bool:
+        """Whether no grid node lies within ``reach_tol`` of the command (then it is a candidate itself)."""
+        grid = self.problem.state_grid
+        return bool(np.linalg.norm(grid.nearest_node(z_d) - z_d) > self.problem.settings.reach_tol)

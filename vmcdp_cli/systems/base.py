@@ -20,6 +20,13 @@ A system whose planning space is smaller than its state (the skid-steer vehicle
 plans over position only) says how to lift a planning point to a full target
 state (:meth:`target_state`) and which full state stands at a planning node
 (:meth:`node_state`).
+
+Compiled path
+-------------
+A system that provides ``kernel_spec()`` (a :class:`vmcdp_cli.codegen.KernelSpec`: ``@njit``
+``make_aux``, ``id_step`` and ``node_state``, printed or imported by module path) runs every ID
+planner in compiled code (:mod:`vmcdp_cli.solvers.fastpath`); the built-ins, expression systems
+and ``linear`` do. A subclass without one uses the numpy reference path.
 """
 
 from __future__ import annotations
@@ -122,7 +129,10 @@ class ControlAffineSystem(ABC):
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """Planning coordinates z of full states, shape (..., k)."""
-        return np.asarray(x)[..., list(self.plan_dims)]
+        index = self.__dict__.get("_plan_index")
+        if index is None:  # cached: project runs every planning step
+            index = self.__dict__["_plan_index"] = np.asarray(self.plan_dims, dtype=np.intp)
+        return np.asarray(x)[..., index]
 
     def target_state(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Full target state for planning point(s) ``z`` seen from state(s) ``x``.

@@ -44,6 +44,12 @@ def _skid_node_state(z, z_goal, aux, x):
     x[2] = 0.0 if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
 
 
+@njit(cache=True)
+def _skid_make_aux(theta, consts):
+    """aux = [T, V_max, omega_max, b_c] from theta (1,) and consts = [T, V_max, omega_max]."""
+    return np.array([consts[0], consts[1], consts[2], theta[0]])
+
+
 def bearing(frm: np.ndarray, to: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Bearing atan2 from planar point(s) ``frm`` to ``to``; ``fallback`` where they coincide."""
     d = np.asarray(to, dtype=float) - np.asarray(frm, dtype=float)
@@ -92,12 +98,12 @@ class SkidSteer(ControlAffineSystem):
         z = np.atleast_2d(np.asarray(z, dtype=float))
         return np.column_stack([z, bearing(z, z_goal, np.zeros(len(z)))])
 
-    def compiled_kernels(self):
-        """Compiled ``(id_step, node_state)`` for the fast planning path."""
-        return _skid_id_step, _skid_node_state
+    def kernel_spec(self):
+        """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
+        from ..codegen import KernelSpec, builtin_system_source
 
-    def kernel_aux(self, theta):
-        return np.array([self.dt, self.u_upper[0], self.u_upper[1], float(np.asarray(theta).reshape(-1)[0])])
+        src = builtin_system_source(__name__, "_skid_id_step", "_skid_node_state", "_skid_make_aux")
+        return KernelSpec(src, (__file__,), np.array([self.dt, self.u_upper[0], self.u_upper[1]]))
 
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.
