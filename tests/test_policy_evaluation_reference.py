@@ -178,19 +178,27 @@ def test_id_vmc_vi_value_on_an_axis_aligned_line_equals_the_rollout_cost(backend
 
 
 # --------------------------------------------------- closed loop: V decides the target
+def _candidates(z_d: np.ndarray) -> np.ndarray:
+    """ID-VI's candidates: every grid node, and the command itself when it is not a node (issue 19 item 8)."""
+    return np.vstack([grid_nodes(), z_d[None]])
+
+
 def _reference_choice(x: np.ndarray, z_d: np.ndarray, value: np.ndarray) -> np.ndarray:
-    """Eq. 9 written out: score(c) = cost of the ID rollout from x to node c + V(c)."""
-    scores = np.full(len(grid_nodes()), np.inf)
-    for i, cand in enumerate(grid_nodes()):
-        if np.linalg.norm(cand - x) <= 1e-6:
-            continue  # l = 0 is no state-to-reach (the command is not a node here)
+    """Eq. 9 written out: score(c) = cost of the ID rollout from x to candidate c + V(c), with V = 0 at
+    the command (the target)."""
+    cands = _candidates(z_d)
+    values = np.append(value, 0.0)
+    scores = np.full(len(cands), np.inf)
+    for i, cand in enumerate(cands):
+        if np.linalg.norm(cand - x) <= 1e-6 and np.linalg.norm(cand - z_d) > 1e-6:
+            continue  # a candidate already reached is no state-to-reach, unless it is the command
         y, total = x.copy(), 0.0
         for _ in range(60):
             u, yn = _id_step(y, cand)
             total += _stage(y, u, z_d)
             y = yn
             if np.linalg.norm(y - cand) <= 1e-6:
-                scores[i] = total + value[i]
+                scores[i] = total + values[i]
                 break
     return scores
 
@@ -209,9 +217,9 @@ def test_id_vi_closed_loop_picks_the_state_to_reach_that_the_exact_value_functio
     for _ in range(6):
         u, info = planner.plan(x, z_d, sc.theta_initial)
         scores = _reference_choice(x, z_d, v_exact)
-        chosen = int(np.flatnonzero(np.all(np.abs(grid_nodes() - info.target) < 1e-12, axis=1))[0])
+        chosen = int(np.flatnonzero(np.all(np.abs(_candidates(z_d) - info.target) < 1e-12, axis=1))[0])
         # the chosen node scores the reference minimum (ties allowed, to round-off)
-        assert scores[chosen] <= scores.min() + 1e-9, (x, info.target, grid_nodes()[np.argmin(scores)])
+        assert scores[chosen] <= scores.min() + 1e-9, (x, info.target, _candidates(z_d)[np.argmin(scores)])
         np.testing.assert_allclose(u, _id_step(x, info.target)[0], atol=1e-12)
         visited.append(info.target.copy())
         x = _id_step(x, info.target)[1]
