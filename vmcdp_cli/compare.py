@@ -343,6 +343,22 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     return table, lines, notes
 
 
+def _commit_note(run_dir: Path) -> str:
+    """Where a reused run was made at another commit than this compare, say so (and name it)."""
+    from .inputs import read_text_file
+
+    here = git_commit()
+    try:
+        theirs = json.loads(read_text_file(run_dir / "manifest.json", 1_000_000)).get("git_commit")
+    except (ConfigError, ValueError, AttributeError):
+        return "; its commit is unknown (no readable manifest.json)"
+    if not theirs:
+        return "; its commit is unknown"
+    if here and theirs != here:
+        return f"; made at commit `{theirs[:12]}`, not this table's `{here[:12]}`"
+    return ""
+
+
 def _label(method: str) -> str:
     return LABEL.get(method, method.upper())
 
@@ -400,7 +416,7 @@ def compare(
                 )
             trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
-            described[m] = f"from `{src}`: {_describe(cfg, row)}"
+            described[m] = f"from `{src}`: {_describe(cfg, row)}{_commit_note(src)}"
             if differences:
                 mismatches[m] = differences
                 described[m] += " (config differs, --allow-mismatch: " + "; ".join(differences) + ")"
