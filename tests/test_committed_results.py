@@ -50,6 +50,7 @@ NUMBER = re.compile(r"^\s*([-+]?[0-9][0-9,]*(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)\s
 ROW_METRICS = {
     "Average CPU time per step": "cpu_time_per_step",
     "Median CPU time per step": "cpu_time_per_step_median",
+    "CPU time of the first step": "cpu_time_first_step",
     "Memory (tables, the paper's way)": "memory_table",
     "Memory (measured peak, tracemalloc)": "memory_peak",
     "Performance index": "performance_index",
@@ -62,6 +63,7 @@ TEXT_ROWS = {"Search space"}
 SUMMARY_COLUMNS = {
     "cpu_time_per_step": "plan_s_mean",
     "cpu_time_per_step_median": "plan_s_median",
+    "cpu_time_first_step": "plan_s_first",
     "memory_table": "table_bytes",
     "memory_peak": "peak_bytes",
     "performance_index": "performance_index",
@@ -216,6 +218,8 @@ def _check_md_against_csv(md_rows: list[list[str]], csv: pd.DataFrame, columns, 
         for text, (head, col, kind) in zip(cells, columns):
             if kind == "text":
                 assert text == str(row[col]), f"{where} [{head}]"
+            elif text == "—":
+                assert pd.isna(row[col]), f"{where} [{row.iloc[0]}, {head}]: shows no value, the CSV has {row[col]}"
             else:
                 assert_printed(text, float(row[col]), f"{where} [{row.iloc[0]}, {head}]")
 

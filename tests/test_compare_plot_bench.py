@@ -84,7 +84,8 @@ def test_bench_writes_bench_csv(write_config, tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     rows = pd.read_csv(out / "bench.csv")
     assert list(rows["method"]) == ["id-vmc-vi"]
-    assert rows["timed_steps"].iloc[0] == 6  # 2 repeats x (4 - 1 warm-up)
+    assert rows["timed_steps"].iloc[0] == 8  # 2 repeats x 4 steps: step 0 is timed too (compilation is warmed up before it)
+    assert rows["plan_s_first"].iloc[0] > 0
     for col in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max", "realtime_factor", "threads"):
         assert col in rows.columns
     r = rows.iloc[0]
@@ -149,3 +150,20 @@ def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch
 
     check_scaling_markdown(out / "scaling.md")
     assert manifest["nodes_per_axis"] == {"id-vmc-vi": [11, 21, 41]}
+
+
+def test_bench_reports_vi_pairs_against_the_exhaustive_count():
+    """The branch-and-bound VI visits fewer pairs than the exhaustive scan, whose count for the same
+    sweeps is states x actions x (sweeps + 1); every step, step 0 included, is timed."""
+    from vmcdp_cli.bench import bench_method
+    from vmcdp_cli.config import build_scenario, parse_config
+
+    from .conftest import coarse_uav
+
+    sc = build_scenario(parse_config(coarse_uav(nodes=9, action_nodes=9, horizon=0.3, methods=["vi"])))
+    row = bench_method(sc, "vi", steps=3, repeat=1)
+    assert row["timed_steps"] == 3
+    assert 0 < row["pairs_visited_median"] < row["pairs_exhaustive_median"]
+    # the exhaustive count is a whole number of sweeps over 9^3 states x 9^3 actions
+    assert row["pairs_exhaustive_median"] % (9**3 * 9**3) == 0
+    assert row["plan_s_first"] > 0

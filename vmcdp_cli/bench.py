@@ -2,14 +2,17 @@
 
 Benchmarks measure; nothing here asserts a time. ``bench`` runs the closed
 loop of each method for ``steps`` steps, ``repeat`` times with a fresh planner,
-and discards the first step of every repeat (warm-up: JIT compilation and the
-tracemalloc-instrumented step). ``scaling`` does the same over a range of node
+and times every step: JIT compilation happens in the planner's warm-up before
+step 0 and the tracemalloc measurement is a separate untimed call, so step 0 is
+a real planning step; it is also reported on its own (``plan_s_first``). VI
+reports the pairs it visited beside the exhaustive scan's count for the same
+sweeps. ``scaling`` does the same over a range of node
 counts and fits log-log slopes of time and memory against D.
 
 Two memory columns, of different kinds (see :data:`MEMORY_MEASURES`):
 ``table_bytes`` is a *formula*, the bytes of the arrays a planner reports as
 scaling with its search space (it cannot disagree with the expected power of D);
-``peak_bytes`` is *measured*, the tracemalloc peak of step 0, and is the evidence.
+``peak_bytes`` is *measured*, the tracemalloc peak of a separate planning call on step 0's inputs, and is the evidence.
 
 Every bench or scaling directory gets a ``manifest.json`` (:func:`bench_manifest`)
 naming the commit, command line, resolved config, versions and machine.
@@ -86,22 +89,40 @@ def thread_count() -> int:
 
 
 def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> dict:
-    """Time ``method``'s planning steps; returns one bench.csv row."""
+    """Time ``method``'s planning steps; returns one bench.csv row.
+
+    Every step is timed, step 0 included: compilation is done (and cached) by the planner's warm-up
+    before step 0, and the traced memory measurement is a separate untimed call. Step 0 is also
+    reported on its own (``plan_s_first``, the mean over repeats): for VI it is the one solve that
+    starts from V = 0. Where the planner counts its work (VI), the median pairs visited per step and
+    the exhaustive scan's count for the same sweeps (states x actions x (sweeps + 1)) are reported.
+    """
     limited = dataclasses.replace(scenario, steps=max(2, steps))
     times: list[float] = []
+    first: list[float] = []
+    pairs: list[float] = []
+    exhaustive: list[float] = []
     table = peak = 0
     nodes = 0
+    prob = scenario.problem
+    pairs_per_sweep = prob.state_grid.size * prob.action_grid.size if method == "vi" and prob.action_grid else 0
     for _ in range(max(1, repeat)):
-        summary = simulate(limited, method, lambda row: None)
-        times.extend(summary.plan_times[1:])
+        rows: list[dict] = []
+        summary = simulate(limited, method, rows.append)
+        times.extend(summary.plan_times)
+        first.extend(summary.plan_times[:1])
+        for r in rows:
+            if "pairs_visited" in r:
+                pairs.append(float(r["pairs_visited"]))
+                exhaustive.append(float(pairs_per_sweep * (int(r["sweeps"]) + 1)))
         table = max(table, summary.table_bytes)
         peak = max(peak, summary.peak_bytes)
         nodes = summary.search_space_nodes
     t = np.asarray(times)
-    if t.size == 0:
+    if t.size < 2:
         raise ConfigError.single(
             "simulation.stop_at_target",
-            f"{method} reached the target after its first step, leaving no step to time (step 0 is discarded); "
+            f"{method} reached the target after its first step, leaving one step to time; "
             "start farther from the target or set simulation.stop_at_target=false",
         )
     dt = scenario.problem.system.dt
@@ -109,11 +130,14 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
         "method": method,
         "search_space_nodes": nodes,
         "timed_steps": len(t),
+        "plan_s_first": float(np.mean(first)),
         "plan_s_min": float(t.min()),
         "plan_s_median": float(np.median(t)),
         "plan_s_p95": float(np.percentile(t, 95)),
         "plan_s_max": float(t.max()),
         "realtime_factor": float(np.median(t) / dt),
+        "pairs_visited_median": float(np.median(pairs)) if pairs else float("nan"),
+        "pairs_exhaustive_median": float(np.median(exhaustive)) if exhaustive else float("nan"),
         "table_bytes": table,
         "peak_bytes": peak,
         "threads": thread_count(),
@@ -128,11 +152,14 @@ BENCH_MD_COLUMNS = (
     ("method", "method", "text"),
     ("search-space nodes", "search_space_nodes", "count"),
     ("timed steps", "timed_steps", "count"),
+    ("first step", "plan_s_first", "seconds"),
     ("min", "plan_s_min", "seconds"),
     ("median", "plan_s_median", "seconds"),
     ("p95", "plan_s_p95", "seconds"),
     ("max", "plan_s_max", "seconds"),
     ("real-time factor", "realtime_factor", "number"),
+    ("pairs visited per step", "pairs_visited_median", "number"),
+    ("pairs of the exhaustive scan", "pairs_exhaustive_median", "number"),
     ("table bytes (formula)", "table_bytes", "bytes"),
     ("peak bytes (measured)", "peak_bytes", "bytes"),
     ("threads", "threads", "count"),
@@ -162,6 +189,8 @@ def markdown_table(rows: list[dict], columns) -> list[str]:
     def cell(value, kind: str) -> str:
         if kind == "text":
             return str(value)
+        if value is None or value != value:  # NaN: the method has no such count
+            return "—"
         if kind == "count":
             return f"{int(value)}"
         if kind == "seconds":

@@ -282,7 +282,7 @@ def plot(
 def bench(
     config: str = typer.Argument(..., help="YAML problem spec"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods to time (repeatable)"),
-    steps: int = typer.Option(20, "--steps", min=2, help="Closed-loop steps per repeat (the first is discarded)"),
+    steps: int = typer.Option(20, "--steps", min=2, help="Closed-loop steps per repeat (every step is timed; step 0 is also reported on its own)"),
     repeat: int = typer.Option(3, "--repeat", min=1, help="Repeats, each with a fresh planner"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Where bench.csv goes [results/bench/<stem>-<time>]"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),

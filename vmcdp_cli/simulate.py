@@ -35,6 +35,10 @@ from .solvers.fallback import NoSafeControlError
 from .tracking import tracking_error
 
 
+#: PlanInfo.extra entries passed on with each step's row (not written to trajectory.csv).
+WORK_COUNTERS = ("pairs_visited", "blocks_bounded")
+
+
 def trajectory_columns(scenario: Scenario) -> list[str]:
     """Column names of trajectory.csv for a scenario."""
     system = scenario.problem.system
@@ -251,6 +255,9 @@ def simulate(
             c = float(o.segment_clearance(x[None], x_next[None])[0])
             row[f"clearance_{o.name}"] = c
             summary.min_clearance[o.name] = min(summary.min_clearance[o.name], c)
+        # work counters a planner reports (VI: pairs visited, blocks bounded) reach the row callback;
+        # trajectory.csv keeps its fixed columns, the benchmark reads them
+        row.update({k: v for k, v in info.extra.items() if k in WORK_COUNTERS})
         write_row(row)
         summary.steps = step + 1
         summary.sweeps_total += info.sweeps
