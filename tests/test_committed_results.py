@@ -36,10 +36,11 @@ README = ROOT / "README.md"
 
 #: Results directories committed before ``vmcdp bench`` wrote a manifest (issue 14). Remove an
 #: entry once the directory is regenerated: the test fails while a listed directory has a manifest.
-PREDATES_MANIFESTS = {"results/bench/uav", "results/bench/skid_steer", "results/scaling/uav"}
+PREDATES_MANIFESTS: set[str] = set()
 #: Results directories whose manifest names another commit than the rest (issue 14: the Table 1
 #: VI runs were made eight code commits before the ID runs). Same rule: the list can only shrink.
-OTHER_COMMIT = {"results/table1/vi-41", "results/table1/vi-21-full"}
+OTHER_COMMIT = {"results/table1_vi41"}  # the 200-step 41^6 VI run (~40 min) was started at the merge of the
+# branch-and-bound VI, before the last merges; its table note in results/table1 names its commit
 
 BLOCK = re.compile(r"<!--\s*results:\s*(\S+)\s*-->\n(.*?)<!--\s*/results\s*-->", re.S)
 UNIT_SCALE = {"s": 1.0, "ms": 1e-3, "µs": 1e-6, "us": 1e-6, "B": 1.0, "KiB": 2.0**10, "MiB": 2.0**20,
@@ -170,9 +171,11 @@ def test_compare_table_md_shows_the_numbers_of_table_csv(folder):
     method_of = {label: m for m, label in LABEL.items()}
     columns = []
     for cell in header[1:]:
+        # "LABEL (vmcdp)" / "LABEL (paper)"; a table without paper columns shows the bare label
         m = re.fullmatch(r"(.+) \((vmcdp|paper)\)", cell)
-        assert m and m.group(1) in method_of, f"{rel(folder)}/table.md: unknown column {cell!r}"
-        columns.append((method_of[m.group(1)], m.group(2)))
+        label, source = (m.group(1), m.group(2)) if m else (cell, "vmcdp")
+        assert label in method_of, f"{rel(folder)}/table.md: unknown column {cell!r}"
+        columns.append((method_of[label], source))
     checked = 0
     for cells in body:
         label = cells[0]
@@ -255,6 +258,18 @@ def _manifest(folder: Path) -> dict | None:
     return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
 
 
+def _failure_recorded_by_sweep(folder: Path) -> bool:
+    """A sweep directory whose sweep.csv gives a reason for every failed row, or a failed cell of one."""
+    sweep = folder if (folder / "sweep.csv").is_file() else folder.parent.parent
+    if not (sweep / "sweep.csv").is_file():
+        return False
+    rows = pd.read_csv(sweep / "sweep.csv")
+    failed = rows[rows["status"] != "complete"]
+    if failed.empty or failed["reason"].isna().any():
+        return False
+    return sweep == folder or folder.name in set(failed["cell"])
+
+
 def test_every_results_directory_has_a_manifest_naming_a_commit():
     folders = results_dirs()
     assert folders
@@ -267,7 +282,11 @@ def test_every_results_directory_has_a_manifest_naming_a_commit():
         commit = manifest.get("git_commit") or ""
         assert re.fullmatch(r"[0-9a-f]{40}", commit), f"{rel(folder)}/manifest.json names no commit"
         assert manifest.get("command_line"), f"{rel(folder)}/manifest.json has no command line"
-        assert manifest.get("status") == "complete", f"{rel(folder)}: status {manifest.get('status')!r}"
+        status = manifest.get("status")
+        if status != "complete":
+            # a sweep runs to its end whatever its cells do: a failed cell is a committed result of the
+            # study (e.g. the isotropic step size that loses the loop), recorded with its reason
+            assert status == "failed" and _failure_recorded_by_sweep(folder), f"{rel(folder)}: status {status!r}"
     for name in PREDATES_MANIFESTS:
         assert (ROOT / name).is_dir(), f"PREDATES_MANIFESTS names {name}, which is not committed"
 

@@ -40,6 +40,8 @@ reference:
   line_dim: 1
   line_value: 0.0
   side: upper
+  keep_clear: true
+  margin: 0.01
 command:
   steps:
   - t: 0.0
@@ -47,6 +49,7 @@ command:
     - 2.0
     - 2.0
     - 1.0
+  waypoints: []
 solver:
   tol: 1.0e-06
   max_sweeps: 1000
@@ -60,6 +63,7 @@ solver:
     prune: true
 adaptation:
   enabled: true
+  derivative: predicted
   true_values:
   - 0.09
   - 0.05
@@ -94,6 +98,14 @@ simulation:
   stop_at_target: false
   target_tol: 0.05
   max_off_grid_steps: 20
+  error_dims: null
+nmpc:
+  horizon: 10
+  terminal_weight: 1.0
+  max_iter: 100
+  tol: 1.0e-08
+  constraint_tol: 1.0e-06
+  obstacle_margin: 0.0
 methods:
 - id-vmc-vi
 - id-vi

@@ -44,12 +44,15 @@ reference:
   line_dim: 1
   line_value: 0.0
   side: upper
+  keep_clear: true
+  margin: 0.01
 command:
   steps:
   - t: 0.0
     value:
     - 10.0
     - 10.0
+  waypoints: []
 solver:
   tol: 1.0e-06
   max_sweeps: 2000
@@ -63,6 +66,7 @@ solver:
     prune: true
 adaptation:
   enabled: true
+  derivative: predicted
   true_values:
   - -0.05235987755982988
   initial_estimate:
@@ -81,6 +85,14 @@ simulation:
   stop_at_target: true
   target_tol: 0.1
   max_off_grid_steps: 20
+  error_dims: null
+nmpc:
+  horizon: 10
+  terminal_weight: 1.0
+  max_iter: 100
+  tol: 1.0e-08
+  constraint_tol: 1.0e-06
+  obstacle_margin: 0.0
 methods:
 - id-vmc-vi
 - id-vi
