@@ -168,3 +168,49 @@ def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption(tmp_p
     assert "interrupted by SIGTERM" in result.output
     manifest = json.loads((out / "manifest.json").read_text())
     assert (manifest["status"], manifest["signal"]) == ("interrupted", "SIGTERM")
+
+
+# ------------------------------------------------------------------ the row-and-count critical section
+def test_a_signal_inside_a_deferred_block_is_raised_when_the_block_ends():
+    from vmcdp_cli.signals import Interrupted, deferred, interruptible
+
+    reached = []
+    with pytest.raises(Interrupted) as info:
+        with interruptible():
+            with deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # the handler has run by now; the block must go on
+                reached.append("end of block")
+    assert reached == ["end of block"] and info.value.signal_name == "SIGTERM"
+
+
+def test_a_signal_right_after_a_row_is_written_still_counts_that_row(tmp_path, monkeypatch):
+    """The CI race of issue 18: a signal between writing a row and counting it left the
+    summary one step short of trajectory.csv. The signal is sent from inside the row write."""
+    from vmcdp_cli.config import build_scenario, parse_config
+    from vmcdp_cli.results import CsvAppender
+    from vmcdp_cli.runner import run_experiment
+    from vmcdp_cli.signals import Interrupted, interruptible
+
+    data = coarse_uav(horizon=1.0, methods=["id-vmc-vi"])
+    data.setdefault("solver", {})["backend"] = "numpy"
+    scenario = build_scenario(parse_config(data))
+    original = CsvAppender.write
+    calls = []
+
+    def write_then_signal(self, row):
+        original(self, row)
+        calls.append(1)
+        if len(calls) == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(CsvAppender, "write", write_then_signal)
+    with pytest.raises(Interrupted):
+        with interruptible():
+            run_experiment(scenario, ["id-vmc-vi"], tmp_path / "run")
+    with (tmp_path / "run" / "trajectory.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    with (tmp_path / "run" / "summary.csv").open() as fh:
+        summary = list(csv.DictReader(fh))
+    assert len(rows) == 4
+    assert [(s["status"], int(s["steps"])) for s in summary] == [("interrupted", 4)]

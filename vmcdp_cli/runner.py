@@ -21,7 +21,7 @@ from .config import Scenario, dump_config
 from .errors import SimulationError
 from .outdir import OutputDirectory, atomic_write_text
 from .results import AtomicCsv, CsvAppender, Manifest
-from .signals import interruption_of, signal_name
+from .signals import deferred, interruption_of, signal_name
 from .simulate import MethodSummary, simulate, trajectory_columns
 
 SUMMARY_COLUMNS = [
@@ -146,8 +146,9 @@ def run_experiment(
             written: list[dict] = []
 
             def write(row: dict, _written=written) -> None:
-                trajectory.write(row)
-                _written.append(row)
+                with deferred():  # a signal here waits until the row is both on disk and counted
+                    trajectory.write(row)
+                    _written.append(row)
 
             try:
                 summary: MethodSummary = simulate(scenario, method, write, on_step)

@@ -10,6 +10,10 @@ through its shutdown, unlike a Python handler); otherwise the previous handlers
 are restored. The CLI exits with
 ``128 + signal number`` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP).
 
+:func:`deferred` marks a short critical section (writing one trajectory row and
+counting it): a signal that arrives inside it is held and raised when the
+section ends, so the rows on disk and the rows a summary counts always agree.
+
 A signal that arrives while a compiled (numba) kernel runs takes effect when
 that kernel returns to Python; the dispatcher then reports the interruption as a
 ``SystemError`` whose cause is the :class:`Interrupted`, which
@@ -56,6 +60,29 @@ def exit_code(exc: BaseException) -> int:
     return 128 + getattr(exc, "signum", int(signal.SIGINT))
 
 
+_DEFERRAL = {"depth": 0, "pending": None}
+
+
+@contextmanager
+def deferred():
+    """Hold a signal that arrives inside this block and raise it as :class:`Interrupted` when the block ends.
+
+    Only meaningful inside :func:`interruptible`; elsewhere (another thread, no
+    handler installed) it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _DEFERRAL["depth"] += 1
+    try:
+        yield
+    finally:
+        _DEFERRAL["depth"] -= 1
+    if _DEFERRAL["depth"] == 0 and _DEFERRAL["pending"] is not None:
+        signum, _DEFERRAL["pending"] = _DEFERRAL["pending"], None
+        raise Interrupted(signum)
+
+
 @contextmanager
 def interruptible():
     """Turn the first SIGINT/SIGTERM/SIGHUP into :class:`Interrupted`; ignore the rest (see module docs)."""
@@ -70,9 +97,13 @@ def interruptible():
         state["fired"] = True
         for s in HANDLED:
             signal.signal(s, signal.SIG_IGN)
+        if _DEFERRAL["depth"] > 0:
+            _DEFERRAL["pending"] = signum
+            return
         raise Interrupted(signum)
 
     previous = {s: signal.getsignal(s) for s in HANDLED}
+    _DEFERRAL["pending"] = None
     for s in HANDLED:
         signal.signal(s, handler)
     try:
