@@ -97,6 +97,10 @@ def test_sweep_on_a_scheduler_by_address_records_a_failing_cell(tiny, tmp_path):
     assert table["reason"].iloc[2].startswith("id-vmc-vi: ") and "refused" in table["reason"].iloc[2]
     assert table["reason"].iloc[3].startswith("id-vi: ") and "refused" in table["reason"].iloc[3]
     assert table["executor"].tolist() == [worker] * 4
+    side = pd.read_csv(out / "methods.csv")  # both methods of a cell on one row; NaN for the failed cell
+    assert side["cell"].tolist() == ["c0000", "c0001"] and np.isnan(side["relative_difference[id-vi]"].iloc[1])
+    pi = table["performance_index"].iloc[:2].to_numpy(dtype=float)
+    assert side["relative_difference[id-vi]"].iloc[0] == pytest.approx((pi[1] - pi[0]) / pi[0], rel=1e-12)
     assert _manifest(out / "cells" / "c0001" / "manifest.json")["status"] == "failed"
     sweep = _manifest(out / "manifest.json")
     assert sweep["scheduler"] == cluster.scheduler_address
@@ -241,3 +245,35 @@ def test_monte_carlo_plots_from_sweep_csv_alone(tmp_path):
     assert bad.exit_code == 2 and bad.output.startswith("--metric: 'no_such_column' is not a summary column")
     assert compact_label("[0.001, 0.001, 0.001, 0.0001, 0.0001, 0.0001]") == "[0.001 x3, 0.0001 x3]"
     assert compact_label("5") == "5"
+
+
+def test_methods_side_by_side_and_the_method_difference_plot(tmp_path):
+    """methods.csv against a hand computation: each later method's (PI_m - PI_first) / PI_first per cell,
+    NaN where a row is not complete; the plot of it comes from sweep.csv alone."""
+    from vmcdp_cli.sweep import methods_side_by_side
+    from vmcdp_cli.sweep_plotting import compact_label
+
+    folder = tmp_path / "two"
+    folder.mkdir()
+    pis = {("c0000", "id-vi"): 2.0, ("c0000", "id-vmc-vi"): 2.15, ("c0000", "lqr"): 1.9,
+           ("c0001", "id-vi"): 3.0, ("c0001", "id-vmc-vi"): 2.4, ("c0001", "lqr"): 9.0}  # fmt: skip
+    rows = []
+    for (cell, method), pi in pis.items():
+        failed = cell == "c0001" and method == "lqr"
+        rows.append({"cell": cell, "pcp": json.dumps({"nodes": 41, "v_max": 1.0 + 0.2 * (cell == "c0001")}),
+                     "method": method, "status": "failed" if failed else "complete", "reason": "", "executor": "",
+                     "performance_index": pi})  # fmt: skip
+    table = pd.DataFrame(rows)
+    wide = methods_side_by_side(table)
+    assert list(wide["cell"]) == ["c0000", "c0001"]
+    assert list(wide.columns[-5:]) == ["performance_index[id-vi]", "performance_index[id-vmc-vi]",
+                                       "performance_index[lqr]", "relative_difference[id-vmc-vi]",
+                                       "relative_difference[lqr]"]  # fmt: skip
+    np.testing.assert_allclose(wide["relative_difference[id-vmc-vi]"], [0.15 / 2.0, -0.6 / 3.0], rtol=1e-12)
+    assert wide["relative_difference[lqr]"].iloc[0] == pytest.approx(-0.1 / 2.0, rel=1e-12)
+    assert np.isnan(wide["relative_difference[lqr]"].iloc[1])
+    table.to_csv(folder / "sweep.csv", index=False)
+    result = runner.invoke(app, ["plot", str(folder)])
+    assert result.exit_code == 0, result.output
+    assert (folder / "plots" / "sweep_performance_index_method_difference.png").is_file()
+    assert compact_label('{"rule": "point", "point": [0.0, 0.0, 0.0]}') == "rule=point point=[0 x3]"

@@ -17,6 +17,9 @@ A sweep directory holds
 * ``sweep.csv``: one row per cell and method (``cell``, ``sample``, the swept keys,
   ``method``, ``status``, ``reason``, ``executor``, then the summary columns),
   rewritten after every finished cell;
+* ``methods.csv`` (sweeps of two or more methods): one row per cell with each
+  method's ``performance_index`` side by side and each later method's relative
+  difference to the first one listed, ``(PI_m - PI_first) / PI_first``;
 * ``cells/<id>/``: the run directories.
 
 Running the same sweep into the same directory skips the cells whose run
@@ -168,7 +171,7 @@ def _comparable(definition: SweepDefinition) -> dict:
 
 
 def _value_text(value) -> object:
-    return json.dumps(value) if isinstance(value, list) else value
+    return json.dumps(value) if isinstance(value, (list, dict)) else value
 
 
 def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], outcome: dict[str, dict]) -> pd.DataFrame:
@@ -219,10 +222,44 @@ def _reason_for(method: str, status: str, reason: str) -> str:
     return "; ".join(mine) if mine else str(reason)
 
 
+def methods_side_by_side(table: pd.DataFrame, metric: str = "performance_index") -> pd.DataFrame:
+    """One row per cell: the swept keys, ``metric`` of each method and each later method's relative difference.
+
+    Parameters
+    ----------
+    table : DataFrame
+        ``sweep.csv`` (one row per cell and method).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``cell`` (``sample``), the swept keys, ``<metric>[<method>]`` per method in the
+        order of ``table``, then ``relative_difference[<method>]`` = ``(m - first) / first`` per
+        later method; NaN where either row is not complete.
+    """
+    methods = list(dict.fromkeys(table["method"]))
+    index = [c for c in table.columns[: list(table.columns).index("method")]]
+    values = pd.to_numeric(table[metric], errors="coerce").where(table["status"] == "complete")
+    rows = []
+    for _, group in table.groupby("cell", sort=False):
+        row = group.iloc[0][index].to_dict()
+        by_method = dict(zip(group["method"], values[group.index]))
+        row.update({f"{metric}[{m}]": by_method.get(m, np.nan) for m in methods})
+        first = by_method.get(methods[0], np.nan)
+        for m in methods[1:]:
+            row[f"relative_difference[{m}]"] = (by_method.get(m, np.nan) - first) / first
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def _write_table(out: Path, table: pd.DataFrame) -> None:
     tmp = out / "sweep.csv.tmp"
     table.to_csv(tmp, index=False)
     tmp.replace(out / "sweep.csv")
+    if table["method"].nunique() >= 2:
+        tmp = out / "methods.csv.tmp"
+        methods_side_by_side(table).to_csv(tmp, index=False)
+        tmp.replace(out / "methods.csv")
 
 
 def _open_client(scheduler: str | None, workers: int):

@@ -10,7 +10,10 @@ column of sweep.csv with ``--metric``):
 * ``sweep_<metric>_distribution``: for Monte Carlo keys, a histogram and a box plot per
   method (per grid point when there are grid keys);
 * ``sweep_<metric>_vs_<key>_draws``: the metric against each drawn entry of a Monte Carlo key
-  that varies (which initial error matters), one colour per method.
+  that varies (which initial error matters), one colour per method;
+* ``sweep_<metric>_method_difference``: for two or more methods, each later method's
+  relative difference to the first one, ``(m - first) / first`` in percent, one bar per cell
+  (labelled by its grid values), from :func:`vmcdp_cli.sweep.methods_side_by_side`.
 
 Only rows whose ``status`` is ``complete`` are drawn; titles say how many failed.
 List values (a step-size vector, say) are drawn as categories with compact labels.
@@ -47,6 +50,8 @@ def compact_label(text) -> str:
         value = json.loads(text) if isinstance(text, str) else text
     except ValueError:
         return str(text)
+    if isinstance(value, dict):  # a whole section swept as one value: {rule: point, point: [0, 0, 0]}
+        return " ".join(f"{k}={compact_label(v)}" for k, v in value.items())
     if not isinstance(value, list):
         return f"{value:.4g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
     parts = []
@@ -241,6 +246,37 @@ def plot_against_draws(table, ok, key, metric, out, fmt) -> Path | None:
     return _save(fig, out, f"sweep_{metric}_vs_{key}_draws", fmt)
 
 
+def plot_method_difference(table, grid, metric, out, fmt) -> Path | None:
+    from .sweep import methods_side_by_side
+
+    methods = list(dict.fromkeys(table["method"]))
+    if len(methods) < 2 or not grid:
+        return None
+    wide = methods_side_by_side(table, metric)
+    varying = [k for k in grid if wide[k].astype(str).nunique() > 1] or list(grid)
+    labels = [", ".join(f"{k}={compact_label(r[k])}" for k in varying) for _, r in wide.iterrows()]
+    later = methods[1:]
+    height = 0.8 / len(later)
+    fig, ax = plt.subplots(figsize=(9.0, 1.2 + 0.32 * len(wide) * max(1, len(later) * 0.6)))
+    y = np.arange(len(wide), dtype=float)
+    for j, m in enumerate(later):
+        style, label = _style(m)
+        values = 100.0 * wide[f"relative_difference[{m}]"].to_numpy(dtype=float)
+        ax.barh(y + (j - (len(later) - 1) / 2) * height, np.nan_to_num(values), height=height,
+                color=style.get("color"), label=f"{label} vs {_style(methods[0])[1]}")  # fmt: skip
+        for yi, v in zip(y + (j - (len(later) - 1) / 2) * height, values):
+            ax.annotate("not complete" if not np.isfinite(v) else f"{v:+.2f} %", (0, yi), xytext=(4, 0),
+                        textcoords="offset points", va="center", fontsize=7)  # fmt: skip
+    ax.set_yticks(y, labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_xlabel(f"relative difference of {metric} to {_style(methods[0])[1]}, %")
+    ax.grid(alpha=0.3, axis="x")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{metric}: methods compared cell by cell{_failed_note(table)}", fontsize=10)
+    return _save(fig, out, f"sweep_{metric}_method_difference", fmt)
+
+
 def plot_sweep(run_dir: str | Path, fmt: str = "png", metric: str | None = None) -> list[Path]:
     """Write the figures of a sweep directory into ``run_dir/plots``."""
     run_dir = Path(run_dir)
@@ -267,6 +303,10 @@ def plot_sweep(run_dir: str | Path, fmt: str = "png", metric: str | None = None)
     written = [plot_against_key(table, ok, key, grid, random, metric, out, fmt) for key in grid]
     if len(grid) == 2:
         written.append(plot_heatmap(table, ok, grid, metric, out, fmt))
+    if not random:
+        path = plot_method_difference(table, grid, metric, out, fmt)
+        if path is not None:
+            written.append(path)
     if random:
         written.append(plot_distribution(table, ok, grid, metric, out, fmt))
         for key in random:
