@@ -104,6 +104,8 @@ def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dim
         z = cands[i]
         if _dist(x0, plan_dims, z) <= reach_tol and _dist_z(z, z_d) > reach_tol:
             continue  # already here and not the command: not a state-to-reach
+        if prune and values[i] > best:
+            continue  # with L >= 0 its score is at least V > best: it can neither win nor tie
         for a in range(n):
             x[a] = x0[a]
         total = 0.0
@@ -317,6 +319,27 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
             value[i] = 0.0
         if pin_pen[i]:
             value[i] = penalty
+    # The policy is fixed during evaluation, so each live node's corner indices and weights are
+    # computed once per planning step (the weights multiplied in Grid.stencil's axis order, so
+    # every sweep sums exactly the products the numpy reference sums).
+    n_live = 0
+    for i in range(kn):
+        if live[i]:
+            n_live += 1
+    row_of = np.full(kn, -1, np.int64)
+    corner = np.empty((n_live, s_count), np.int64)
+    weight = np.empty((n_live, s_count))
+    j = 0
+    for i in range(kn):
+        if live[i]:
+            row_of[i] = j
+            for c in range(s_count):
+                w = 1.0
+                for a in range(kd):
+                    w *= frac[i, a] if (c >> (kd - 1 - a)) & 1 else 1.0 - frac[i, a]
+                weight[j, c] = w
+                corner[j, c] = cell0[i] + offset[c]
+            j += 1
     new = np.empty(kn)
     sweeps = 0
     converged = False
@@ -325,12 +348,10 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
         delta = 0.0
         for i in range(kn):
             acc = 0.0
-            if live[i]:
+            j = row_of[i]
+            if j >= 0:
                 for c in range(s_count):
-                    w = 1.0  # the corner weight, multiplied in Grid.stencil's axis order
-                    for a in range(kd):
-                        w *= frac[i, a] if (c >> (kd - 1 - a)) & 1 else 1.0 - frac[i, a]
-                    acc += w * value[cell0[i] + offset[c]]
+                    acc += weight[j, c] * value[corner[j, c]]
             val = min(base[i] + acc, penalty)
             if pin_zero[i]:
                 val = 0.0
