@@ -4,6 +4,7 @@ import csv
 import shutil
 
 import pandas as pd
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -100,6 +101,35 @@ def test_bench_writes_bench_csv(write_config, tmp_path, monkeypatch):
 
     md_rows = markdown_rows((out / "bench.md").read_text().splitlines())
     _check_md_against_csv(md_rows, rows, BENCH_MD_COLUMNS, "bench.md")
+
+
+def test_bench_also_times_a_second_config_back_to_back(write_config, tmp_path):
+    """--also: each config's rows, its resolved config in the manifest, the median ratio to the first
+    config's same method (checked by hand on the rows), and VI's pairs per second."""
+    import json
+
+    base = write_config(coarse_uav(nodes=5, action_nodes=5, methods=["id-vmc-vi"]), "a.yaml")
+    other = coarse_uav(nodes=5, action_nodes=5, methods=["id-vmc-vi"])
+    other["grid"]["lower"], other["grid"]["upper"] = [-2.0] * 3, [2.0] * 3  # 5 nodes: 2, 2 and 1 stay nodes
+    twin = write_config(other, "b.yaml")
+    out = tmp_path / "bench"
+    result = runner.invoke(app, ["bench", str(base), "--also", str(twin), "-m", "vi", "-m", "id-vmc-vi",
+                                 "--steps", "2", "--repeat", "1", "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    rows = pd.read_csv(out / "bench.csv")
+    assert list(zip(rows["config"], rows["method"])) == [
+        (str(base), "vi"), (str(base), "id-vmc-vi"), (str(twin), "vi"), (str(twin), "id-vmc-vi")]  # fmt: skip
+    assert rows["median_vs_first_config"].iloc[:2].isna().all()
+    for i, j in ((2, 0), (3, 1)):
+        expected = rows["plan_s_median"].iloc[i] / rows["plan_s_median"].iloc[j]
+        assert rows["median_vs_first_config"].iloc[i] == pytest.approx(expected, rel=1e-12)
+    vi = rows.iloc[0]
+    assert vi["pairs_per_s"] > 0 and np.isnan(rows["pairs_per_s"].iloc[1])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [a["config_path"] for a in manifest["also"]] == [str(twin)]
+    assert manifest["also"][0]["resolved_config"]["grid"]["lower"] == [-2.0, -2.0, -2.0]
+    refused = runner.invoke(app, ["bench", str(base), "--also", str(twin), "--scaling", "--out", str(tmp_path / "s")])
+    assert refused.exit_code == 2 and refused.output.startswith("--also:")
 
 
 def _check_bench_manifest(out, kind, nodes):

@@ -6,7 +6,10 @@ and times every step: JIT compilation happens in the planner's warm-up before
 step 0 and the tracemalloc measurement is a separate untimed call, so step 0 is
 a real planning step; it is also reported on its own (``plan_s_first``). VI
 reports the pairs it visited beside the exhaustive scan's count for the same
-sweeps. ``scaling`` does the same over a range of node
+sweeps, and the pairs it visits per second. Further configs (``--also``) are
+timed back to back in the same call with the same methods and overrides, so a
+system and its expression twin are compared on the same machine state
+(:func:`relative_to_first_config`). ``scaling`` does the same over a range of node
 counts and fits log-log slopes of time and memory against D.
 
 Two memory columns, of different kinds (see :data:`MEMORY_MEASURES`):
@@ -138,6 +141,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
         "realtime_factor": float(np.median(t) / dt),
         "pairs_visited_median": float(np.median(pairs)) if pairs else float("nan"),
         "pairs_exhaustive_median": float(np.median(exhaustive)) if exhaustive else float("nan"),
+        # every timed step's pairs over every timed step's time (one row per step, so the lists align)
+        "pairs_per_s": float(np.sum(pairs) / np.sum(t)) if pairs and len(pairs) == len(t) else float("nan"),
         "table_bytes": table,
         "peak_bytes": peak,
         "threads": thread_count(),
@@ -147,8 +152,25 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
     }
 
 
+def relative_to_first_config(rows: list[dict]) -> list[dict]:
+    """Add ``median_vs_first_config``: each row's median over the same method's median in the first config.
+
+    Rows carry a ``config`` label; the first config's rows (and a method it did not time) get NaN.
+    """
+    if not rows:
+        return rows
+    first = rows[0]["config"]
+    base = {r["method"]: r["plan_s_median"] for r in rows if r["config"] == first}
+    out = []
+    for r in rows:
+        ref = base.get(r["method"]) if r["config"] != first else None
+        out.append({**r, "median_vs_first_config": float(r["plan_s_median"] / ref) if ref else float("nan")})
+    return out
+
+
 #: Columns of ``bench.md``: (header, bench.csv column, kind of value).
 BENCH_MD_COLUMNS = (
+    ("config", "config", "text"),
     ("method", "method", "text"),
     ("search-space nodes", "search_space_nodes", "count"),
     ("timed steps", "timed_steps", "count"),
@@ -160,6 +182,8 @@ BENCH_MD_COLUMNS = (
     ("real-time factor", "realtime_factor", "number"),
     ("pairs visited per step", "pairs_visited_median", "number"),
     ("pairs of the exhaustive scan", "pairs_exhaustive_median", "number"),
+    ("pairs per second", "pairs_per_s", "number"),
+    ("median vs first config", "median_vs_first_config", "number"),
     ("table bytes (formula)", "table_bytes", "bytes"),
     ("peak bytes (measured)", "peak_bytes", "bytes"),
     ("threads", "threads", "count"),

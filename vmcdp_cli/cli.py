@@ -26,7 +26,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from .config import ConfigSpec, build_scenario, dump_config, load_config, unique_methods
+from .config import ConfigSpec, build_scenario, config_dict, dump_config, load_config, unique_methods
 from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
 from .formatting import format_bytes, format_seconds
@@ -288,12 +288,17 @@ def bench(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
     scaling: bool = typer.Option(False, "--scaling", help="Sweep the node count per method instead"),
+    also: Optional[list[str]] = typer.Option(
+        None, "--also", help="Another config timed back to back with the same methods and overrides "
+        "(repeatable; e.g. a system and its expression twin); bench.csv gets each row's config and its "
+        "median against the first config's"),
 ) -> None:
     """Time planning steps along the closed loop (or run the scaling study)."""
     import pandas as pd
 
     from .bench import (
-        bench_manifest, bench_method, plot_scaling, scaling_study, write_bench_markdown, write_scaling_markdown,
+        bench_manifest, bench_method, plot_scaling, relative_to_first_config, scaling_study, write_bench_markdown,
+        write_scaling_markdown,
     )  # fmt: skip
     from .outdir import OutputDirectory
 
@@ -303,6 +308,14 @@ def bench(
         chosen = requested or list(spec.methods)
         scenario = build_scenario(spec)
         check_memory({m: estimate_method(scenario, m) for m in chosen})
+        if also and scaling:
+            raise ConfigError.single("--also", "times configs back to back; it does not combine with --scaling")
+        others = []
+        for path in also or []:  # every config is checked before anything is timed
+            other = load_config(path, overrides or [], methods=chosen)
+            other_scenario = build_scenario(other)
+            check_memory({m: estimate_method(other_scenario, m) for m in chosen})
+            others.append((path, other, other_scenario))
         kind = "scaling" if scaling else "bench"
         target = out_dir or _default_out(kind, config)
         claim = OutputDirectory(target, overwrite)
@@ -316,7 +329,13 @@ def bench(
                 plot_scaling(rows, slopes, stage / "scaling.png")
                 write_scaling_markdown(rows, slopes, stage / "scaling.md")
             else:
-                rows = [bench_method(scenario, m, steps, repeat) for m in chosen]
+                if others:
+                    manifest.data["also"] = [{"config_path": p, "resolved_config": config_dict(o)} for p, o, _ in others]
+                    manifest.save()
+                rows = [{"config": config, **bench_method(scenario, m, steps, repeat)} for m in chosen]
+                for path, _, other_scenario in others:
+                    rows += [{"config": path, **bench_method(other_scenario, m, steps, repeat)} for m in chosen]
+                rows = relative_to_first_config(rows)
                 pd.DataFrame(rows).to_csv(stage / "bench.csv", index=False)
                 write_bench_markdown(rows, stage / "bench.md")
             manifest.finish("complete")
@@ -325,14 +344,20 @@ def bench(
             claim.discard()
             claim.release()
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
-    cols = ["method"] + (["D"] if scaling else []) + ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
+    several = not scaling and len({r["config"] for r in rows}) > 1
+    cols = (["config"] if several else []) + ["method"] + (["D"] if scaling else [])
+    cols += ["nodes", "min", "median", "p95", "max", "RT factor", "table", "peak", "threads"]
+    cols += ["vs first config"] if several else []
     for c in cols:
         table.add_column(c)
     for r in rows:
-        cells = [r["method"]] + ([str(r["nodes_per_axis"])] if scaling else [])
+        cells = ([Path(r["config"]).name] if several else []) + [r["method"]] + ([str(r["nodes_per_axis"])] if scaling else [])
         cells += [str(r["search_space_nodes"])]
         cells += [format_seconds(r[k]) for k in ("plan_s_min", "plan_s_median", "plan_s_p95", "plan_s_max")]
         cells += [f"{r['realtime_factor']:.3g}", _fmt_bytes(r["table_bytes"]), _fmt_bytes(r["peak_bytes"]), str(r["threads"])]
+        if several:
+            ratio = r["median_vs_first_config"]
+            cells.append("—" if ratio != ratio else f"{ratio:.3g}x")
         table.add_row(*cells)
     out.print(table)
     if scaling:
