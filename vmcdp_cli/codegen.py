@@ -328,7 +328,8 @@ def _indent(lines: list[str], depth: int = 1) -> str:
 
 
 def expression_system_source(
-    f: list, g: list, df: list, dg: list, x_syms: list, theta_syms: list, u_lower, u_upper, angle_dims, dt: float
+    f: list, g: list, df: list, dg: list, x_syms: list, theta_syms: list, u_lower, u_upper, angle_dims, dt: float,
+    saturation: str = "per_axis",
 ) -> str:
     """Module header for an expression system: ``make_aux``, ``id_step``, ``node_state`` and batches.
 
@@ -338,6 +339,7 @@ def expression_system_source(
     dg : n lists of m lists of p trees (dG/dtheta)
     x_syms, theta_syms : the internal symbols of the state and the parameters
     u_lower, u_upper : (m,) control box; angle_dims : wrapped state components
+    saturation : ``"per_axis"`` (clip each component) or ``"scale"`` (:mod:`vmcdp_cli.saturation`)
     """
     n, m, p = len(f), len(g[0]) if g else 0, len(theta_syms)
     names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"aux[{k}]" for k, t in enumerate(theta_syms)}
@@ -361,9 +363,11 @@ def expression_system_source(
     lo = ", ".join(_number(v) for v in u_lower)
     hi = ", ".join(_number(v) for v in u_upper)
     wrap = "".join(f"\n    r[{a}] = _wrap(r[{a}])" for a in angle_dims)
+    sat_header, sat_lines = _saturation_text(saturation, u_lower, u_upper, m)
     return (
         HEADER
         + LSTSQ
+        + sat_header
         + f'''
 
 N_STATES, N_CONTROLS, N_PARAMS, N_AUX = {n}, {m}, {p}, {n_aux}
@@ -394,8 +398,7 @@ def id_step(x, z, aux, u, xn):
     for i in range({n}):
         r[i] = z[i] - f[i]{wrap}
     _lstsq(g, r, u)
-    for j in range({m}):
-        u[j] = min(max(u[j], U_LOWER[j]), U_UPPER[j])
+{sat_lines}
     for i in range({n}):
         acc = 0.0
         for j in range({m}):
@@ -451,6 +454,25 @@ def step_batch(xs, us, theta, consts):
     return out
 '''
     )
+
+
+def _saturation_text(saturation: str, u_lower, u_upper, m: int) -> tuple[str, str]:
+    """Module-header text and ``id_step`` lines that saturate ``u`` in place (:mod:`vmcdp_cli.saturation`).
+
+    ``per_axis`` gives the clipping loop (and no header text, so its modules are unchanged);
+    ``scale`` imports :func:`vmcdp_cli.saturation.scale_into_box` and its centre.
+    """
+    if saturation == "per_axis":
+        return "", (f"    for j in range({m}):\n"
+                    "        u[j] = min(max(u[j], U_LOWER[j]), U_UPPER[j])")  # fmt: skip
+    if saturation != "scale":
+        raise CodegenError(f"unknown saturation {saturation!r}")
+    from .saturation import scale_center
+
+    centre = ", ".join(_number(v) for v in scale_center(u_lower, u_upper))
+    header = ("\nfrom vmcdp_cli.saturation import scale_into_box as _scale_into_box\n"
+              f"SCALE_CENTER = np.array([{centre}])\n")  # fmt: skip
+    return header, "    _scale_into_box(u, U_LOWER, U_UPPER, SCALE_CENTER)"
 
 
 def builtin_system_source(module: str, id_step: str, node_state: str, make_aux: str) -> str:

@@ -245,6 +245,11 @@ class SolverSpec(Strict):
     chunk_mib: float = Field(32.0, gt=0, le=2**20)
     backend: Literal["numba", "numpy"] = "numba"
     lookahead: LookaheadSpec = LookaheadSpec()
+    saturation: Literal["per_axis", "scale"] = Field(
+        "per_axis",
+        description="How the ID law brings its control into the box: clip each component, or scale the vector "
+        "back along its direction (from 0 when 0 is inside the box, else from the box centre)",
+    )
 
 
 class AdaptationSpec(Strict):
@@ -467,19 +472,20 @@ def _matrix(value) -> np.ndarray:
 
 def make_system(spec: ConfigSpec) -> ControlAffineSystem:
     s, dt = spec.system, spec.simulation.dt
+    sat = spec.solver.saturation
     if isinstance(s, UAVRatesSpec):
-        return UAVRates(dt=dt, u_max=s.u_max)
+        return UAVRates(dt=dt, u_max=s.u_max, saturation=sat)
     if isinstance(s, SkidSteerSpec):
-        return SkidSteer(dt=dt, v_max=s.v_max, omega_max=np.deg2rad(s.omega_max_deg))
+        return SkidSteer(dt=dt, v_max=s.v_max, omega_max=np.deg2rad(s.omega_max_deg), saturation=sat)
     if isinstance(s, ExpressionSystemSpec):
         try:
             return ExpressionSystem(
                 s.states, s.controls, s.parameters, s.constants, s.drift, s.input_matrix, s.u_lower, s.u_upper, dt,
-                s.angles, compiled=spec.solver.backend == "numba",
+                s.angles, compiled=spec.solver.backend == "numba", saturation=sat,
             )  # fmt: skip
         except ExpressionError as exc:
             raise ConfigError.single("system", str(exc)) from None
-    return LinearSystem(s.A, s.B, s.u_lower, s.u_upper, dt)
+    return LinearSystem(s.A, s.B, s.u_lower, s.u_upper, dt, saturation=sat)
 
 
 def _check_expression_system(s: ExpressionSystemSpec) -> list[tuple[str, str]]:

@@ -60,6 +60,8 @@ class ControlAffineSystem(ABC):
         State components that are angles; differences of them are wrapped.
     planning_dims : tuple of int
         State components the planner grids over.
+    saturation : {"per_axis", "scale"}
+        How the ID law brings its control into the box (:mod:`vmcdp_cli.saturation`).
     """
 
     state_names: tuple[str, ...]
@@ -70,6 +72,8 @@ class ControlAffineSystem(ABC):
     dt: float
     angle_dims: tuple[int, ...] = ()
     planning_dims: tuple[int, ...] | None = None
+    #: How the ID law saturates (``solver.saturation``, see :mod:`vmcdp_cli.saturation`).
+    saturation: str = "per_axis"
 
     # ------------------------------------------------------------ required
     @abstractmethod
@@ -122,6 +126,12 @@ class ControlAffineSystem(ABC):
         """Clip controls to the box [u_lower, u_upper]."""
         return np.clip(u, self.u_lower, self.u_upper)
 
+    def saturate_id(self, u_raw: np.ndarray) -> np.ndarray:
+        """The ID law's saturation of ``u_raw`` (N, m): :attr:`saturation` (per-axis clipping or scaling)."""
+        from ..saturation import saturate
+
+        return saturate(u_raw, self.u_lower, self.u_upper, self.saturation)
+
     def admissible(self, u: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
         """Whether each control lies in the box, shape (...,)."""
         slack = rtol * np.maximum(1.0, np.abs(self.u_upper - self.u_lower))
@@ -168,7 +178,7 @@ class ControlAffineSystem(ABC):
         """
         x = np.atleast_2d(x)
         u_raw = self.inverse_dynamics(x, self.target_state(x, z), theta)
-        return self.saturate(u_raw), u_raw
+        return self.saturate_id(u_raw), u_raw
 
     # --------------------------------------------------- adaptation pieces
     def control_param_jacobian(self, x: np.ndarray, z: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ from .._lazy import sympy as sp
 from ..codegen import KernelSpec, expression_system_source
 from ..expressions import ExpressionError, evaluate, parse
 from ..jit_cache import load_kernel_module
+from ..saturation import kernel_dependencies
 from .base import ControlAffineSystem
 
 _NO_CONSTS = np.zeros(0)
@@ -45,6 +46,7 @@ class ExpressionSystem(ControlAffineSystem):
         dt: float,
         angles: list[str] = (),
         compiled: bool = True,
+        saturation: str = "per_axis",
     ):
         self.state_names = tuple(states)
         self.control_names = tuple(controls)
@@ -74,19 +76,21 @@ class ExpressionSystem(ControlAffineSystem):
                     if d.has(*bad):
                         raise ExpressionError(f"input_matrix.{i}.{j}: its derivative by {parameters[k]!r} is undefined")
         self.compiled = bool(compiled)
+        self.saturation = saturation
         self._source = expression_system_source(
             self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
-            self.dt,
+            self.dt, saturation,
         )  # fmt: skip
+        self._dependencies = kernel_dependencies(saturation)
         self._kernels = None
 
     def kernel_spec(self) -> KernelSpec:
         """The compiled path's view of the system (printed from the sympy trees)."""
-        return KernelSpec(self._source, (), np.zeros(0))
+        return KernelSpec(self._source, self._dependencies, np.zeros(0))
 
     def _module(self):
         if self._kernels is None:
-            self._kernels = load_kernel_module(self._source)
+            self._kernels = load_kernel_module(self._source, self._dependencies)
         return self._kernels
 
     def _values(self, x: np.ndarray, theta: np.ndarray) -> dict:

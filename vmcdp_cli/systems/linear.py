@@ -16,7 +16,8 @@ class LinearSystem(ControlAffineSystem):
 
     param_names: tuple[str, ...] = ()
 
-    def __init__(self, a, b, u_lower, u_upper, dt: float, state_names=None, control_names=None):
+    def __init__(self, a, b, u_lower, u_upper, dt: float, state_names=None, control_names=None,
+                 saturation: str = "per_axis"):  # fmt: skip
         self.a = np.atleast_2d(np.asarray(a, dtype=float))
         self.b = np.atleast_2d(np.asarray(b, dtype=float))
         n, m = self.b.shape
@@ -25,20 +26,22 @@ class LinearSystem(ControlAffineSystem):
         self.u_lower = np.broadcast_to(np.asarray(u_lower, dtype=float), (m,)).copy()
         self.u_upper = np.broadcast_to(np.asarray(u_upper, dtype=float), (m,)).copy()
         self.dt = float(dt)
+        self.saturation = saturation
 
     def kernel_spec(self):
         """The compiled path's view: F = A x and G = B printed as expressions (no parameters)."""
         import sympy as sp
 
         from ..codegen import KernelSpec, expression_system_source
+        from ..saturation import kernel_dependencies
 
         n, m = self.b.shape
         xs = [sp.Symbol(f"x_{i}", real=True) for i in range(n)]
         f = [sp.Add(*[sp.Float(float(self.a[i, j])) * xs[j] for j in range(n)]) for i in range(n)]
         g = [[sp.Float(float(self.b[i, j])) for j in range(m)] for i in range(n)]
         src = expression_system_source(f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)], xs,
-                                       [], self.u_lower, self.u_upper, (), self.dt)  # fmt: skip
-        return KernelSpec(src, (), np.zeros(0))
+                                       [], self.u_lower, self.u_upper, (), self.dt, self.saturation)  # fmt: skip
+        return KernelSpec(src, kernel_dependencies(self.saturation), np.zeros(0))
 
     def drift(self, x, theta):
         return np.atleast_2d(x) @ self.a.T

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..saturation import scale_into_box
 from .base import ControlAffineSystem
 
 
@@ -23,15 +24,23 @@ def _wrap(a):
 
 @njit(cache=True)
 def _skid_id_step(x, z, aux, u, xn):
-    """Compiled ID law toward a planar point + saturation + eq. 50 step; aux = [T, V_max, omega_max, b]."""
+    """Compiled ID law toward a planar point + saturation + eq. 50 step; aux = [T, V_max, omega_max, b, scale].
+
+    ``aux[4]`` is 1.0 for ``scale`` saturation (about the box centre (V_max / 2, 0): V = 0 is on the box's
+    boundary), else 0.0.
+    """
     dt, vmax, omax, b = aux[0], aux[1], aux[2], aux[3]
     dx, dy = z[0] - x[0], z[1] - x[1]
     head = x[2] if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
     c, s = np.cos(x[2]), np.sin(x[2])
     v_raw = (dx * c + dy * s) / dt
     w_raw = _wrap(head - (x[2] + dt * b)) / dt
-    u[0] = min(max(v_raw, 0.0), vmax)
-    u[1] = min(max(w_raw, -omax), omax)
+    if aux[4] != 0.0:
+        u[0], u[1] = v_raw, w_raw
+        scale_into_box(u, np.array([0.0, -omax]), np.array([vmax, omax]), np.array([0.5 * vmax, 0.0]))
+    else:
+        u[0] = min(max(v_raw, 0.0), vmax)
+        u[1] = min(max(w_raw, -omax), omax)
     xn[0] = x[0] + dt * u[0] * c
     xn[1] = x[1] + dt * u[0] * s
     xn[2] = x[2] + dt * (u[1] + b)
@@ -46,8 +55,8 @@ def _skid_node_state(z, z_goal, aux, x):
 
 @njit(cache=True)
 def _skid_make_aux(theta, consts):
-    """aux = [T, V_max, omega_max, b_c] from theta (1,) and consts = [T, V_max, omega_max]."""
-    return np.array([consts[0], consts[1], consts[2], theta[0]])
+    """aux = [T, V_max, omega_max, b_c, scale] from theta (1,) and consts = [T, V_max, omega_max, scale]."""
+    return np.array([consts[0], consts[1], consts[2], theta[0], consts[3]])
 
 
 def bearing(frm: np.ndarray, to: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -66,8 +75,10 @@ class SkidSteer(ControlAffineSystem):
     angle_dims = (2,)
     planning_dims = (0, 1)
 
-    def __init__(self, dt: float = 0.1, v_max: float = 2.0, omega_max: float = np.deg2rad(30.0)):
+    def __init__(self, dt: float = 0.1, v_max: float = 2.0, omega_max: float = np.deg2rad(30.0),
+                 saturation: str = "per_axis"):  # fmt: skip
         self.dt = float(dt)
+        self.saturation = saturation
         self.u_lower = np.array([0.0, -float(omega_max)])
         self.u_upper = np.array([float(v_max), float(omega_max)])
 
@@ -100,10 +111,13 @@ class SkidSteer(ControlAffineSystem):
 
     def kernel_spec(self):
         """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
+        from .. import saturation
         from ..codegen import KernelSpec, builtin_system_source
 
         src = builtin_system_source(__name__, "_skid_id_step", "_skid_node_state", "_skid_make_aux")
-        return KernelSpec(src, (__file__,), np.array([self.dt, self.u_upper[0], self.u_upper[1]]))
+        scale = float(self.saturation == "scale")
+        consts = np.array([self.dt, self.u_upper[0], self.u_upper[1], scale])
+        return KernelSpec(src, (__file__, saturation.__file__), consts)
 
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.

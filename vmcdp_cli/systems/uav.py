@@ -9,12 +9,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..saturation import scale_into_box
 from .base import ControlAffineSystem
 
 
 @njit(cache=True)
 def _uav_id_step(x, z, aux, u, xn):
-    """Compiled eq. 7 + saturation + eq. 47 step; aux = [T, u_max (3), I (9), I^-1 (9)]."""
+    """Compiled eq. 7 + saturation + eq. 47 step; aux = [T, u_max (3), I (9), I^-1 (9), scale (1)].
+
+    ``aux[22]`` is 1.0 for ``scale`` saturation (about the origin: the box is symmetric), else 0.0.
+    """
     dt = aux[0]
     iw0 = aux[4] * x[0] + aux[5] * x[1] + aux[6] * x[2]
     iw1 = aux[7] * x[0] + aux[8] * x[1] + aux[9] * x[2]
@@ -26,9 +30,14 @@ def _uav_id_step(x, z, aux, u, xn):
     raw0 = aux[4] * d0 + aux[5] * d1 + aux[6] * d2 + g0
     raw1 = aux[7] * d0 + aux[8] * d1 + aux[9] * d2 + g1
     raw2 = aux[10] * d0 + aux[11] * d1 + aux[12] * d2 + g2
-    u[0] = min(max(raw0, -aux[1]), aux[1])
-    u[1] = min(max(raw1, -aux[2]), aux[2])
-    u[2] = min(max(raw2, -aux[3]), aux[3])
+    if aux[22] != 0.0:
+        u[0], u[1], u[2] = raw0, raw1, raw2
+        hi = aux[1:4]
+        scale_into_box(u, -hi, hi, np.zeros(3))
+    else:
+        u[0] = min(max(raw0, -aux[1]), aux[1])
+        u[1] = min(max(raw1, -aux[2]), aux[2])
+        u[2] = min(max(raw2, -aux[3]), aux[3])
     r0, r1, r2 = u[0] - g0, u[1] - g1, u[2] - g2
     xn[0] = x[0] + dt * (aux[13] * r0 + aux[14] * r1 + aux[15] * r2)
     xn[1] = x[1] + dt * (aux[16] * r0 + aux[17] * r1 + aux[18] * r2)
@@ -43,16 +52,17 @@ def _uav_node_state(z, z_goal, aux, x):
 
 @njit(cache=True)
 def _uav_make_aux(theta, consts):
-    """The aux array of :func:`_uav_id_step` from theta (6,) and consts = [T, u_max (3)]."""
+    """The aux array of :func:`_uav_id_step` from theta (6,) and consts = [T, u_max (3), scale]."""
     inertia = np.empty((3, 3))
     inertia[0, 0], inertia[1, 1], inertia[2, 2] = theta[0], theta[1], theta[2]
     inertia[0, 1] = inertia[1, 0] = theta[3]
     inertia[0, 2] = inertia[2, 0] = theta[4]
     inertia[1, 2] = inertia[2, 1] = theta[5]
     inv = np.linalg.inv(inertia)
-    aux = np.empty(22)
+    aux = np.empty(23)
     for a in range(4):
         aux[a] = consts[a]
+    aux[22] = consts[4]
     for i in range(3):
         for j in range(3):
             aux[4 + 3 * i + j] = inertia[i, j]
@@ -92,8 +102,9 @@ class UAVRates(ControlAffineSystem):
     control_names = ("ux", "uy", "uz")
     param_names = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
 
-    def __init__(self, dt: float = 0.1, u_max: float | list[float] = 0.8):
+    def __init__(self, dt: float = 0.1, u_max: float | list[float] = 0.8, saturation: str = "per_axis"):
         self.dt = float(dt)
+        self.saturation = saturation
         self.u_upper = np.broadcast_to(np.asarray(u_max, dtype=float), (3,)).copy()
         self.u_lower = -self.u_upper
 
@@ -133,10 +144,12 @@ class UAVRates(ControlAffineSystem):
 
     def kernel_spec(self):
         """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
+        from .. import saturation
         from ..codegen import KernelSpec, builtin_system_source
 
         src = builtin_system_source(__name__, "_uav_id_step", "_uav_node_state", "_uav_make_aux")
-        return KernelSpec(src, (__file__,), np.array([self.dt, *self.u_upper]))
+        scale = float(self.saturation == "scale")
+        return KernelSpec(src, (__file__, saturation.__file__), np.array([self.dt, *self.u_upper, scale]))
 
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)
