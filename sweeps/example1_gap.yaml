@@ -1,6 +1,6 @@
 # Example 1 (UAV rates): why ID-VI and ID-VMC-VI coincide in vmcdp while the paper reports ID-VI
 # 7.5 % better (2.447 vs 2.631, Table 1). Each grid key is one reading the paper leaves open
-# (docs/method.md, "Why ID-VI and ID-VMC-VI coincide in Example 1"):
+# (docs/method.md, "Why ID-VI and ID-VMC-VI coincide in Example 1"); 32 cells:
 #   grid.lower       [-1, -1, -1] makes the command (2, 2, 1) a grid node (shipped); [0, 0, 0] does not
 #   pcp              v_max 1.0 (shipped) or 1.2 (a 20 % overshoot; 49 nodes keep v = 1 a node)
 #   solver.saturation per_axis clipping (shipped) or scaling the vector back into the box
@@ -20,6 +20,7 @@ grid:
   pcp:
     - {nodes: 41, v_max: 1.0}
     - {nodes: 49, v_max: 1.2}
+  solver.saturation: [per_axis, scale]
   adaptation.derivative: [predicted, target]
   reference:
     - {rule: current_state}
