@@ -8,7 +8,7 @@ emits only
   ``c_<n>`` (never a name from the config: states, parameters and constants were replaced by
   internal symbols or by their float values at parse time);
 * float literals written with ``repr(float(value))``;
-* the allow-listed functions as ``np.<name>`` and the helpers ``_sq`` and ``_heaviside``;
+* the allow-listed functions as ``np.<name>`` and the helpers ``_sq``, ``_heaviside`` and ``_wrap``;
 * the operators ``+ - * / **`` and parentheses.
 
 Every printed expression is checked token by token (:mod:`tokenize`) against exactly that list
@@ -79,7 +79,7 @@ def _functions() -> dict:
 _NP_ATTRS = {"sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh", "exp", "log",
              "abs", "sign", "sqrt", "minimum", "maximum"}  # fmt: skip
 _SLOTS = {"x", "u", "zd", "aux", "theta"}
-_HELPERS = {"np", "_sq", "_heaviside"}
+_HELPERS = {"np", "_sq", "_heaviside", "_wrap"}
 _OPS = {"+", "-", "*", "/", "**", "(", ")", "[", "]", ",", "."}
 _LOCAL = re.compile(r"^c_[0-9]+$")
 
@@ -467,13 +467,18 @@ QUADRATIC_COST = '''
 
 @njit(cache=_CACHE)
 def stage(x, u, zd, q, r, dt):
-    """Quadratic tracking: T [(z_d - z)^T Q (z_d - z) + u^T R u] over the planning coordinates."""
+    """Quadratic tracking: T [(z_d - z)^T Q (z_d - z) + u^T R u] over the planning coordinates (angles wrapped)."""
     total = 0.0
     k = PLAN_DIMS.shape[0]
     for a in range(k):
         ea = zd[a] - x[PLAN_DIMS[a]]
+        if ANGLE_PLAN[a]:
+            ea = _wrap(ea)
         for b in range(k):
-            total += ea * q[a, b] * (zd[b] - x[PLAN_DIMS[b]])
+            eb = zd[b] - x[PLAN_DIMS[b]]
+            if ANGLE_PLAN[b]:
+                eb = _wrap(eb)
+            total += ea * q[a, b] * eb
     m = u.shape[0]
     for a in range(m):
         for b in range(m):
@@ -490,14 +495,24 @@ def stage(x, u, zd, q, r, dt):
 '''
 
 
-def expression_cost_source(lx, lu, x_syms, zd_syms, u_syms) -> str:
-    """``stage`` for an expression cost ``T (l_x(x, z_d) + l_u(u))``."""
+def expression_cost_source(lx, lu, x_syms, zd_syms, u_syms, angle_pairs=()) -> str:
+    """``stage`` for an expression cost ``T (l_x(x, z_d) + l_u(u))``.
+
+    ``angle_pairs`` holds ``(a, i)``: state ``i`` is an angle and planning coordinate ``a``; the
+    state is read in the branch nearest its command, ``zd[a] - _wrap(zd[a] - x[i])``, as
+    :meth:`vmcdp_cli.costs.ExpressionCost.state_part` does.
+    """
     names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {s: f"zd[{i}]" for i, s in enumerate(zd_syms)}
     names |= {s: f"u[{j}]" for j, s in enumerate(u_syms)}
+    branch = []
+    for j, (a, i) in enumerate(angle_pairs, start=1):
+        branch.append(f"c_{j} = " + _checked(f"(zd[{int(a)}] - _wrap((zd[{int(a)}] - x[{int(i)}])))"))
+        names[x_syms[int(i)]] = f"c_{j}"
     pr = ExpressionPrinter(names)
+    pr._counter[0] = len(branch)
     pr.count([lx, lu])
     a, b = _checked(pr.expr(lx)), _checked(pr.expr(lu))
-    lines = pr.lines + [f"return dt * ({a} + {b})"]
+    lines = branch + pr.lines + [f"return dt * ({a} + {b})"]
     return f'''
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -510,8 +525,18 @@ def stage(x, u, zd, q, r, dt):
 TEMPLATE_PATH = Path(__file__).with_name("solvers") / "kernel_template.py"
 
 
-def kernel_module_source(system_source: str, cost_source: str, plan_dims) -> str:
-    """A complete kernel module: system header, cost, and the generic kernels of the template."""
+def kernel_module_source(system_source: str, cost_source: str, plan_dims, angle_dims=()) -> str:
+    """A complete kernel module: system header, cost, and the generic kernels of the template.
+
+    ``ANGLE_PLAN`` marks the planning coordinates that are angles (states in ``angle_dims``):
+    the kernels wrap their differences, and a grid axis of one spanning a full turn
+    (``FULL_TURN_TOL``, :mod:`vmcdp_cli.grid`) is periodic.
+    """
+    from .grid import FULL_TURN_TOL
+
     dims = ", ".join(str(int(d)) for d in plan_dims)
+    angles = ", ".join("True" if int(d) in {int(a) for a in angle_dims} else "False" for d in plan_dims)
     template = TEMPLATE_PATH.read_text(encoding="utf-8")
-    return system_source + f"\nPLAN_DIMS = np.array([{dims}], dtype=np.int64)\n" + cost_source + "\n" + template
+    consts = (f"\nPLAN_DIMS = np.array([{dims}], dtype=np.int64)\nANGLE_PLAN = np.array([{angles}], dtype=np.bool_)\n"
+              f"FULL_TURN_TOL = {float(FULL_TURN_TOL)!r}\n")  # fmt: skip
+    return system_source + consts + cost_source + "\n" + template

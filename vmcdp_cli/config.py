@@ -29,7 +29,7 @@ from .inputs import MAX_YAML_BYTES, read_yaml_file
 from .problem import NMPCSettings, Problem, SolverSettings
 from .reference import ReferenceRule, tangent_to_obstacle
 from .safe_yaml import describe_yaml_error, load_yaml_text
-from .tracking import cost_tracked_dims
+from .tracking import cost_tracked_dims, plan_angles
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
 from .solvers import METHODS, method_unavailable
@@ -914,12 +914,14 @@ def _check_cost_sign(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> l
 def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     c = spec.cost
     k = len(system.plan_dims)
+    angles = plan_angles(system)  # wrapped in the cost (issue 19)
     if isinstance(c, QuadraticCostSpec):
-        return QuadraticTrackingCost(_matrix(c.Q), _matrix(c.R), system.dt, system.plan_dims)
+        return QuadraticTrackingCost(_matrix(c.Q), _matrix(c.R), system.dt, system.plan_dims, angle_plan=angles)
     if isinstance(c, ExpressionCostSpec):
         consts = spec.system.constants if isinstance(spec.system, ExpressionSystemSpec) else {}
         return ExpressionCost(
-            c.state, c.control, system.dt, system.plan_dims, system.state_names, system.control_names, consts
+            c.state, c.control, system.dt, system.plan_dims, system.state_names, system.control_names, consts,
+            angle_plan=angles,
         )
     return MinimumTimeCost(system.dt, system.plan_dims)
 
@@ -958,7 +960,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         sb = spec.constraints.state_bounds
         items.append(StateBox(tuple(sb.lower), tuple(sb.upper), tuple(sb.dims)))
     constraints = ConstraintSet(tuple(items))
-    grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes)
+    grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes, angles=plan_angles(system))
     action_grid = None
     if spec.action_grid is not None:
         ag = spec.action_grid
@@ -988,6 +990,7 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         obstacles=plan_obstacles,
         keep_clear=ref.keep_clear,
         margin=ref.margin,
+        angles=plan_angles(system),
     )
     sv = spec.solver
     settings = SolverSettings(

@@ -7,6 +7,13 @@ state column and a control row instead of evaluating a state x action table.
   Example 1), with ``z`` the planning coordinates of ``x``.
 * :class:`MinimumTimeCost`: ``l = 1`` (Example 2), so the performance index is the
   arrival time in seconds.
+
+Angles (issue 19): ``angle_plan`` lists the planning coordinates that are angles. A
+quadratic cost wraps their components of ``z_d - z`` to (-pi, pi] before weighting
+them. An expression cost reads each such state in the branch nearest its command,
+``x_i -> x_i_d - wrap(x_i_d - x_i)`` (a multiple of 2 pi away from ``x_i``), before
+evaluating, so ``th_d - th`` in the expression is the wrapped difference and a
+periodic term (``cos(th)``) is unchanged.
 """
 
 from __future__ import annotations
@@ -14,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .systems.base import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -25,10 +34,14 @@ class QuadraticTrackingCost:
     dt: float
     plan_dims: tuple[int, ...]
     nonnegative: bool = True  # Q, R are validated positive semi-definite
+    angle_plan: tuple[int, ...] = ()  # planning coordinates that are angles (wrapped)
 
     def state_part(self, x: np.ndarray, z_d: np.ndarray) -> np.ndarray:
         """``l_x``, shape (N,), for x of shape (N, n)."""
         e = np.asarray(z_d) - np.atleast_2d(x)[:, list(self.plan_dims)]
+        if self.angle_plan:
+            a = list(self.angle_plan)
+            e[:, a] = wrap_angle(e[:, a])
         return np.sum((e @ self.q) * e, axis=1)
 
     def control_part(self, u: np.ndarray) -> np.ndarray:
@@ -69,13 +82,15 @@ class ExpressionCost:
 
     nonnegative = False
 
-    def __init__(self, state_expr, control_expr, dt, plan_dims, state_names, control_names, constants):
+    def __init__(self, state_expr, control_expr, dt, plan_dims, state_names, control_names, constants, angle_plan=()):
         import sympy as sp
 
         from .expressions import parse
 
         self.dt = float(dt)
         self.plan_dims = tuple(plan_dims)
+        #: (planning coordinate a, state i) of each angle read in the branch nearest its command
+        self.angle_pairs = tuple((int(a), int(self.plan_dims[a])) for a in angle_plan)
         self._x = [sp.Symbol(f"x_{i}") for i in range(len(state_names))]
         self._zd = [sp.Symbol(f"zd_{i}") for i in range(len(plan_dims))]
         self._u = [sp.Symbol(f"u_{j}") for j in range(len(control_names))]
@@ -89,6 +104,9 @@ class ExpressionCost:
 
         x = np.atleast_2d(x)
         vals = {s: x[:, i] for i, s in enumerate(self._x)} | {s: float(z_d[i]) for i, s in enumerate(self._zd)}
+        for a, i in self.angle_pairs:  # the branch nearest the command, as the compiled stage
+            zd = float(z_d[a])
+            vals[self._x[i]] = zd - wrap_angle(zd - x[:, i])
         return evaluate(self._lx, vals, (x.shape[0],))
 
     def control_part(self, u):

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .constraints import CircleObstacle
+from .systems.base import wrap_angle
 
 #: A segment whose clearance is above ``-BLOCK_TOL * max(1, radius)`` does not cross (grazing lines stay clear).
 BLOCK_TOL = 1e-9
@@ -248,6 +249,9 @@ class ReferenceRule:
         Re-choose the reference when its line to the command crosses an obstacle.
     margin : float
         Relative inflation of the radii for the tangent lines of :func:`clear_reference`.
+    angles : tuple of int
+        Planning coordinates that are angles: the VMC line starts at the reference with these
+        wrapped to (-pi, pi] (the state itself may have turned past pi).
     """
 
     kind: str  # "current_state" or "point"
@@ -255,13 +259,19 @@ class ReferenceRule:
     obstacles: tuple[CircleObstacle, ...] = ()
     keep_clear: bool = True
     margin: float = 0.01
+    angles: tuple[int, ...] = ()
     _memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def base_reference(self, z_current: np.ndarray) -> np.ndarray:
         """The rule's own reference, before the line is kept clear, shape (k,)."""
         if self.kind == "current_state":
-            return np.asarray(z_current, dtype=float)
-        return np.asarray(self.point, dtype=float)
+            base = np.asarray(z_current, dtype=float)
+        else:
+            base = np.asarray(self.point, dtype=float)
+        if self.angles:
+            base = base.copy()
+            base[list(self.angles)] = wrap_angle(base[list(self.angles)])
+        return base
 
     def reference(self, z_current: np.ndarray, z_d: np.ndarray | None = None) -> np.ndarray:
         """The reference state of the VMC line from ``z_current`` toward the command ``z_d``.

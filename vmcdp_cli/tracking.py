@@ -44,6 +44,26 @@ def cost_tracked_dims(cost, k: int) -> tuple[int, ...]:
     return tuple(dims) if dims else tuple(range(k))
 
 
+def plan_angles(system: ControlAffineSystem) -> tuple[int, ...]:
+    """Indices (into the planning coordinates) of the planning coordinates that are angles."""
+    return tuple(i for i, d in enumerate(system.plan_dims) if d in system.angle_dims)
+
+
+def plan_difference(system: ControlAffineSystem, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a - b`` of planning points, angle components wrapped to (-pi, pi], shape (..., k)."""
+    diff = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    angles = list(plan_angles(system))
+    if angles:
+        diff = diff.copy()
+        diff[..., angles] = wrap_angle(diff[..., angles])
+    return diff
+
+
+def plan_distance(system: ControlAffineSystem, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean norm of :func:`plan_difference` over all planning coordinates, shape (...,)."""
+    return np.linalg.norm(plan_difference(system, a, b), axis=-1)
+
+
 def tracking_error(system: ControlAffineSystem, z: np.ndarray, z_d: np.ndarray, dims: tuple[int, ...]) -> np.ndarray:
     """Euclidean distance from planning point(s) ``z`` to the command over the tracked components.
 

@@ -18,7 +18,7 @@ Lookahead (eq. 9 and eq. 16)
 ----------------------------
 From the current state, the saturated ID policy is rolled out on the nominal
 model toward each candidate planning point. The rollout for a candidate ends
-once the state is within ``reach_tol`` of it (when the unsaturated control is
+once the state is within ``reach_tol`` of it (angle components wrapped; when the unsaturated control is
 admissible and G is invertible, one step lands on it exactly). Its score is
 the sum of the stage costs on the way plus V at the candidate; a candidate not
 reached within ``max_steps`` steps, or whose path crosses a state constraint,
@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..problem import Problem
+from ..tracking import plan_distance
 
 
 @dataclass
@@ -234,8 +235,8 @@ def lookahead(
     # A candidate already within reach of the current state is no state-to-reach (l would be 0):
     # its "rollout" would only hold position, and V there is the value of heading for z_d from
     # here, which the candidate z_d itself already scores. It is dropped unless it is z_d.
-    here = np.linalg.norm(candidates - system.project(np.asarray(x0, dtype=float)), axis=-1) <= settings.reach_tol
-    at_command = np.linalg.norm(candidates - z_d, axis=-1) <= settings.reach_tol
+    here = plan_distance(system, candidates, system.project(np.asarray(x0, dtype=float))) <= settings.reach_tol
+    at_command = plan_distance(system, candidates, z_d) <= settings.reach_tol
     active = np.flatnonzero(~(here & ~at_command))
     with np.errstate(over="ignore", invalid="ignore"):
         for step in range(1, settings.lookahead_max_steps + 1):
@@ -251,7 +252,7 @@ def lookahead(
                 hit |= cons.segment_violated(xa, xn)
             score[active[hit]] = np.inf
             x[active] = xn
-            done = np.linalg.norm(system.project(xn) - za, axis=-1) <= settings.reach_tol
+            done = plan_distance(system, system.project(xn), za) <= settings.reach_tol
             reached[active[done & ~hit]] = True
             active = active[~(done | hit)]
             if prune and active.size and reached.any():
@@ -294,7 +295,7 @@ def id_policy_step(problem: Problem, node_z: np.ndarray, z_d: np.ndarray, theta_
     u, _ = system.id_control(x_nodes, z_d, theta_hat)
     x_next = system.step(x_nodes, u, theta_hat)
     next_z = system.project(x_next)
-    terminal = np.linalg.norm(next_z - z_d, axis=-1) <= problem.settings.reach_tol
+    terminal = plan_distance(system, next_z, z_d) <= problem.settings.reach_tol
     if cons:
         node_bad = cons.violated(x_nodes)
         step_bad = cons.segment_violated(x_nodes, x_next)

@@ -39,7 +39,7 @@ def _cost_source(cost) -> str:
         return QUADRATIC_COST
     if isinstance(cost, MinimumTimeCost):
         return MINIMUM_TIME_COST
-    return expression_cost_source(cost._lx, cost._lu, cost._x, cost._zd, cost._u)
+    return expression_cost_source(cost._lx, cost._lu, cost._x, cost._zd, cost._u, getattr(cost, "angle_pairs", ()))
 
 
 class CompiledModel:
@@ -58,7 +58,7 @@ class CompiledModel:
     def __init__(self, problem):
         system, cost, cons = problem.system, problem.cost, problem.constraints
         spec = system.kernel_spec()
-        source = kernel_module_source(spec.source, _cost_source(cost), system.plan_dims)
+        source = kernel_module_source(spec.source, _cost_source(cost), system.plan_dims, system.angle_dims)
         self.module = load_kernel_module(source, spec.dependencies)
         self.consts = np.asarray(spec.consts, dtype=float)
         self.plan_dims = np.asarray(system.plan_dims, dtype=np.int64)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..problem import Problem
+from ..tracking import plan_distance
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
 from .fastpath import CompiledModel, compile_guard, supports_fast_path
 
@@ -54,7 +55,7 @@ class IDVIPlanner(Planner):
         prob, grid, st = self.problem, self.problem.state_grid, self.problem.settings
         step = id_policy_step(prob, self.nodes, z_d, theta_hat)
         index, weight, inside = grid.stencil(step.next_z)
-        at_target = np.linalg.norm(self.nodes - z_d, axis=-1) <= st.reach_tol
+        at_target = plan_distance(prob.system, self.nodes, z_d) <= st.reach_tol
         initial = self._value if (st.warm_start and self._value is not None) else None
         value, sweeps, converged, nbytes = evaluate_id_policy(prob, step, index, weight, inside, at_target, initial)
         self._value = value
@@ -97,4 +98,4 @@ class IDVIPlanner(Planner):
     def _command_off_grid(self, z_d: np.ndarray) -> bool:
         """Whether no grid node lies within ``reach_tol`` of the command (then it is a candidate itself)."""
         grid = self.problem.state_grid
-        return bool(np.linalg.norm(grid.nearest_node(z_d) - z_d) > self.problem.settings.reach_tol)
+        return bool(plan_distance(self.problem.system, grid.nearest_node(z_d), z_d) > self.problem.settings.reach_tol)

@@ -19,6 +19,7 @@ import numpy as np
 from ..grid import Grid
 from ..pcp import DEGENERATE_LENGTH, pcp_parameter, pcp_point
 from ..problem import Problem
+from ..tracking import plan_angles, plan_difference, plan_distance
 from .common import PlanInfo, Planner, choose, evaluate_id_policy, id_policy_step, lookahead
 from .fastpath import CompiledModel, compile_guard, supports_fast_path
 
@@ -35,6 +36,7 @@ class IDVMCVIPlanner(Planner):
         self.path = "compiled" if self.fast is not None else "numpy"
         self._zeros = np.zeros(len(self.pcp_nodes))
         self._v_max = float(problem.v_max)
+        self._angles = plan_angles(problem.system)  # the VMC line takes the short way round these
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.fast is not None:
@@ -55,11 +57,11 @@ class IDVMCVIPlanner(Planner):
     def value_function(self, reference_state, z_d, theta_hat) -> tuple[np.ndarray, np.ndarray, int, bool]:
         """Eq. 15 over the PCP nodes; returns (points z(v) (K, k), V (K,), sweeps, converged)."""
         prob, st = self.problem, self.problem.settings
-        points = pcp_point(self.pcp_nodes, reference_state, z_d)
+        points = pcp_point(self.pcp_nodes, reference_state, z_d, self._angles)
         step = id_policy_step(self.problem, points, z_d, theta_hat)
-        v_next = pcp_parameter(step.next_z, reference_state, z_d)
+        v_next = pcp_parameter(step.next_z, reference_state, z_d, self._angles, near=self.pcp_nodes)
         index, weight, inside = self.pcp_grid.stencil(v_next[:, None])
-        at_target = np.linalg.norm(points - z_d, axis=-1) <= st.reach_tol
+        at_target = plan_distance(self.problem.system, points, z_d) <= st.reach_tol
         initial = self._value if (st.warm_start and self._value is not None) else None
         value, sweeps, converged, nbytes = evaluate_id_policy(prob, step, index, weight, inside, at_target, initial)
         self._value = value
@@ -72,6 +74,8 @@ class IDVMCVIPlanner(Planner):
         sysm = self.problem.system
         reference_state = np.asarray(self.problem.reference.reference(sysm.project(x), z_d), dtype=float)
         gap = z_d - reference_state
+        if self._angles:
+            gap = plan_difference(sysm, z_d, reference_state)
         if float(gap @ gap) <= DEGENERATE_LENGTH**2:  # is_degenerate without its norm call
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
             return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)

@@ -60,19 +60,32 @@ def _segment_hits(xa, xb, centers, radii, cdims, bdim, blo, bhi):
 
 @njit(cache=_CACHE)
 def _dist(x, plan_dims, z):
+    """Distance from state ``x``'s planning coordinates to ``z``, angle components wrapped."""
     s = 0.0
     for a in range(plan_dims.shape[0]):
         d = x[plan_dims[a]] - z[a]
+        if ANGLE_PLAN[a]:
+            d = _wrap(d)
         s += d * d
     return np.sqrt(s)
 
 
 @njit(cache=_CACHE)
 def _dist_z(a, b):
+    """Distance between planning points, angle components wrapped."""
     s = 0.0
     for i in range(a.shape[0]):
-        s += (a[i] - b[i]) ** 2
+        d = a[i] - b[i]
+        if ANGLE_PLAN[i]:
+            d = _wrap(d)
+        s += d ** 2
     return np.sqrt(s)
+
+
+@njit(cache=_CACHE)
+def _periodic_axis(a, lower, upper):
+    """Whether grid axis ``a`` is an angle spanning a full turn (the rule of :meth:`vmcdp_cli.grid.Grid.uniform`)."""
+    return ANGLE_PLAN[a] and abs(upper[a] - lower[a] - 2.0 * np.pi) <= FULL_TURN_TOL
 
 
 @njit(cache=_CACHE)
@@ -139,6 +152,9 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
     kn = v_nodes.shape[0]
     kd = z_ref.shape[0]
     axis = z_d - z_ref
+    for a in range(kd):
+        if ANGLE_PLAN[a]:
+            axis[a] = _wrap(axis[a])  # the short way round
     length2 = 0.0
     for a in range(kd):
         length2 += axis[a] * axis[a]
@@ -154,12 +170,18 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
     for i in range(kn):
         for a in range(kd):
             points[i, a] = z_ref[a] + v_nodes[i] * axis[a]
+            if ANGLE_PLAN[a]:
+                points[i, a] = _wrap(points[i, a])
         node_state(points[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
         cost[i] = stage(x, u, z_d, q, r, dt)
         vn = 0.0
         for a in range(kd):
-            vn += (xn[plan_dims[a]] - z_ref[a]) * axis[a]
+            if ANGLE_PLAN[a]:  # unwrapped along the line, as seen from this node's point (pcp.pcp_parameter)
+                along = v_nodes[i] * axis[a]
+                vn += (along + _wrap(xn[plan_dims[a]] - (z_ref[a] + along))) * axis[a]
+            else:
+                vn += (xn[plan_dims[a]] - z_ref[a]) * axis[a]
         vn /= length2
         at_target = _dist_z(points[i], z_d) <= reach_tol
         outside = vn < -1e-9 * h or vn > v_max + 1e-9 * h
@@ -285,6 +307,8 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
         cost = stage(x, u, z_d, q, r, dt)
         for a in range(kd):
             zn[a] = xn[plan_dims[a]]
+            if _periodic_axis(a, lower, upper):  # Grid.wrap
+                zn[a] = lower[a] + np.mod(zn[a] - lower[a], 2.0 * np.pi)
         terminal = _dist_z(zn, z_d) <= reach_tol
         node_bad = _point_hits(x, centers, radii, cdims, bdim, blo, bhi)
         step_bad = _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi)

@@ -33,6 +33,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..problem import Problem
+from ..systems.base import wrap_angle
+from ..tracking import plan_distance
 from .common import PlanInfo, Planner
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
 from .vi_branch_bound import (
@@ -88,7 +90,10 @@ class VIPlanner(Planner):
         self._table: np.ndarray | None = None
         self.pairs_visited = 0
         self.blocks_bounded = 0
-        self._levels = range_min_levels(problem.state_grid.nodes)
+        # periodic angle axes (issue 19): the compiled kernels interpolate on the grid unrolled over three
+        # turns, with drift rows and command in the branch nearest the command (see _kernel_grid)
+        self._unrolled = problem.state_grid.unrolled() if problem.state_grid.periodic else None
+        self._levels = range_min_levels(self._kernel_grid().nodes)
 
     @property
     def search_space_nodes(self) -> int:
@@ -116,10 +121,38 @@ class VIPlanner(Planner):
         prob = self.problem
         return prob.settings.backend == "numba" and not prob.constraints and self.search == "branch_and_bound"
 
+    def _kernel_grid(self):
+        """The grid the compiled kernels interpolate on: the state grid, or it unrolled (periodic axes).
+
+        On the unrolled grid (:meth:`~vmcdp_cli.grid.Grid.unrolled`) the kernels need no wrapping:
+        each row's drift and the command are moved to the branch of each periodic angle nearest
+        the command (:meth:`_kernel_rows`), so every next state within one step of less than
+        ``pi - reach_tol`` in that angle lies on the unrolled grid, its reach test against the
+        command is the wrapped one, and branch-and-bound boxes crossing the seam are bounded by the
+        node values of both pieces.
+        """
+        return self.problem.state_grid if self._unrolled is None else self._unrolled[0]
+
+    def _kernel_value(self, value: np.ndarray) -> np.ndarray:
+        """``value`` on :meth:`_kernel_grid`."""
+        return value if self._unrolled is None else np.ascontiguousarray(value[self._unrolled[1]])
+
+    def _kernel_rows(self, drift_rows: np.ndarray, z_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Command wrapped into the grid's turn and drift rows in the branch nearest it (periodic axes)."""
+        if self._unrolled is None:
+            return drift_rows, z_d
+        grid = self.problem.state_grid
+        z_k = grid.wrap(z_d)
+        rows = np.array(drift_rows, dtype=float)
+        for a in grid.periodic:
+            rows[:, a] = z_k[a] - wrap_angle(z_k[a] - rows[:, a])
+        return rows, z_k
+
     def range_min_table(self, value: np.ndarray) -> np.ndarray:
         """Sparse range-minimum table of ``value`` (levels, K) used by the branch-and-bound bounds."""
-        grid = self.problem.state_grid
-        return build_range_min(value, np.asarray(grid.nodes, dtype=np.int64), grid.strides, self._levels)
+        grid = self._kernel_grid()
+        return build_range_min(self._kernel_value(value), np.asarray(grid.nodes, dtype=np.int64), grid.strides,
+                               self._levels)  # fmt: skip
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.problem.settings.backend != "numba":
@@ -176,7 +209,11 @@ class VIPlanner(Planner):
         dt = prob.system.dt
         c = x_rows.shape[0]
         shared_g = g_rows.shape[0] == 1 or (g_rows.shape[0] > 0 and bool(np.all(g_rows == g_rows[:1])))
-        grid_args = (grid.lower, grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides)
+        if st.backend == "numba" and not cons:  # compiled kernels: periodic axes unrolled (_kernel_grid)
+            kg = self._kernel_grid()
+            grid_args = (kg.lower, kg.spacing, np.asarray(kg.nodes, dtype=np.int64), kg.strides)
+            value = self._kernel_value(value)
+            drift_rows, z_d = self._kernel_rows(drift_rows, z_d)
         if self._uses_branch_and_bound():
             if table is None:
                 table = self.range_min_table(value)
@@ -212,7 +249,7 @@ class VIPlanner(Planner):
             acts = self.actions[a0 : a0 + a_chunk]
             nxt = drift_rows[:, None, :] + np.einsum("cij,aj->cai", g_rows, acts)
             future = grid.interpolate(value, nxt, outside=st.penalty)
-            future = np.where(np.linalg.norm(nxt - z_d, axis=-1) <= st.reach_tol, 0.0, future)
+            future = np.where(plan_distance(prob.system, nxt, z_d) <= st.reach_tol, 0.0, future)
             if cons:
                 start = np.repeat(x_rows, len(acts), axis=0)
                 bad = cons.segment_violated(start, nxt.reshape(-1, nxt.shape[-1])).reshape(future.shape)
@@ -238,7 +275,7 @@ class VIPlanner(Planner):
         if len(g) and np.all(g == g[:1]):
             g = np.ascontiguousarray(g[:1])  # state-independent G: one (1, n, m) matrix for every row
         state_cost = np.ascontiguousarray(prob.cost.state_part(nodes, z_d))
-        at_target = np.linalg.norm(nodes - z_d, axis=-1) <= st.reach_tol
+        at_target = plan_distance(system, nodes, z_d) <= st.reach_tol
         infeasible = prob.constraints.violated(nodes) & ~at_target if prob.constraints else np.zeros(len(nodes), bool)
         warm = self._value is not None and st.warm_start
         value = self._value.copy() if warm else np.zeros(len(nodes))
@@ -275,6 +312,8 @@ class VIPlanner(Planner):
         self._hint = hint if bnb else None
         self._table = self.range_min_table(value) if bnb else None
         extra = (self._table.nbytes + self.tree.nbytes + hint.nbytes) if bnb else 0
+        if self._unrolled is not None and compiled:  # the unrolled copy of V and its source index
+            extra += 2 * self._unrolled[1].nbytes
         self._table_bytes = 2 * value.nbytes + drift.nbytes + g.nbytes + state_cost.nbytes + nodes.nbytes + extra
         return value, sweeps, converged
 
