@@ -78,6 +78,7 @@ class CompiledModel:
         self.blo = np.array([r[1] for r in rows], dtype=float)
         self.bhi = np.array([r[2] for r in rows], dtype=float)
         self.n, self.m = system.n, m
+        _check_periodic_axes(problem.state_grid, system)
         st = problem.settings
         self.dt = float(system.dt)
         self._cons = (self.centers, self.radii, self.cdims, self.bdim, self.blo, self.bhi)
@@ -109,6 +110,27 @@ class CompiledModel:
             x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
             reach_tol, max_steps, prune, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
         )  # fmt: skip
+
+
+def _check_periodic_axes(grid, system) -> None:
+    """The kernels treat an angle axis spanning a full turn as periodic; the grid must say the same.
+
+    Raises
+    ------
+    ValueError
+        The grid was built without ``angles`` (``Grid.uniform(..., angles=plan_angles(system))``).
+    """
+    from ..grid import FULL_TURN_TOL
+    from ..tracking import plan_angles
+
+    full_turn = tuple(
+        a for a in plan_angles(system) if abs(grid.upper[a] - grid.lower[a] - 2.0 * np.pi) <= FULL_TURN_TOL
+    )
+    if tuple(grid.periodic) != full_turn:
+        raise ValueError(
+            f"state grid periodic axes {tuple(grid.periodic)} differ from the angle axes spanning a full turn "
+            f"{full_turn}: build it with Grid.uniform(..., angles=plan_angles(system))"
+        )
 
 
 def _grid_arrays(grid):
