@@ -179,11 +179,15 @@ def test_compiled_and_numpy_agree_with_angles(rng):
         assert np.isfinite(full_ref).any()
 
 
-def test_vi_kernels_match_the_numpy_reference_across_the_seam():
+@pytest.mark.parametrize("heading", [COMMAND, -np.pi + 0.01])
+def test_vi_kernels_match_the_numpy_reference_across_the_seam(heading):
+    """Also with a target 0.01 past the seam and a reach_tol of 0.05: nodes at th = pi reach it in one step."""
     changes = dict(grid__nodes=[5, 5, 13], action_grid__nodes=[3, 11], solver__max_sweeps=40)
+    if heading != COMMAND:
+        changes["solver__lookahead"] = {"max_steps": 60, "reach_tol": 0.05}
     numpy_vi = make_planner("vi", _unicycle("numpy", **changes).problem)
     sc = _unicycle(**changes)
-    z_d = sc.command(0.0)
+    z_d = np.array([0.0, 0.0, heading])
     v_ref, sweeps_ref, _ = numpy_vi.value_function(z_d, sc.theta_initial)
     for search in ("branch_and_bound", "exhaustive"):
         vi = make_planner("vi", sc.problem)
@@ -193,9 +197,13 @@ def test_vi_kernels_match_the_numpy_reference_across_the_seam():
         np.testing.assert_allclose(v, v_ref, rtol=1e-9, atol=1e-9)
     table = v_ref.reshape(sc.problem.state_grid.nodes)
     np.testing.assert_allclose(table[..., 0], table[..., -1], atol=1e-9)
-    # from the start heading the greedy control turns the short way (w > 0)
+    # from the start heading the greedy control turns the short way (w > 0), also two turns on
     u, _ = vi.plan(np.array([0.0, 0.0, START]), z_d, sc.theta_initial)
     assert u[1] > 0.0
+    u_turned, _ = vi.plan(np.array([0.0, 0.0, START + 4 * np.pi]), z_d, sc.theta_initial)
+    np.testing.assert_array_equal(u_turned, u)
+    u_ref, _ = numpy_vi.plan(np.array([0.0, 0.0, START + 4 * np.pi]), z_d, sc.theta_initial)
+    np.testing.assert_array_equal(u_ref, u)
 
 
 # ------------------------------------------------------------------ closed loop
@@ -210,3 +218,28 @@ def test_unicycle_turns_the_short_way_across_pi(method):
     assert turn[0] > 0.0 and np.all(turn >= 0.0)  # the turn rate is +: through pi, not the long way
     assert summary.reached
     assert len(rows) <= 15  # pi/3 at 1 rad/s is 10.5 steps of 0.1 s
+
+
+def test_shipped_unicycle_config_reaches_across_pi_from_the_cli(tmp_path):
+    """The user's path: ``vmcdp run configs/unicycle.yaml`` with ID-VI and a coarse VI."""
+    import csv
+
+    from typer.testing import CliRunner
+
+    from vmcdp_cli.cli import app
+
+    from .conftest import CONFIGS
+
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, [
+        "run", str(CONFIGS / "unicycle.yaml"), "-m", "id-vi", "-m", "vi", "--out", str(out),
+        "--set", "grid.nodes=[5, 5, 13]", "--set", "action_grid.nodes=[3, 11]",
+    ])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    summary = {row["method"]: row for row in csv.DictReader((out / "summary.csv").open())}
+    assert summary["id-vi"]["reached"] == "True" and summary["vi"]["reached"] == "True"
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    for method in ("id-vi", "vi"):
+        first = next(r for r in rows if r["method"] == method)
+        assert float(first["error_norm"]) == pytest.approx(np.pi / 3, abs=1e-9)
+        assert float(first["u1"]) > 0.0
