@@ -207,9 +207,11 @@ def test_vi_kernels_match_the_numpy_reference_across_the_seam(heading):
 
 
 # ------------------------------------------------------------------ closed loop
-@pytest.mark.parametrize("method", ["id-vi", "id-vmc-vi", "vi"])
+@pytest.mark.parametrize("method", ["id-vi", "id-vmc-vi", "vi", "nmpc", "lqr"])
 def test_unicycle_turns_the_short_way_across_pi(method):
     """Issue 19 item 1: start heading 2.618, command -2.618; the wrapped error at step 0 is pi/3 = 1.047."""
+    if method == "nmpc":
+        pytest.importorskip("casadi")
     sc = _unicycle(grid__nodes=[5, 5, 13], action_grid__nodes=[3, 11]) if method == "vi" else _unicycle()
     rows: list[dict] = []
     summary = simulate(sc, method, rows.append)
@@ -217,7 +219,7 @@ def test_unicycle_turns_the_short_way_across_pi(method):
     turn = np.array([r["u1"] for r in rows])
     assert turn[0] > 0.0 and np.all(turn >= 0.0)  # the turn rate is +: through pi, not the long way
     assert summary.reached
-    assert len(rows) <= 15  # pi/3 at 1 rad/s is 10.5 steps of 0.1 s
+    assert len(rows) <= 15  # pi/3 at 1 rad/s is 10.5 steps of 0.1 s (the baselines ease in: 14 steps)
 
 
 def test_shipped_unicycle_config_reaches_across_pi_from_the_cli(tmp_path):

@@ -50,6 +50,7 @@ from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from ..errors import ConfigError, SimulationError
 from ..problem import Problem
 from ..symbolic import casadi_available, symbolic_model, to_casadi
+from ..tracking import plan_angles
 from .common import PlanInfo, Planner
 
 INSTALL_HINT = "pip install -e '.[nmpc]' (or pip install casadi)"
@@ -150,13 +151,18 @@ class NMPCPlanner(Planner):
     def _cost_terms(self, ca, xs, us, zs):
         """CasADi ``l_x(x, z_d)`` and ``l_u(u)`` of the problem's cost (the proxy for minimum time)."""
         cost, dims = self.problem.cost, list(self.problem.system.plan_dims)
+        angles = set(plan_angles(self.problem.system))  # wrapped by atan2(sin, cos), as the planners wrap them
         z = ca.vertcat(*[xs[d] for d in dims])
+        e = ca.vertcat(*[
+            ca.atan2(ca.sin(zs[a] - z[a]), ca.cos(zs[a] - z[a])) if a in angles else zs[a] - z[a] for a in range(len(dims))
+        ])  # fmt: skip
         if isinstance(cost, QuadraticTrackingCost):
-            e = zs - z
             return ca.mtimes([e.T, ca.DM(cost.q), e]), ca.mtimes([us.T, ca.DM(cost.r), us])
         if isinstance(cost, MinimumTimeCost):
-            return ca.sqrt(ca.sumsqr(z - zs) + PROXY_EPS**2), ca.SX(0)
+            return ca.sqrt(ca.sumsqr(e) + PROXY_EPS**2), ca.SX(0)
         mapping = {s: xs[i] for i, s in enumerate(cost._x)} | {s: zs[i] for i, s in enumerate(cost._zd)}
+        for a, i in getattr(cost, "angle_pairs", ()):  # the branch nearest the command, as ExpressionCost
+            mapping[cost._x[i]] = zs[a] - e[a]
         return to_casadi(cost._lx, mapping), to_casadi(cost._lu, {s: us[j] for j, s in enumerate(cost._u)})
 
     @property
