@@ -60,7 +60,7 @@ def test_interpolation_is_continuous_across_the_seam(rng):
         np.testing.assert_allclose(shifted, base, atol=1e-12)
     # through the seam: points eps either side of pi give values within Lipschitz * 2 eps
     eps = 1e-7
-    lip = np.max(np.abs(np.diff(values, axis=1))) / grid.spacing[1] + np.max(np.abs(np.diff(values, axis=0))) / grid.spacing[0]
+    lip = sum(np.max(np.abs(np.diff(values, axis=a))) / grid.spacing[a] for a in (0, 1))
     left = grid.interpolate(flat, np.stack([y, np.full_like(y, np.pi - eps)], -1))
     right = grid.interpolate(flat, np.stack([y, np.full_like(y, -np.pi + eps)], -1))
     assert np.all(np.abs(left - right) <= lip * 2 * eps + 1e-12)

@@ -32,7 +32,9 @@ def line_direction(reference_state: np.ndarray, target: np.ndarray, angles: tupl
     return axis
 
 
-def pcp_point(v: np.ndarray, reference_state: np.ndarray, target: np.ndarray, angles: tuple[int, ...] = ()) -> np.ndarray:
+def pcp_point(
+    v: np.ndarray, reference_state: np.ndarray, target: np.ndarray, angles: tuple[int, ...] = ()
+) -> np.ndarray:
     """Eq. 11. ``v`` of shape (K,) to points of shape (K, k); ``angles`` wrapped (module docstring)."""
     v = np.asarray(v, dtype=float)
     ref = np.asarray(reference_state, dtype=float)

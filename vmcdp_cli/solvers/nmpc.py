@@ -154,7 +154,8 @@ class NMPCPlanner(Planner):
         angles = set(plan_angles(self.problem.system))  # wrapped by atan2(sin, cos), as the planners wrap them
         z = ca.vertcat(*[xs[d] for d in dims])
         e = ca.vertcat(*[
-            ca.atan2(ca.sin(zs[a] - z[a]), ca.cos(zs[a] - z[a])) if a in angles else zs[a] - z[a] for a in range(len(dims))
+            ca.atan2(ca.sin(zs[a] - z[a]), ca.cos(zs[a] - z[a])) if a in angles else zs[a] - z[a]
+            for a in range(len(dims))
         ])  # fmt: skip
         if isinstance(cost, QuadraticTrackingCost):
             return ca.mtimes([e.T, ca.DM(cost.q), e]), ca.mtimes([us.T, ca.DM(cost.r), us])
