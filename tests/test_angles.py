@@ -245,3 +245,19 @@ def test_shipped_unicycle_config_reaches_across_pi_from_the_cli(tmp_path):
         first = next(r for r in rows if r["method"] == method)
         assert float(first["error_norm"]) == pytest.approx(np.pi / 3, abs=1e-9)
         assert float(first["u1"]) > 0.0
+
+
+def test_compiled_vi_refuses_a_step_that_turns_half_a_circle():
+    """The unrolled grid is exact below pi - reach_tol per step; beyond it the compiled VI says so."""
+    from vmcdp_cli.errors import SimulationError
+
+    changes = dict(grid__nodes=[3, 3, 13], action_grid__nodes=[3, 3], solver__max_sweeps=3)
+    fast_turn = dict(system__u_lower=[-1.0, -40.0], system__u_upper=[1.0, 40.0])  # 4 rad per 0.1 s step
+    sc = _unicycle(**changes, **fast_turn)
+    with pytest.raises(SimulationError, match="turn th by 4 rad"):
+        make_planner("vi", sc.problem).value_function(sc.command(0.0), sc.theta_initial)
+    ref = _unicycle("numpy", **changes, **fast_turn)
+    value, _, _ = make_planner("vi", ref.problem).value_function(ref.command(0.0), ref.theta_initial)
+    assert np.all(np.isfinite(value))
+    ok = _unicycle(**changes)  # 1 rad/s for 0.1 s: 0.1 rad per step
+    make_planner("vi", ok.problem).value_function(ok.command(0.0), ok.theta_initial)

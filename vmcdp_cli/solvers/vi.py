@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, SimulationError
 from ..problem import Problem
 from ..systems.base import wrap_angle
 from ..tracking import plan_distance
@@ -147,6 +147,27 @@ class VIPlanner(Planner):
         for a in grid.periodic:
             rows[:, a] = z_k[a] - wrap_angle(z_k[a] - rows[:, a])
         return rows, z_k
+
+    def _check_turn_per_step(self, drift: np.ndarray, g: np.ndarray) -> None:
+        """Raise :class:`SimulationError` when one step can turn a periodic angle by ``pi - reach_tol`` or more.
+
+        The compiled kernels' unrolled grid (:meth:`_kernel_grid`) is exact only below that; the numpy
+        path wraps every next state and has no such limit.
+        """
+        prob = self.problem
+        if self._unrolled is None or prob.settings.backend != "numba" or prob.constraints:
+            return
+        reach = np.max(np.abs(self.actions), axis=0)  # (m,)
+        nodes = self.nodes
+        for a in prob.state_grid.periodic:
+            turn = float(np.max(np.abs(drift[:, a] - nodes[:, a]) + np.abs(g[:, a, :]) @ reach))
+            if not turn < np.pi - prob.settings.reach_tol:
+                raise SimulationError(
+                    f"one VI step can turn {prob.system.state_names[prob.system.plan_dims[a]]} by {turn:.4g} rad, "
+                    "not less than pi - reach_tol: the compiled VI kernels need less (they read the periodic axis "
+                    "on a grid unrolled over three turns); use solver.backend: numpy, a smaller dt or smaller "
+                    "control bounds"
+                )
 
     def range_min_table(self, value: np.ndarray) -> np.ndarray:
         """Sparse range-minimum table of ``value`` (levels, K) used by the branch-and-bound bounds."""
@@ -274,6 +295,7 @@ class VIPlanner(Planner):
         g = np.ascontiguousarray(system.input_matrix(nodes, theta_hat))
         if len(g) and np.all(g == g[:1]):
             g = np.ascontiguousarray(g[:1])  # state-independent G: one (1, n, m) matrix for every row
+        self._check_turn_per_step(drift, g)
         state_cost = np.ascontiguousarray(prob.cost.state_part(nodes, z_d))
         at_target = plan_distance(system, nodes, z_d) <= st.reach_tol
         infeasible = prob.constraints.violated(nodes) & ~at_target if prob.constraints else np.zeros(len(nodes), bool)
