@@ -261,3 +261,20 @@ def test_compiled_vi_refuses_a_step_that_turns_half_a_circle():
     assert np.all(np.isfinite(value))
     ok = _unicycle(**changes)  # 1 rad/s for 0.1 s: 0.1 rad per step
     make_planner("vi", ok.problem).value_function(ok.command(0.0), ok.theta_initial)
+
+
+def test_a_command_given_a_turn_away_names_the_heading_within_the_grid():
+    """A command outside a periodic axis is refused with the same heading given within the grid's turn."""
+    from vmcdp_cli.errors import ConfigError
+
+    data = load_yaml("unicycle.yaml")
+    data["command"]["steps"][0]["value"] = [0.0, 0.0, -2.6179938779914944 + 2 * np.pi]
+    with pytest.raises(ConfigError) as info:
+        parse_config(data)
+    text = str(info.value)
+    assert text.startswith("command.steps.0.value: target lies outside the grid; th is a periodic angle")
+    assert "[0.0, 0.0, -2.617993878]" in text
+    data["grid"]["upper"][2] = 3.0  # not a full turn: no hint, only the plain refusal
+    with pytest.raises(ConfigError) as info:
+        parse_config(data)
+    assert "periodic" not in str(info.value)

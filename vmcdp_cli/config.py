@@ -629,7 +629,7 @@ def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> lis
         elif grid_ok:
             v = np.asarray(st.value)
             if np.any(v < np.asarray(g.lower)) or np.any(v > np.asarray(g.upper)):
-                out.append((f"command.steps.{i}.value", "target lies outside the grid"))
+                out.append((f"command.steps.{i}.value", "target lies outside the grid" + _periodic_hint(system, g, v)))
 
     if "vi" in run_methods and grid_ok and not out:
         grid = Grid.uniform(g.lower, g.upper, g.nodes)
@@ -751,6 +751,25 @@ def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem, methods: lis
     return out
 
 
+def _periodic_hint(system: ControlAffineSystem, g, value: np.ndarray) -> str:
+    """For a point outside a periodic angle axis of the grid: the same point given within the grid's turn."""
+    from .grid import FULL_TURN_TOL
+    from .tracking import plan_angles
+
+    lower, upper = np.asarray(g.lower, dtype=float), np.asarray(g.upper, dtype=float)
+    axes = [a for a in plan_angles(system) if abs(upper[a] - lower[a] - 2 * np.pi) <= FULL_TURN_TOL]
+    if not axes:
+        return ""
+    inside = np.array(value, dtype=float)
+    for a in axes:
+        inside[a] = lower[a] + np.mod(value[a] - lower[a], 2 * np.pi)
+    if np.any(inside < lower) or np.any(inside > upper):
+        return ""
+    names = ", ".join(system.state_names[system.plan_dims[a]] for a in axes)
+    return (f"; {names} is a periodic angle of the grid: give it within [lower, upper], here "
+            f"{np.round(inside, 9).tolist()}")
+
+
 def _check_waypoints_and_error_dims(
     spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]
 ) -> list[tuple[str, str]]:
@@ -770,7 +789,7 @@ def _check_waypoints_and_error_dims(
         z = np.asarray(wp, dtype=float)
         if grid_ok:
             if np.any(z < np.asarray(g.lower)) or np.any(z > np.asarray(g.upper)):
-                out.append((path, "waypoint lies outside the grid"))
+                out.append((path, "waypoint lies outside the grid" + _periodic_hint(system, g, z)))
                 continue
             if "vi" in methods:
                 nearest = Grid.uniform(g.lower, g.upper, g.nodes).nearest_node(z)
