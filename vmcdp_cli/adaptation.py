@@ -15,6 +15,11 @@ prediction under the applied control), eq. 40 gives::
 * ``"target"``: the law toward the state-to-reach the planner chose. The two agree whenever the applied
   control was not saturated (then ``x_hat`` is the state-to-reach) and differ when it was.
 
+With the r-step law (``solver.id_steps`` > 1), ``du/dtheta`` is that of its first control
+(:func:`vmcdp_cli.multistep.control_param_jacobian`) and the paper's form aims it at the r-step nominal
+prediction under the applied control followed by the law's own remaining controls
+(:func:`vmcdp_cli.multistep.predicted_aim`).
+
 Guard: a step that makes the estimate non-finite, leaves the configured bounds
 or is rejected by the system's physical check (for the UAV, an inertia that is
 not positive definite) is refused; the old estimate is kept and the reason is
@@ -80,6 +85,11 @@ class AdaptationRule:
             return theta_hat, ""
         x_tilde = system.state_difference(x_measured, x_predicted)
         aim = system.project(np.asarray(x_predicted, dtype=float)) if self.derivative == "predicted" else target
+        r = int(getattr(system, "id_steps", 1))
+        if r > 1 and self.derivative == "predicted":
+            from .multistep import predicted_aim
+
+            aim = predicted_aim(system, x[None], system.target_state(x[None], target)[0], x_predicted, theta_hat, r)
         du_dtheta = system.control_param_jacobian(x[None], aim, theta_hat)  # (m, p)
         dx_du = system.state_control_jacobian(x[None], theta_hat)  # (n, m)
         with np.errstate(all="ignore"):  # a non-finite proposal is refused just below

@@ -159,6 +159,7 @@ def _print_summary(rows: list[dict]) -> None:
         lines.append(("min clearance", clearance))
     lines += [
         ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("non-converged steps", lambda r: str(r.get("nonconverged_steps", 0))),
         ("violating steps", lambda r: str(r.get("violating_steps", 0))),
         ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
         ("plan median", lambda r: _fmt_ms(r["plan_s_median"])),
@@ -174,6 +175,14 @@ def _print_summary(rows: list[dict]) -> None:
     for label, cell in lines:
         table.add_row(label, *[cell(r) for r in rows])
     out.print(table)
+
+
+def _id_law_line(scenario) -> str:
+    """What ``--dry-run`` says about the inverse-dynamics law the ID methods will use (issues 10, 15)."""
+    system = scenario.problem.system
+    r = int(getattr(system, "id_steps", 1))
+    law = "one-step (eq. 7)" if r == 1 else f"{r}-step (solver.id_steps, beyond the paper)"
+    return f"id law: {law}, saturation {system.saturation}"
 
 
 @app.command()
@@ -195,6 +204,7 @@ def run(
         estimates = {m: estimate_method(scenario, m) for m in methods}
         if dry_run:
             out.print(dump_config(spec), markup=False)
+            out.print(_id_law_line(scenario), markup=False)
             for m, e in estimates.items():
                 out.print(
                     f"{m}: search space {e['search_space']} = {e['search_space_nodes']} nodes; "

@@ -330,6 +330,7 @@ def _indent(lines: list[str], depth: int = 1) -> str:
 def expression_system_source(
     f: list, g: list, df: list, dg: list, x_syms: list, theta_syms: list, u_lower, u_upper, angle_dims, dt: float,
     saturation: str = "per_axis",
+    id_steps: int = 1,
 ) -> str:
     """Module header for an expression system: ``make_aux``, ``id_step``, ``node_state`` and batches.
 
@@ -340,6 +341,8 @@ def expression_system_source(
     x_syms, theta_syms : the internal symbols of the state and the parameters
     u_lower, u_upper : (m,) control box; angle_dims : wrapped state components
     saturation : ``"per_axis"`` (clip each component) or ``"scale"`` (:mod:`vmcdp_cli.saturation`)
+    id_steps : r of the ID law; ``r > 1`` prints the r-step law of :mod:`vmcdp_cli.multistep` as ``id_step``
+        (Gauss-Newton on the r-step map; ``state_jacobian`` = d(F + G u)/dx printed from sympy derivatives)
     """
     n, m, p = len(f), len(g[0]) if g else 0, len(theta_syms)
     names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"aux[{k}]" for k, t in enumerate(theta_syms)}
@@ -364,6 +367,12 @@ def expression_system_source(
     hi = ", ".join(_number(v) for v in u_upper)
     wrap = "".join(f"\n    r[{a}] = _wrap(r[{a}])" for a in angle_dims)
     sat_header, sat_lines = _saturation_text(saturation, u_lower, u_upper, m)
+    if id_steps > 1:
+        return (
+            HEADER + LSTSQ + sat_header
+            + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
+            + _multistep_text(f, g, x_syms, theta_syms, n, m, int(id_steps), angle_dims, sat_lines)
+        )  # fmt: skip
     return (
         HEADER
         + LSTSQ
@@ -454,6 +463,213 @@ def step_batch(xs, us, theta, consts):
     return out
 '''
     )
+
+
+def _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines) -> str:
+    """The parts of an expression module besides ``id_step`` (the one-step module's text)."""
+    return f'''
+
+N_STATES, N_CONTROLS, N_PARAMS, N_AUX = {n}, {m}, {p}, {n_aux}
+U_LOWER = np.array([{lo}])
+U_UPPER = np.array([{hi}])
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def make_aux(theta, consts):
+    """Per-step data: the parameters, then every parameter-only sub-tree of F and G."""
+{_indent(aux_lines)}
+    return aux
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def drift_and_input(x, aux, f, g):
+    """F (n,) and G (n, m) at one state."""
+{_indent(fg_lines)}
+
+
+@njit(cache=_CACHE)
+def node_state(z, z_goal, aux, x):
+    for i in range({n}):
+        x[i] = z[i]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def param_derivatives(x, theta, df, dg):
+    """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
+{_indent(d_lines)}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def drift_batch(xs, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}))
+    g = np.empty(({n}, {m}))
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, out[k], g)
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def input_matrix_batch(xs, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}, {m}))
+    f = np.empty({n})
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, f, out[k])
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def step_batch(xs, us, theta, consts):
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}))
+    f = np.empty({n})
+    g = np.empty(({n}, {m}))
+    for k in range(xs.shape[0]):
+        drift_and_input(xs[k], aux, f, g)
+        for i in range({n}):
+            acc = 0.0
+            for j in range({m}):
+                acc += g[i, j] * us[k, j]
+            out[k, i] = f[i] + acc
+    return out
+'''
+
+
+def state_jacobian_trees(f: list, g: list, x_syms: list, u_syms: list) -> list:
+    """``d(F + G u)/dx`` as n lists of n sympy trees over the state, parameter and control symbols."""
+    h = [f[i] + sp.Add(*[g[i][j] * u_syms[j] for j in range(len(u_syms))]) for i in range(len(f))]
+    return [[sp.diff(h_i, x_l) for x_l in x_syms] for h_i in h]
+
+
+def _multistep_text(f, g, x_syms, theta_syms, n: int, m: int, r: int, angle_dims, sat_lines: str) -> str:
+    """``state_jacobian``, ``id_sequence`` (the unsaturated r-step law) and ``id_step`` for ``r > 1``.
+
+    Step for step the numpy reference :func:`vmcdp_cli.multistep.control_sequence`.
+    """
+    from .multistep import GN_ITERATIONS, RESIDUAL_TOL
+
+    u_syms = [sp.Symbol(f"u_{j}", real=True) for j in range(m)]
+    jac = state_jacobian_trees(f, g, x_syms, u_syms)
+    names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"aux[{k}]" for k, t in enumerate(theta_syms)}
+    names |= {s: f"u[{j}]" for j, s in enumerate(u_syms)}
+    pr = ExpressionPrinter(names)
+    pr.count([e for row in jac for e in row])
+    body = [f"a[{i}, {j}] = {_checked(pr.expr(e))}" for i, row in enumerate(jac) for j, e in enumerate(row)]
+    a_lines = pr.lines + body
+    wrap = "".join(f"\n        r[{a}] = _wrap(r[{a}])" for a in angle_dims)
+    rm = r * m
+    return f'''
+
+ID_STEPS, GN_ITERATIONS, RESIDUAL_TOL = {r}, {int(GN_ITERATIONS)}, {float(RESIDUAL_TOL)!r}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def state_jacobian(x, aux, u, a):
+    """d(F + G u)/dx (n, n) at one state and control."""
+{_indent(a_lines)}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def id_sequence(x, z, aux, useq):
+    """The unsaturated r-step law: useq (r m,) with x_r = z, Gauss-Newton from 0 (vmcdp_cli.multistep)."""
+    f = np.empty({n})
+    g = np.empty(({n}, {m}))
+    a = np.empty(({n}, {n}))
+    states = np.empty(({r + 1}, {n}))
+    jac = np.empty(({n}, {rm}))
+    prod = np.empty(({n}, {n}))
+    tmp = np.empty(({n}, {n}))
+    r = np.empty({n})
+    du = np.empty({rm})
+    for j in range({rm}):
+        useq[j] = 0.0
+    top = 1.0
+    for i in range({n}):
+        top = max(top, abs(z[i]))
+    scale = RESIDUAL_TOL * top
+    for it in range(GN_ITERATIONS):
+        for i in range({n}):
+            states[0, i] = x[i]
+        for k in range({r}):
+            drift_and_input(states[k], aux, f, g)
+            for i in range({n}):
+                acc = 0.0
+                for j in range({m}):
+                    acc += g[i, j] * useq[k * {m} + j]
+                states[k + 1, i] = f[i] + acc
+        for i in range({n}):
+            r[i] = z[i] - states[{r}, i]{wrap}
+        worst = 0.0
+        for i in range({n}):
+            worst = max(worst, abs(r[i]))
+        if not (worst > scale):
+            break
+        for i in range({n}):
+            for l in range({n}):
+                prod[i, l] = 1.0 if i == l else 0.0
+        for k in range({r - 1}, -1, -1):
+            drift_and_input(states[k], aux, f, g)
+            for i in range({n}):
+                for j in range({m}):
+                    acc = 0.0
+                    for l in range({n}):
+                        acc += prod[i, l] * g[l, j]
+                    jac[i, k * {m} + j] = acc
+            if k == 0:
+                break
+            state_jacobian(states[k], aux, useq[k * {m}:(k + 1) * {m}], a)
+            for i in range({n}):
+                for l in range({n}):
+                    acc = 0.0
+                    for q in range({n}):
+                        acc += prod[i, q] * a[q, l]
+                    tmp[i, l] = acc
+            for i in range({n}):
+                for l in range({n}):
+                    prod[i, l] = tmp[i, l]
+        _lstsq(jac, r, du)
+        for j in range({rm}):
+            useq[j] += du[j]
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def id_sequence_batch(xs, zs, theta, consts):
+    """id_sequence at every row, shape (N, r m)."""
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {rm}))
+    for k in range(xs.shape[0]):
+        id_sequence(xs[k], zs[k], aux, out[k])
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def state_jacobian_batch(xs, us, theta, consts):
+    """state_jacobian at every row, shape (N, n, n)."""
+    aux = make_aux(theta, consts)
+    out = np.empty((xs.shape[0], {n}, {n}))
+    for k in range(xs.shape[0]):
+        state_jacobian(xs[k], aux, us[k], out[k])
+    return out
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def id_step(x, z, aux, u, xn):
+    """The first control of the r-step law toward z, saturation, eq. 1."""
+    useq = np.empty({rm})
+    id_sequence(x, z, aux, useq)
+    for j in range({m}):
+        u[j] = useq[j]
+{sat_lines}
+    f = np.empty({n})
+    g = np.empty(({n}, {m}))
+    drift_and_input(x, aux, f, g)
+    for i in range({n}):
+        acc = 0.0
+        for j in range({m}):
+            acc += g[i, j] * u[j]
+        xn[i] = f[i] + acc
+'''
 
 
 def _saturation_text(saturation: str, u_lower, u_upper, m: int) -> tuple[str, str]:

@@ -39,6 +39,8 @@ from .systems.expression import ExpressionSystem
 MAX_CONFIG_BYTES = MAX_YAML_BYTES
 #: Most nodes on one axis of a state grid, an action grid or the PCP (the product is bounded by memory).
 MAX_AXIS_NODES = 1_000_000
+#: Largest ``solver.id_steps``.
+MAX_ID_STEPS = 16
 #: Most closed-loop steps (``simulation.horizon / simulation.dt``) of one run.
 MAX_STEPS = 10_000_000
 
@@ -245,6 +247,12 @@ class SolverSpec(Strict):
     chunk_mib: float = Field(32.0, gt=0, le=2**20)
     backend: Literal["numba", "numpy"] = "numba"
     lookahead: LookaheadSpec = LookaheadSpec()
+    id_steps: Union[Literal["auto"], Annotated[int, Field(ge=1, le=MAX_ID_STEPS)]] = Field(
+        "auto",
+        description="Steps r of the inverse-dynamics law: 1 is the paper's eq. 7; r > 1 takes the first of r controls "
+        "that reach the state-to-reach in r steps (expression and linear systems); auto: 1 where G has rank n, "
+        "else the controllability index",
+    )
     saturation: Literal["per_axis", "scale"] = Field(
         "per_axis",
         description="How the ID law brings its control into the box: clip each component, or scale the vector "
@@ -735,7 +743,76 @@ def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> lis
         out += _check_cost_sign(spec, system, k)
     if not out:
         out += _check_baselines(spec, system, run_methods)
+    if not out:
+        out += _check_id_law(spec, system, run_methods)
     return out
+
+
+ID_METHODS = ("id-vi", "id-vmc-vi")
+
+
+def id_law_diagnosis(spec: ConfigSpec, system: ControlAffineSystem):
+    """Rank of G and the controllability index at sampled grid nodes, the initial state and the commands.
+
+    At the initial estimate of the parameters. None for systems with a hand-written law toward planning
+    coordinates smaller than the state (``skid_steer``): the diagnosis is about planning the whole state.
+    """
+    from .multistep import diagnose, sample_states
+
+    if len(system.plan_dims) != system.n:
+        return None
+    grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes)
+    extra = np.vstack([np.asarray(spec.simulation.initial_state, float)[None]]
+                      + [np.asarray(st.value, float)[None] for st in spec.command.steps])  # fmt: skip
+    theta = np.asarray(spec.adaptation.initial_estimate if system.p else [], dtype=float)
+    return diagnose(system, sample_states(grid, extra), theta)
+
+
+def resolve_id_steps(spec: ConfigSpec, diagnosis) -> int:
+    """The r the ID law uses: ``solver.id_steps``, with ``auto`` as 1 where G has rank n, else the index."""
+    setting = spec.solver.id_steps
+    if setting != "auto":
+        return int(setting)
+    if diagnosis is None or diagnosis.invertible or diagnosis.index is None:
+        return 1
+    return int(diagnosis.index)
+
+
+def _check_id_law(spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]) -> list[tuple[str, str]]:
+    """Whether the ID law can reach arbitrary nearby states (issue 10): errors, and a warning for ``id_steps: 1``."""
+    setting = spec.solver.id_steps
+    multi_ok = isinstance(system, (ExpressionSystem, LinearSystem))
+    if setting != "auto" and setting > 1 and not multi_ok:
+        return [("solver.id_steps", f"the multi-step law is available for expression and linear systems; "
+                 f"{spec.system.kind} has its own one-step law (use 1 or auto)")]  # fmt: skip
+    if not any(m in ID_METHODS for m in methods) or not multi_ok:
+        return []
+    diag = id_law_diagnosis(spec, system)
+    if diag is None or diag.invertible:
+        return []
+    r = resolve_id_steps(spec, diag)
+    paper = (f"G has rank {diag.min_rank_g} < n = {diag.n} at some of {diag.samples} sampled states, so the "
+             "one-step inverse-dynamics law the paper assumes (eq. 7) cannot reach arbitrary nearby states")  # fmt: skip
+    if setting == "auto" and diag.index is None:
+        return [("solver.id_steps", f"{paper}, and no r <= {diag.max_r} makes the r-step input Jacobian rank "
+                 f"{diag.n} there: the system is not controllable in that sense; use vi, lqr or nmpc")]  # fmt: skip
+    if r == 1:
+        warnings.warn(
+            f"solver.id_steps: {paper}: ID-VI and ID-VMC-VI will find few or no reachable states-to-reach "
+            f"(infeasible, non-converged steps); use solver.id_steps: auto "
+            f"({'r = ' + str(diag.index) if diag.index else 'none found'}), vi, or a built-in system's planning "
+            "coordinates",
+            ConfigWarning,
+            stacklevel=2,
+        )  # fmt: skip
+    elif diag.index is None or r < diag.index:
+        warnings.warn(
+            f"solver.id_steps: the {r}-step input Jacobian has rank < n = {diag.n} at some sampled states, so the "
+            f"{r}-step law cannot reach arbitrary nearby states either; use auto or vi",
+            ConfigWarning,
+            stacklevel=2,
+        )
+    return []
 
 
 def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]) -> list[tuple[str, str]]:
@@ -955,6 +1032,13 @@ class Scenario:
 def build_scenario(spec: ConfigSpec) -> Scenario:
     """Turn a validated config into numerical objects."""
     system = make_system(spec)
+    if spec.solver.id_steps != "auto" or isinstance(system, (ExpressionSystem, LinearSystem)):
+        steps = resolve_id_steps(spec, None if spec.solver.id_steps != "auto" else id_law_diagnosis(spec, system))
+        if steps != 1:
+            if isinstance(system, ExpressionSystem):
+                system.set_id_steps(steps)
+            else:
+                system.id_steps = steps
     cost = _make_cost(spec, system)
     items: list = [
         CircleObstacle(tuple(o.center), o.radius, tuple(o.dims), o.name or f"O{i + 1}")

@@ -74,6 +74,8 @@ class ControlAffineSystem(ABC):
     planning_dims: tuple[int, ...] | None = None
     #: How the ID law saturates (``solver.saturation``, see :mod:`vmcdp_cli.saturation`).
     saturation: str = "per_axis"
+    #: Steps r of the ID law (``solver.id_steps`` resolved; 1 is the paper's eq. 7, see :mod:`vmcdp_cli.multistep`).
+    id_steps: int = 1
 
     # ------------------------------------------------------------ required
     @abstractmethod
@@ -160,8 +162,15 @@ class ControlAffineSystem(ABC):
         return np.asarray(z, dtype=float)
 
     def inverse_dynamics(self, x: np.ndarray, x_target: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Unsaturated ID control of eq. 7, ``G^+ [x_target - F(x)]``, shape (N, m)."""
+        """Unsaturated ID control of eq. 7, ``G^+ [x_target - F(x)]``, shape (N, m).
+
+        With :attr:`id_steps` ``r > 1``, the first control of the r-step law (:mod:`vmcdp_cli.multistep`).
+        """
         x = np.atleast_2d(x)
+        if self.id_steps > 1:
+            from ..multistep import first_control
+
+            return first_control(self, x, x_target, theta, self.id_steps)
         x_target = np.broadcast_to(x_target, x.shape)
         diff = self.state_difference(x_target, self.drift(x, theta))
         return np.einsum("kij,kj->ki", self.input_matrix_pinv(x, theta), diff)
@@ -198,6 +207,36 @@ class ControlAffineSystem(ABC):
             um = self.id_control(x, z, tm)[1][0]
             jac[:, k] = (up - um) / (2.0 * h)
         return jac
+
+    def state_jacobian(self, x: np.ndarray, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """``d(F + G u)/dx`` at states x (N, n) and controls u (N, m), shape (N, n, n).
+
+        Central differences; subclasses with a model in closed form override it (linear, expression).
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        u = np.broadcast_to(np.atleast_2d(np.asarray(u, dtype=float)), (x.shape[0], self.m))
+        out = np.empty((x.shape[0], self.n, self.n))
+        for i in range(self.n):
+            h = 1e-6 * np.maximum(1.0, np.abs(x[:, i]))
+            xp, xm = x.copy(), x.copy()
+            xp[:, i] += h
+            xm[:, i] -= h
+            out[:, :, i] = (self.step(xp, u, theta) - self.step(xm, u, theta)) / (2.0 * h[:, None])
+        return out
+
+    def param_derivatives(self, x: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state ``x`` (1, n); central differences here."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
+        theta = np.asarray(theta, dtype=float)
+        df, dg = np.zeros((self.n, self.p)), np.zeros((self.n, self.m, self.p))
+        for k in range(self.p):
+            h = 1e-6 * max(1.0, abs(theta[k]))
+            tp, tm = theta.copy(), theta.copy()
+            tp[k] += h
+            tm[k] -= h
+            df[:, k] = (self.drift(x, tp)[0] - self.drift(x, tm)[0]) / (2.0 * h)
+            dg[:, :, k] = (self.input_matrix(x, tp)[0] - self.input_matrix(x, tm)[0]) / (2.0 * h)
+        return df, dg
 
     def state_control_jacobian(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """``dx+/du = G(x, theta)``, shape (n, m)."""

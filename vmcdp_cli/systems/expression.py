@@ -47,6 +47,7 @@ class ExpressionSystem(ControlAffineSystem):
         angles: list[str] = (),
         compiled: bool = True,
         saturation: str = "per_axis",
+        id_steps: int = 1,
     ):
         self.state_names = tuple(states)
         self.control_names = tuple(controls)
@@ -77,11 +78,18 @@ class ExpressionSystem(ControlAffineSystem):
                         raise ExpressionError(f"input_matrix.{i}.{j}: its derivative by {parameters[k]!r} is undefined")
         self.compiled = bool(compiled)
         self.saturation = saturation
+        self._jac = None
+        self._u = [sp.Symbol(f"u_{j}", real=True) for j in range(len(controls))]
+        self._dependencies = kernel_dependencies(saturation)
+        self.set_id_steps(id_steps)
+
+    def set_id_steps(self, r: int) -> None:
+        """Use the r-step ID law (:mod:`vmcdp_cli.multistep`; 1 is eq. 7) and print its kernels; before any run."""
+        self.id_steps = int(r)
         self._source = expression_system_source(
             self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
-            self.dt, saturation,
+            self.dt, self.saturation, self.id_steps,
         )  # fmt: skip
-        self._dependencies = kernel_dependencies(saturation)
         self._kernels = None
 
     def kernel_spec(self) -> KernelSpec:
@@ -131,7 +139,30 @@ class ExpressionSystem(ControlAffineSystem):
         dg = np.array([[[evaluate(d, vals, (1,))[0] for d in col] for col in row] for row in self._dg])
         return df, dg.reshape(self.n, self.m, self.p)
 
+    def param_derivatives(self, x, theta):
+        return self._param_derivatives(np.atleast_2d(np.asarray(x, dtype=float))[:1], np.asarray(theta, float))
+
+    def state_jacobian(self, x, u, theta):
+        """``d(F + G u)/dx`` (N, n, n) from the sympy derivatives (compiled when ``compiled``, else interpreted)."""
+        x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float)))
+        u = np.ascontiguousarray(np.broadcast_to(np.atleast_2d(np.asarray(u, dtype=float)), (x.shape[0], self.m)))
+        theta = np.asarray(theta, dtype=float)
+        if self.compiled and self.id_steps > 1:
+            return self._module().state_jacobian_batch(x, u, theta, _NO_CONSTS)
+        if self._jac is None:
+            from ..codegen import state_jacobian_trees
+
+            self._jac = state_jacobian_trees(self._f, self._g, self._x, self._u)
+        vals = self._values(x, theta)
+        vals.update({s: u[:, j] for j, s in enumerate(self._u)})
+        shape = (x.shape[0],)
+        return np.stack([np.stack([evaluate(e, vals, shape) for e in row], axis=-1) for row in self._jac], axis=-2)
+
     def control_param_jacobian(self, x, z, theta):
+        if self.id_steps > 1:
+            from ..multistep import control_param_jacobian
+
+            return control_param_jacobian(self, x, self.target_state(np.atleast_2d(x), z)[0], theta, self.id_steps)
         x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
         theta = np.asarray(theta, dtype=float)
         g = self.input_matrix(x, theta)[0]

@@ -40,7 +40,8 @@ class LinearSystem(ControlAffineSystem):
         f = [sp.Add(*[sp.Float(float(self.a[i, j])) * xs[j] for j in range(n)]) for i in range(n)]
         g = [[sp.Float(float(self.b[i, j])) for j in range(m)] for i in range(n)]
         src = expression_system_source(f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)], xs,
-                                       [], self.u_lower, self.u_upper, (), self.dt, self.saturation)  # fmt: skip
+                                       [], self.u_lower, self.u_upper, (), self.dt, self.saturation,
+                                       self.id_steps)  # fmt: skip
         return KernelSpec(src, kernel_dependencies(self.saturation), np.zeros(0))
 
     def drift(self, x, theta):
@@ -48,3 +49,6 @@ class LinearSystem(ControlAffineSystem):
 
     def input_matrix(self, x, theta):
         return np.broadcast_to(self.b, (np.atleast_2d(x).shape[0],) + self.b.shape)
+
+    def state_jacobian(self, x, u, theta):
+        return np.broadcast_to(self.a, (np.atleast_2d(x).shape[0],) + self.a.shape)

@@ -1,0 +1,211 @@
+"""The multi-step inverse-dynamics law (``solver.id_steps``, issue 10): numpy reference and rank diagnosis.
+
+The paper's law (eq. 7) is the case ``r = 1``. For ``r > 1`` the control is the first of ``r`` controls
+``U = (u_0, ..., u_{r-1})`` that take the nominal model to the target in ``r`` steps::
+
+    x_{k+1} = F(x_k) + G(x_k) u_k,   x_r(U) = x_target
+
+solved by Gauss-Newton from ``U = 0``: with the stacked ``r``-step input Jacobian
+
+    J(U) = d x_r / d U = [ A_{r-1} ... A_1 G_0 | ... | A_{r-1} G_{r-2} | G_{r-1} ],
+    A_k = dF/dx (x_k) + sum_j u_{k,j} dG_{:,j}/dx (x_k)                (n, n)
+
+each iteration is ``U <- U + J^+ (x_target - x_r(U))`` (the minimum-norm step, through the same
+least-squares kernel as eq. 7). For a linear system one iteration is exact (``U = J^+ (x_target - A^r x)``,
+the minimum-norm deadbeat sequence); for a nonlinear one the iterations stop when the residual is below
+:data:`RESIDUAL_TOL` (relative) or after :data:`GN_ITERATIONS`. The first control is then saturated
+(``solver.saturation``) and applied for one step; the law is re-solved at every step (receding horizon).
+
+The compiled kernels (:func:`vmcdp_cli.codegen.expression_system_source`) follow this module operation for
+operation; this module is the reference (``solver.backend: numpy``) and also gives the diagnosis of
+``validate`` (:func:`diagnose`) and ``du_0/dtheta`` for eq. 40 (:func:`control_param_jacobian`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Gauss-Newton iterations of the r-step law at most.
+GN_ITERATIONS = 8
+#: Stop when max |x_target - x_r| <= RESIDUAL_TOL * max(1, max |x_target|).
+RESIDUAL_TOL = 1e-12
+#: Largest r that ``id_steps: auto`` tries beyond n (the controllability index of a linear system is <= n).
+MAX_AUTO_STEPS = 8
+#: Grid nodes sampled (besides the initial state and the commands) for the rank diagnosis.
+SAMPLE_NODES = 64
+
+
+def rollout(system, x: np.ndarray, useq: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Nominal states ``x_0 .. x_r`` under ``useq``; x (N, n), useq (N, r, m) -> (N, r + 1, n)."""
+    r = useq.shape[1]
+    out = np.empty((x.shape[0], r + 1, x.shape[1]))
+    out[:, 0] = x
+    for k in range(r):
+        out[:, k + 1] = system.step(out[:, k], useq[:, k], theta)
+    return out
+
+
+def input_jacobian(system, states: np.ndarray, useq: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Stacked r-step input Jacobian ``d x_r / d U`` along a rollout; states (N, r+1, n) -> (N, n, r m)."""
+    n, r, m = states.shape[2], useq.shape[1], useq.shape[2]
+    jac = np.empty((states.shape[0], n, r * m))
+    prod = np.broadcast_to(np.eye(n), (states.shape[0], n, n)).copy()
+    for k in range(r - 1, -1, -1):
+        g = system.input_matrix(states[:, k], theta)
+        jac[:, :, k * m : (k + 1) * m] = prod @ g
+        if k > 0:
+            prod = prod @ system.state_jacobian(states[:, k], useq[:, k], theta)
+    return jac
+
+
+def _residual(system, target: np.ndarray, last: np.ndarray) -> np.ndarray:
+    return system.state_difference(target, last)
+
+
+def control_sequence(system, x: np.ndarray, x_target: np.ndarray, theta: np.ndarray, r: int) -> np.ndarray:
+    """Unsaturated r-step law: ``U`` with ``x_r(U) = x_target`` by Gauss-Newton from 0; (N, n) -> (N, r, m)."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    target = np.broadcast_to(np.asarray(x_target, dtype=float), x.shape)
+    useq = np.zeros((x.shape[0], r, system.m))
+    live = np.ones(x.shape[0], dtype=bool)
+    scale = RESIDUAL_TOL * np.maximum(1.0, np.max(np.abs(target), axis=-1))
+    with np.errstate(all="ignore"):
+        for _ in range(GN_ITERATIONS):
+            idx = np.flatnonzero(live)
+            if idx.size == 0:
+                break
+            states = rollout(system, x[idx], useq[idx], theta)
+            res = _residual(system, target[idx], states[:, -1])
+            done = ~(np.max(np.abs(res), axis=-1) > scale[idx])  # NaN counts as done: it will not improve
+            live[idx[done]] = False
+            keep = ~done
+            if not keep.any():
+                break
+            idx, states, res = idx[keep], states[keep], res[keep]
+            jac = input_jacobian(system, states, useq[idx], theta)
+            step = np.einsum("kij,kj->ki", np.linalg.pinv(jac), res)
+            useq[idx] += step.reshape(len(idx), r, system.m)
+    return useq
+
+
+def first_control(system, x, x_target, theta, r: int) -> np.ndarray:
+    """``u_0`` of the unsaturated r-step law, shape (N, m)."""
+    return control_sequence(system, x, x_target, theta, r)[:, 0]
+
+
+def control_param_jacobian(system, x: np.ndarray, x_target: np.ndarray, theta: np.ndarray, r: int) -> np.ndarray:
+    """``du_0/dtheta`` of the unsaturated r-step law toward ``x_target`` at one state, shape (m, p).
+
+    When the r-step input Jacobian J is square (``r m = n``: the solution U is unique), implicit
+    differentiation of ``x_r(U, theta) = x_target``: ``dU/dtheta = -J^-1 dx_r/dtheta``, with the parameter
+    sensitivity propagated along the rollout, ``S_{k+1} = A_k S_k + dF/dtheta(x_k) + dG/dtheta(x_k) u_k``.
+    Otherwise (``r m > n``) U is the one the Gauss-Newton iterations from 0 select, whose derivative has no
+    closed form: central differences of the law itself (step ``1e-6 max(1, |theta_k|)``).
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
+    theta = np.asarray(theta, dtype=float)
+    if r * system.m != system.n:
+        jac = np.zeros((system.m, system.p))
+        for k in range(system.p):
+            h = 1e-6 * max(1.0, abs(theta[k]))
+            tp, tm = theta.copy(), theta.copy()
+            tp[k] += h
+            tm[k] -= h
+            jac[:, k] = (first_control(system, x, x_target, tp, r)[0] - first_control(system, x, x_target, tm, r)[0])
+            jac[:, k] /= 2.0 * h
+        return jac
+    useq = control_sequence(system, x, x_target, theta, r)
+    states = rollout(system, x, useq, theta)
+    jac = input_jacobian(system, states, useq, theta)[0]
+    sens = np.zeros((system.n, system.p))
+    for k in range(r):
+        df, dg = system.param_derivatives(states[:, k], theta)
+        a = system.state_jacobian(states[:, k], useq[:, k], theta)[0]
+        sens = a @ sens + df + np.einsum("ijk,j->ik", dg, useq[0, k])
+    du = -np.linalg.solve(jac, sens)
+    return du[: system.m]
+
+
+def predicted_aim(system, x: np.ndarray, target: np.ndarray, x_predicted: np.ndarray, theta: np.ndarray, r: int):
+    """The aim of the paper's derivative form for the r-step law, shape (n,).
+
+    The r-step nominal prediction under the control actually applied (recovered from the one-step
+    prediction, ``u = G^+ (x_hat_1 - F)``, exact for a G of full column rank) followed by the law's own
+    ``u_1 .. u_{r-1}`` toward ``target``: the law aimed there returns the applied control when J is
+    square (the substitution after eq. 35, r steps ahead). Equals ``target`` when nothing saturated.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
+    useq = control_sequence(system, x, target, theta, r)
+    g = system.input_matrix(x, theta)[0]
+    applied = np.linalg.pinv(g) @ system.state_difference(np.asarray(x_predicted, float), system.drift(x, theta)[0])
+    useq[0, 0] = applied
+    return rollout(system, x, useq, theta)[0, -1]
+
+
+# ---------------------------------------------------------------- diagnosis
+@dataclass(frozen=True)
+class RankDiagnosis:
+    """Rank of G and of the r-step input Jacobian at sampled states.
+
+    Attributes
+    ----------
+    n : int
+    samples : int
+        States checked.
+    min_rank_g : int
+        Smallest rank of G over the samples.
+    index : int or None
+        Smallest r at which the r-step input Jacobian (at U = 0) has rank n at every sample (the
+        controllability index), None if none up to ``max_r``.
+    max_r : int
+    """
+
+    n: int
+    samples: int
+    min_rank_g: int
+    index: int | None
+    max_r: int
+
+    @property
+    def invertible(self) -> bool:
+        return self.min_rank_g == self.n
+
+
+def rank_at(system, states: np.ndarray, theta: np.ndarray, r: int) -> np.ndarray:
+    """Rank of the r-step input Jacobian at ``U = 0`` at each state, shape (N,)."""
+    useq = np.zeros((states.shape[0], r, system.m))
+    with np.errstate(all="ignore"):
+        jac = input_jacobian(system, rollout(system, states, useq, theta), useq, theta)
+    ok = np.all(np.isfinite(jac), axis=(1, 2))
+    ranks = np.zeros(states.shape[0], dtype=int)
+    if ok.any():
+        ranks[ok] = np.linalg.matrix_rank(jac[ok])
+    return ranks
+
+
+def diagnose(system, states: np.ndarray, theta: np.ndarray, max_r: int | None = None) -> RankDiagnosis:
+    """Rank of G and the controllability index at ``states`` (N, n) for parameters ``theta``."""
+    n = system.n
+    max_r = max(n, 1) + MAX_AUTO_STEPS - 1 if max_r is None else max_r
+    min_rank = int(np.min(rank_at(system, states, theta, 1)))
+    index = None
+    for r in range(1, max_r + 1):
+        if r * system.m < n:
+            continue
+        if np.all(rank_at(system, states, theta, r) == n):
+            index = r
+            break
+    return RankDiagnosis(n, len(states), min_rank, index, max_r)
+
+
+def sample_states(grid, extra: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Up to :data:`SAMPLE_NODES` grid nodes (a fixed random choice) plus ``extra`` states, shape (N, n)."""
+    rng = np.random.default_rng(seed)
+    size = grid.size
+    count = min(size, SAMPLE_NODES)
+    flat = np.sort(rng.choice(size, count, replace=False)) if size > count else np.arange(size)
+    idx = np.array(np.unravel_index(flat, tuple(np.asarray(grid.nodes))), dtype=float).T
+    nodes = np.asarray(grid.lower) + idx * np.asarray(grid.spacing)
+    return np.vstack([np.atleast_2d(extra), nodes])
