@@ -69,13 +69,13 @@ def test_one_step_law_on_a_rank_deficient_system_gets_one_clear_warning():
         parse_config(_di(solver__id_steps=1, methods=["vi"]))  # VI does not use the ID law
 
 
-def test_a_system_no_r_step_law_can_steer_is_refused_and_built_ins_keep_their_law():
+def test_a_system_no_r_step_law_can_steer_is_said_so_and_built_ins_keep_their_law():
     data = _di(solver__id_steps="auto")
     data["system"]["drift"] = ["p", "v"]
     data["system"]["input_matrix"] = [["0"], ["T"]]  # p never moves
-    with pytest.raises(ConfigError) as exc:
-        parse_config(data)
-    assert "solver.id_steps" in str(exc.value) and "not controllable" in str(exc.value)
+    with pytest.warns(ConfigWarning, match="not controllable in that sense, so auto keeps the one-step law"):
+        spec = parse_config(data)
+    assert build_scenario(spec).problem.system.id_steps == 1
     uav = coarse_uav()
     uav["solver"]["id_steps"] = 2
     with pytest.raises(ConfigError, match="solver.id_steps: the multi-step law is available for expression"):

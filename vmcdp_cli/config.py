@@ -794,8 +794,15 @@ def _check_id_law(spec: ConfigSpec, system: ControlAffineSystem, methods: list[s
     paper = (f"G has rank {diag.min_rank_g} < n = {diag.n} at some of {diag.samples} sampled states, so the "
              "one-step inverse-dynamics law the paper assumes (eq. 7) cannot reach arbitrary nearby states")  # fmt: skip
     if setting == "auto" and diag.index is None:
-        return [("solver.id_steps", f"{paper}, and no r <= {diag.max_r} makes the r-step input Jacobian rank "
-                 f"{diag.n} there: the system is not controllable in that sense; use vi, lqr or nmpc")]  # fmt: skip
+        # a warning, not an error: a state the cost does not track (a clock) may well be uncontrollable
+        warnings.warn(
+            f"solver.id_steps: {paper}, and no r <= {diag.max_r} makes the r-step input Jacobian rank {diag.n} "
+            "there: the system is not controllable in that sense, so auto keeps the one-step law; states-to-reach "
+            "that move an uncontrollable component are never reached; use vi, lqr or nmpc if the cost tracks one",
+            ConfigWarning,
+            stacklevel=2,
+        )
+        return []
     if r == 1:
         warnings.warn(
             f"solver.id_steps: {paper}: ID-VI and ID-VMC-VI will find few or no reachable states-to-reach "

@@ -85,6 +85,11 @@ def control_sequence(system, x: np.ndarray, x_target: np.ndarray, theta: np.ndar
                 break
             idx, states, res = idx[keep], states[keep], res[keep]
             jac = input_jacobian(system, states, useq[idx], theta)
+            bad = ~np.all(np.isfinite(jac), axis=(1, 2))
+            if bad.any():  # a diverged model: the compiled kernel's pinv gives NaN there too
+                useq[idx[bad]] = np.nan
+                live[idx[bad]] = False
+                idx, jac, res = idx[~bad], jac[~bad], res[~bad]
             step = np.einsum("kij,kj->ki", np.linalg.pinv(jac), res)
             useq[idx] += step.reshape(len(idx), r, system.m)
     return useq
@@ -99,7 +104,7 @@ def control_param_jacobian(system, x: np.ndarray, x_target: np.ndarray, theta: n
     """``du_0/dtheta`` of the unsaturated r-step law toward ``x_target`` at one state, shape (m, p).
 
     When the r-step input Jacobian J is square (``r m = n``: the solution U is unique), implicit
-    differentiation of ``x_r(U, theta) = x_target``: ``dU/dtheta = -J^-1 dx_r/dtheta``, with the parameter
+    differentiation of ``x_r(U, theta) = x_target``: ``dU/dtheta = -J^+ dx_r/dtheta`` (J^+ = J^-1), with the parameter
     sensitivity propagated along the rollout, ``S_{k+1} = A_k S_k + dF/dtheta(x_k) + dG/dtheta(x_k) u_k``.
     Otherwise (``r m > n``) U is the one the Gauss-Newton iterations from 0 select, whose derivative has no
     closed form: central differences of the law itself (step ``1e-6 max(1, |theta_k|)``).
@@ -124,7 +129,9 @@ def control_param_jacobian(system, x: np.ndarray, x_target: np.ndarray, theta: n
         df, dg = system.param_derivatives(states[:, k], theta)
         a = system.state_jacobian(states[:, k], useq[:, k], theta)[0]
         sens = a @ sens + df + np.einsum("ijk,j->ik", dg, useq[0, k])
-    du = -np.linalg.solve(jac, sens)
+    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(sens))):
+        return np.full((system.m, system.p), np.nan)  # eq. 40 then refuses the step (non-finite estimate)
+    du = -np.linalg.pinv(jac) @ sens
     return du[: system.m]
 
 
@@ -139,6 +146,8 @@ def predicted_aim(system, x: np.ndarray, target: np.ndarray, x_predicted: np.nda
     x = np.atleast_2d(np.asarray(x, dtype=float))[:1]
     useq = control_sequence(system, x, target, theta, r)
     g = system.input_matrix(x, theta)[0]
+    if not np.all(np.isfinite(g)):
+        return np.full(system.n, np.nan)
     applied = np.linalg.pinv(g) @ system.state_difference(np.asarray(x_predicted, float), system.drift(x, theta)[0])
     useq[0, 0] = applied
     return rollout(system, x, useq, theta)[0, -1]
