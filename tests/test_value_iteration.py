@@ -287,3 +287,41 @@ def test_branch_and_bound_memory_stays_far_below_a_state_action_table():
     tracemalloc.stop()
     assert peak < full_table / 8, (peak, full_table)
     assert planner.table_bytes < 64 * nodes**3 * 8, planner.table_bytes  # a few dozen K-sized arrays at most
+
+
+# ---------------------------------------------------------------- one compiled specialisation, honest estimate
+def test_vi_kernels_are_compiled_for_one_argument_type_only():
+    """warm_up, plans and both searches share one specialisation per kernel (a cold compile each).
+
+    Property: numba compiles a kernel again for every new argument type, and a read-only grid array
+    or a broadcast G is a different type from a writable one; with every call going through
+    ``kernel_array`` the warm-up's specialisation is the one the plans use.
+    """
+    from vmcdp_cli.solvers import kernels, vi_branch_bound
+
+    theta, z_d = _coupled_theta(), np.array([2.0, 2.0, 1.0])
+    prob = _uav_problem(5, chunk_bytes=2**20)
+    assert not prob.state_grid.lower.flags.writeable  # the array that used to add a specialisation
+    planner = make_planner("vi", prob)
+    for search in ("branch_and_bound", "exhaustive"):
+        planner.search = search
+        planner.reset()
+        planner.warm_up(np.zeros(3), z_d, theta)
+        for x in (np.array([0.3, -0.2, 0.9]), np.array([2.5, 0.1, -0.7])):
+            planner.plan(x, z_d, theta)
+    for kernel in (vi_branch_bound.vi_min_over_actions_bnb, vi_branch_bound.build_range_min,
+                   kernels.vi_min_over_actions_const_g):  # fmt: skip
+        assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
+
+
+def test_vi_time_note_calls_the_exhaustive_count_an_upper_bound_where_branch_and_bound_runs(uav_scenario):
+    """Property: the dry-run time note states the D^(n+m) count as a bound for branch and bound only."""
+    from vmcdp_cli.estimate import estimate_method
+
+    pairs = uav_scenario.problem.state_grid.size * uav_scenario.problem.action_grid.size
+    note = estimate_method(uav_scenario, "vi")["time_note"]
+    assert f"at most {pairs:.3g} state-action pairs" in note and "upper bound" in note, note
+    prob = uav_scenario.problem
+    numpy_backend = dataclasses.replace(prob, settings=dataclasses.replace(prob.settings, backend="numpy"))
+    note = estimate_method(dataclasses.replace(uav_scenario, problem=numpy_backend), "vi")["time_note"]
+    assert f"visits {pairs:.3g} state-action pairs (exhaustive scan)" in note and "upper bound" not in note, note

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .config import Scenario
 from .errors import ConfigError
+from .problem import Problem
 from .solvers import BASELINES, PLANNERS, method_unavailable
 
 
@@ -33,8 +34,7 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
         table = states * 8 * (2 + n + n * m + 1 + n)
         peak = table + int(prob.settings.chunk_bytes) + actions * 8 * (m + 1)
         return {
-            "time_note": f"each sweep visits {states * actions:.3g} state-action pairs; "
-            "the number of sweeps is known only once it runs (measure with vmcdp bench)",
+            "time_note": _vi_time_note(prob, states * actions),
             "search_space": f"{states} states x {actions} actions",
             "search_space_nodes": states * actions,
             "table_bytes": table,
@@ -50,6 +50,27 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
     return {
         "search_space": label, "search_space_nodes": nodes, "table_bytes": table, "peak_bytes": peak, "time_note": note,
     }  # fmt: skip
+
+
+def _vi_time_note(prob: Problem, pairs_per_sweep: int) -> str:
+    """What the state-action count says about VI's time, for the search the planner will run.
+
+    The compiled path without state constraints finds each Bellman minimum by an exact branch and
+    bound over action blocks (:mod:`vmcdp_cli.solvers.vi_branch_bound`): it evaluates only the
+    pairs of blocks whose lower bound can still beat the best total found, a number that depends on
+    V and is known only once it runs. There the exhaustive count is an upper bound, and said so.
+    """
+    if prob.settings.backend == "numba" and not prob.constraints:
+        return (
+            f"each sweep evaluates at most {pairs_per_sweep:.3g} state-action pairs, the exhaustive scan's "
+            "count (an upper bound: the branch-and-bound search skips the action blocks its bound rules out, "
+            "how many depends on V); the number of sweeps is known only once it runs "
+            "(vmcdp bench measures the time and reports the pairs visited beside the exhaustive count)"
+        )
+    return (
+        f"each sweep visits {pairs_per_sweep:.3g} state-action pairs (exhaustive scan); "
+        "the number of sweeps is known only once it runs (measure with vmcdp bench)"
+    )
 
 
 def available_memory() -> int | None:

@@ -29,19 +29,33 @@ in ``PlanInfo.extra``.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+from numba.core.errors import NumbaPerformanceWarning
 
 from ..errors import ConfigError
 from ..problem import Problem
 from .common import PlanInfo, Planner
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
 from .vi_branch_bound import (
+    NO_PARALLEL_LOOP_WARNING,
     build_action_tree,
     build_range_min,
     range_min_levels,
     shared_displacements,
     vi_min_over_actions_bnb,
 )
+
+def kernel_array(a, dtype=float) -> np.ndarray:
+    """``a`` as the one array type the compiled kernels are specialised for: C-contiguous, writable, ``dtype``.
+
+    numba compiles a separate specialisation for every argument type, and a read-only array
+    (``Grid.lower``, a broadcast ``G``) is a different type from a writable one; each costs a full
+    cold compile of the branch-and-bound kernel. Copies only what is not already of that type.
+    """
+    return np.require(a, dtype=dtype, requirements=("C", "W", "A"))
+
 
 def _bytes_per_pair(n: int) -> int:
     """Bytes of working memory per (state, action) pair inside one numpy chunk."""
@@ -119,7 +133,8 @@ class VIPlanner(Planner):
     def range_min_table(self, value: np.ndarray) -> np.ndarray:
         """Sparse range-minimum table of ``value`` (levels, K) used by the branch-and-bound bounds."""
         grid = self.problem.state_grid
-        return build_range_min(value, np.asarray(grid.nodes, dtype=np.int64), grid.strides, self._levels)
+        nodes, strides = kernel_array(grid.nodes, np.int64), kernel_array(grid.strides, np.int64)
+        return build_range_min(kernel_array(value), nodes, strides, self._levels)
 
     def warm_up(self, x, z_d, theta_hat) -> None:
         if self.problem.settings.backend != "numba":
@@ -129,9 +144,11 @@ class VIPlanner(Planner):
         one = np.zeros((1, n))
         args = (np.zeros(2**n), one, np.zeros(1), np.zeros(1))
         grid = (np.zeros(n), np.ones(n), np.full(n, 2, dtype=np.int64), np.ones(n, dtype=np.int64))
-        vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], *grid, np.zeros(n), 0.0, 1.0, 1.0)
-        vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], np.zeros((1, 1)), args[3], *grid,
-                            np.zeros(n), 0.0, 1.0, 1.0)  # fmt: skip
+        if not self._uses_branch_and_bound():  # only the kernels this search calls (each is a cold compile)
+            vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], *grid, np.zeros(n), 0.0, 1.0, 1.0)
+            vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], np.zeros((1, 1)), args[3], *grid,
+                                np.zeros(n), 0.0, 1.0, 1.0)  # fmt: skip
+            return
         tiny = build_action_tree(tuple(np.array([-1.0, 1.0]) for _ in range(m)), np.zeros(2**m), leaf_actions=1)
         table = build_range_min(args[0], grid[2], grid[3], 2)
         self._bnb(args[0], table, one, np.zeros((1, n, m)), args[2], np.zeros((2**m, m)), np.zeros(2**m), tiny,
@@ -139,15 +156,24 @@ class VIPlanner(Planner):
 
     def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint):
         st = self.problem.settings
+        value, table, drift, g, state_cost, actions, control_cost, z_d = (
+            kernel_array(a) for a in (value, table, drift, g, state_cost, actions, control_cost, z_d)
+        )
+        lower, spacing, nodes, strides = grid_args
+        grid_args = (kernel_array(lower), kernel_array(spacing), kernel_array(nodes, np.int64),
+                     kernel_array(strides, np.int64))  # fmt: skip
         if g.shape[0] == 1:
             boxes = shared_displacements(tree, actions, g[0], drift)
         else:
             boxes = (np.zeros((1, drift.shape[1])),) * 3
-        return vi_min_over_actions_bnb(
-            value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
-            tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *boxes, *grid_args,
-            z_d, st.reach_tol, st.penalty, self.problem.system.dt, hint,
-        )  # fmt: skip
+        with warnings.catch_warnings():  # a cold compile says the worker got no parallel loop: by design
+            warnings.filterwarnings("ignore", message=NO_PARALLEL_LOOP_WARNING, category=NumbaPerformanceWarning)
+            return vi_min_over_actions_bnb(
+                value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
+                tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *boxes,
+                *grid_args, z_d, float(st.reach_tol), float(st.penalty), float(self.problem.system.dt),
+                kernel_array(hint, np.int64),
+            )  # fmt: skip
 
     def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d, table=None, hint=None):
         """min_u {L + V(next)} and its argmin for a block of states, streaming the actions.
@@ -176,7 +202,8 @@ class VIPlanner(Planner):
         dt = prob.system.dt
         c = x_rows.shape[0]
         shared_g = g_rows.shape[0] == 1 or (g_rows.shape[0] > 0 and bool(np.all(g_rows == g_rows[:1])))
-        grid_args = (grid.lower, grid.spacing, np.asarray(grid.nodes, dtype=np.int64), grid.strides)
+        grid_args = (kernel_array(grid.lower), kernel_array(grid.spacing), kernel_array(grid.nodes, np.int64),
+                     kernel_array(grid.strides, np.int64))  # fmt: skip
         if self._uses_branch_and_bound():
             if table is None:
                 table = self.range_min_table(value)
@@ -193,15 +220,17 @@ class VIPlanner(Planner):
             # state-independent G (Example 1): precompute G u_a once, scan actions by increasing cost
             disp = self.actions_by_cost @ g_rows[0].T
             best, arg = vi_min_over_actions_const_g(
-                value, drift_rows, disp, state_cost_rows, self.control_cost[self.cost_order], *grid_args,
-                z_d, st.reach_tol, st.penalty, dt,
+                kernel_array(value), kernel_array(drift_rows), kernel_array(disp), kernel_array(state_cost_rows),
+                self.control_cost[self.cost_order], *grid_args, kernel_array(z_d), float(st.reach_tol),
+                float(st.penalty), float(dt),
             )  # fmt: skip
             return best, self.cost_order[arg], c * len(self.actions)
         if st.backend == "numba" and not cons:
-            g_full = np.ascontiguousarray(np.broadcast_to(g_rows, (c,) + g_rows.shape[1:]))
+            g_full = kernel_array(np.broadcast_to(g_rows, (c,) + g_rows.shape[1:]))
             best, arg = vi_min_over_actions(
-                value, drift_rows, g_full, state_cost_rows, self.actions, self.control_cost, *grid_args,
-                z_d, st.reach_tol, st.penalty, dt,
+                kernel_array(value), kernel_array(drift_rows), g_full, kernel_array(state_cost_rows),
+                kernel_array(self.actions), self.control_cost, *grid_args, kernel_array(z_d), float(st.reach_tol),
+                float(st.penalty), float(dt),
             )  # fmt: skip
             return best, arg, c * len(self.actions)
         g_rows = np.broadcast_to(g_rows, (c,) + g_rows.shape[1:])

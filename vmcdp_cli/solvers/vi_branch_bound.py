@@ -31,6 +31,14 @@ state (``hint``) is evaluated first, which gives a tight incumbent at once.
 
 Nothing of size state x action is held: per thread the heap holds at most one
 entry per tree node.
+
+Compilation: :func:`vi_min_over_actions_bnb` is a thin ``prange`` over chunks of
+rows calling the serial worker :func:`_bnb_rows`, which holds the search with
+its helpers inlined. A prange body is outlined and compiled a second time by
+numba's parfor lowering; with the whole search in it a cold compile took
+minutes, with the worker it takes seconds for the same speed (see
+:data:`_IR_SIMPLIFY_ONLY`). The planner passes every array in one type
+(``vi.kernel_array``), so one specialisation serves every call.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ from itertools import product
 
 import numpy as np
 from numba import njit, prange
+from numba.core.cpu_options import ParallelOptions
 
 from .kernels import _interp, _interp3
 
@@ -427,6 +436,176 @@ def _future_bound3(table, f0, f1, f2, block_centre, block_half, b, lower, inv_sp
     return bound
 
 
+#: numba's parallel pipeline with every parallel transformation off. :func:`_bnb_rows` holds no
+#: parallel loop (the caller runs it once per chunk of rows, from a prange), but this pipeline's IR
+#: simplification (copy propagation over the inlined helpers' array arguments) leaves about a third
+#: of the reference-count calls of the serial pipeline, and the search runs ~1.35x faster for it
+#: (one 41^3 x 41^3 Example 1 sweep). Nothing in it may become a parfor: no array expressions.
+_IR_SIMPLIFY_ONLY = ParallelOptions({
+    "comprehension": False, "reduction": False, "inplace_binop": False, "setitem": False, "numpy": False,
+    "stencil": False, "fusion": False, "prange": False,
+})  # fmt: skip
+
+#: The warning numba gives for :data:`_IR_SIMPLIFY_ONLY` (no parallel loop was made, as intended).
+NO_PARALLEL_LOOP_WARNING = "\nThe keyword argument 'parallel=True' was specified but no transformation"
+
+
+@njit(cache=True, error_model="numpy", parallel=_IR_SIMPLIFY_ONLY)
+def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi, u_center,
+              u_half, cost_min, child_start, child_count, action_strides, displacement, block_centre, block_half,
+              lower, spacing, inv_spacing, nodes, strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs,
+              bounds):  # fmt: skip
+    """Rows ``start .. stop - 1`` of :func:`vi_min_over_actions_bnb`, serially, into its output arrays.
+
+    The parallel kernel is a thin loop over chunks of rows that calls this worker: parfor lowering
+    (which outlines and compiles a prange body a second time) then handles a few lines instead of
+    the whole search, which keeps the cold compile short. ``error_model="numpy"`` is what a parfor
+    body gets, so the arithmetic is the one the search had inside the prange.
+    """
+    n = drift.shape[1]
+    m = actions.shape[1]
+    n_blocks = cost_min.shape[0]
+    shared_g = g.shape[0] == 1
+    fast3 = shared_g and n == 3 and m == 3
+    heap_key = np.empty(n_blocks)
+    heap_block = np.empty(n_blocks, np.int64)
+    y = np.empty(n)
+    base = np.empty(n, np.int64)
+    frac = np.empty(n)
+    lo = np.empty(n, np.int64)
+    hi = np.empty(n, np.int64)
+    count = np.empty(n, np.int64)
+    digit = np.empty(n, np.int64)
+    a_idx = np.empty(m, np.int64)
+    for i in range(start, stop):
+        gi = 0 if shared_g else i
+        f0 = drift[i, 0]
+        f1 = drift[i, 1] if n > 1 else 0.0
+        f2 = drift[i, 2] if n > 2 else 0.0
+        top = np.inf
+        arg = -1
+        visited = 0
+        bounded = 0
+        h = hint[i]
+        if h >= 0 and shared_g:
+            top = _total_shared(value, drift, i, displacement, h, state_cost, control_cost, lower, spacing,
+                                nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+        elif h >= 0:
+            top = _total(value, drift, g, gi, i, actions, h, state_cost, control_cost, lower, spacing, nodes,
+                         strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+        if h >= 0:
+            arg = h
+            visited += 1
+        fixed = dt * state_cost[i]
+        heap_key[0] = fixed + dt * cost_min[0]
+        heap_block[0] = 0
+        size = 1
+        while size > 0:
+            key = heap_key[0]
+            b = heap_block[0]
+            if key > top + 1e-12 * (1.0 + abs(top)):
+                break
+            # pop the root of the heap
+            size -= 1
+            if size > 0:
+                last_key = heap_key[size]
+                last_block = heap_block[size]
+                p = 0
+                while True:
+                    c1 = 2 * p + 1
+                    if c1 >= size:
+                        break
+                    if c1 + 1 < size and heap_key[c1 + 1] < heap_key[c1]:
+                        c1 += 1
+                    if heap_key[c1] >= last_key:
+                        break
+                    heap_key[p] = heap_key[c1]
+                    heap_block[p] = heap_block[c1]
+                    p = c1
+                heap_key[p] = last_key
+                heap_block[p] = last_block
+            if child_count[b] == 0 and fast3:
+                # Example 1's case (n = m = 3, shared G) unrolled; the same arithmetic as _total_shared
+                s_i = state_cost[i]
+                for j0 in range(tree_lo[b, 0], tree_hi[b, 0] + 1):
+                    for j1 in range(tree_lo[b, 1], tree_hi[b, 1] + 1):
+                        a01 = j0 * action_strides[0] + j1 * action_strides[1]
+                        for j2 in range(tree_lo[b, 2], tree_hi[b, 2] + 1):
+                            a = a01 + j2 * action_strides[2]
+                            y0 = f0 + displacement[a, 0]
+                            y1 = f1 + displacement[a, 1]
+                            y2 = f2 + displacement[a, 2]
+                            if (y0 - z_d[0]) ** 2 + (y1 - z_d[1]) ** 2 + (y2 - z_d[2]) ** 2 <= tol2:
+                                future = 0.0
+                            else:
+                                future = _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty)
+                            total = dt * (s_i + control_cost[a]) + future
+                            visited += 1
+                            if total < top or (total == top and a < arg):
+                                top = total
+                                arg = a
+                continue
+            if child_count[b] == 0:
+                for c in range(m):
+                    a_idx[c] = tree_lo[b, c]
+                while True:
+                    a = 0
+                    for c in range(m):
+                        a += a_idx[c] * action_strides[c]
+                    if shared_g:
+                        total = _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lower,
+                                              spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                    else:
+                        total = _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower,
+                                       spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
+                    visited += 1
+                    if total < top or (total == top and a < arg):
+                        top = total
+                        arg = a
+                    c = m - 1
+                    while c >= 0:
+                        a_idx[c] += 1
+                        if a_idx[c] <= tree_hi[b, c]:
+                            break
+                        a_idx[c] = tree_lo[b, c]
+                        c -= 1
+                    if c < 0:
+                        break
+                continue
+            margin = top + 1e-12 * (1.0 + abs(top))
+            for kid in range(child_start[b], child_start[b] + child_count[b]):
+                fixed_kid = fixed + dt * cost_min[kid]
+                if fixed_kid > margin:
+                    continue
+                if fast3:
+                    bound = fixed_kid + _future_bound3(table, f0, f1, f2, block_centre, block_half, kid, lower,
+                                                       inv_spacing, nodes, strides, z_d, tol2, penalty, lo, hi, count,
+                                                       digit)  # fmt: skip
+                else:
+                    bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g,
+                                                      block_centre, block_half, kid, lower, spacing, nodes,
+                                                      strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
+                bounded += 1
+                if bound > margin:
+                    continue
+                # push
+                p = size
+                size += 1
+                while p > 0:
+                    parent = (p - 1) // 2
+                    if heap_key[parent] <= bound:
+                        break
+                    heap_key[p] = heap_key[parent]
+                    heap_block[p] = heap_block[parent]
+                    p = parent
+                heap_key[p] = bound
+                heap_block[p] = kid
+        best[i] = top
+        best_action[i] = max(arg, 0)
+        pairs[i] = visited
+        bounds[i] = bounded
+
+
 @njit(cache=True, parallel=True)
 def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
                             u_center, u_half, cost_min, child_start, child_count, action_strides, displacement,
@@ -451,11 +630,7 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     best : (C,) float; best_action : (C,) int64 (smallest index among exact ties)
     pairs : (C,) int64 (state, action) pairs evaluated; bounds : (C,) int64 blocks bounded
     """
-    rows, n = drift.shape
-    m = actions.shape[1]
-    n_blocks = cost_min.shape[0]
-    shared_g = g.shape[0] == 1
-    fast3 = shared_g and n == 3 and m == 3
+    rows = drift.shape[0]
     best = np.empty(rows)
     best_action = np.zeros(rows, np.int64)
     pairs = np.zeros(rows, np.int64)
@@ -464,141 +639,8 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     inv_spacing = 1.0 / spacing
     n_chunks = min(rows, 256)
     for ch in prange(n_chunks):
-        heap_key = np.empty(n_blocks)
-        heap_block = np.empty(n_blocks, np.int64)
-        y = np.empty(n)
-        base = np.empty(n, np.int64)
-        frac = np.empty(n)
-        lo = np.empty(n, np.int64)
-        hi = np.empty(n, np.int64)
-        count = np.empty(n, np.int64)
-        digit = np.empty(n, np.int64)
-        a_idx = np.empty(m, np.int64)
-        for i in range(ch * rows // n_chunks, (ch + 1) * rows // n_chunks):
-            gi = 0 if shared_g else i
-            f0 = drift[i, 0]
-            f1 = drift[i, 1] if n > 1 else 0.0
-            f2 = drift[i, 2] if n > 2 else 0.0
-            top = np.inf
-            arg = -1
-            visited = 0
-            bounded = 0
-            h = hint[i]
-            if h >= 0 and shared_g:
-                top = _total_shared(value, drift, i, displacement, h, state_cost, control_cost, lower, spacing,
-                                    nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
-            elif h >= 0:
-                top = _total(value, drift, g, gi, i, actions, h, state_cost, control_cost, lower, spacing, nodes,
-                             strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
-            if h >= 0:
-                arg = h
-                visited += 1
-            fixed = dt * state_cost[i]
-            heap_key[0] = fixed + dt * cost_min[0]
-            heap_block[0] = 0
-            size = 1
-            while size > 0:
-                key = heap_key[0]
-                b = heap_block[0]
-                if key > top + 1e-12 * (1.0 + abs(top)):
-                    break
-                # pop the root of the heap
-                size -= 1
-                if size > 0:
-                    last_key = heap_key[size]
-                    last_block = heap_block[size]
-                    p = 0
-                    while True:
-                        c1 = 2 * p + 1
-                        if c1 >= size:
-                            break
-                        if c1 + 1 < size and heap_key[c1 + 1] < heap_key[c1]:
-                            c1 += 1
-                        if heap_key[c1] >= last_key:
-                            break
-                        heap_key[p] = heap_key[c1]
-                        heap_block[p] = heap_block[c1]
-                        p = c1
-                    heap_key[p] = last_key
-                    heap_block[p] = last_block
-                if child_count[b] == 0 and fast3:
-                    # Example 1's case (n = m = 3, shared G) unrolled; the same arithmetic as _total_shared
-                    s_i = state_cost[i]
-                    for j0 in range(tree_lo[b, 0], tree_hi[b, 0] + 1):
-                        for j1 in range(tree_lo[b, 1], tree_hi[b, 1] + 1):
-                            a01 = j0 * action_strides[0] + j1 * action_strides[1]
-                            for j2 in range(tree_lo[b, 2], tree_hi[b, 2] + 1):
-                                a = a01 + j2 * action_strides[2]
-                                y0 = f0 + displacement[a, 0]
-                                y1 = f1 + displacement[a, 1]
-                                y2 = f2 + displacement[a, 2]
-                                if (y0 - z_d[0]) ** 2 + (y1 - z_d[1]) ** 2 + (y2 - z_d[2]) ** 2 <= tol2:
-                                    future = 0.0
-                                else:
-                                    future = _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty)
-                                total = dt * (s_i + control_cost[a]) + future
-                                visited += 1
-                                if total < top or (total == top and a < arg):
-                                    top = total
-                                    arg = a
-                    continue
-                if child_count[b] == 0:
-                    for c in range(m):
-                        a_idx[c] = tree_lo[b, c]
-                    while True:
-                        a = 0
-                        for c in range(m):
-                            a += a_idx[c] * action_strides[c]
-                        if shared_g:
-                            total = _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lower,
-                                                  spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
-                        else:
-                            total = _total(value, drift, g, gi, i, actions, a, state_cost, control_cost, lower,
-                                           spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
-                        visited += 1
-                        if total < top or (total == top and a < arg):
-                            top = total
-                            arg = a
-                        c = m - 1
-                        while c >= 0:
-                            a_idx[c] += 1
-                            if a_idx[c] <= tree_hi[b, c]:
-                                break
-                            a_idx[c] = tree_lo[b, c]
-                            c -= 1
-                        if c < 0:
-                            break
-                    continue
-                margin = top + 1e-12 * (1.0 + abs(top))
-                for kid in range(child_start[b], child_start[b] + child_count[b]):
-                    fixed_kid = fixed + dt * cost_min[kid]
-                    if fixed_kid > margin:
-                        continue
-                    if fast3:
-                        bound = fixed_kid + _future_bound3(table, f0, f1, f2, block_centre, block_half, kid, lower,
-                                                           inv_spacing, nodes, strides, z_d, tol2, penalty, lo, hi, count,
-                                                           digit)  # fmt: skip
-                    else:
-                        bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g,
-                                                          block_centre, block_half, kid, lower, spacing, nodes,
-                                                          strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
-                    bounded += 1
-                    if bound > margin:
-                        continue
-                    # push
-                    p = size
-                    size += 1
-                    while p > 0:
-                        parent = (p - 1) // 2
-                        if heap_key[parent] <= bound:
-                            break
-                        heap_key[p] = heap_key[parent]
-                        heap_block[p] = heap_block[parent]
-                        p = parent
-                    heap_key[p] = bound
-                    heap_block[p] = kid
-            best[i] = top
-            best_action[i] = max(arg, 0)
-            pairs[i] = visited
-            bounds[i] = bounded
+        _bnb_rows(ch * rows // n_chunks, (ch + 1) * rows // n_chunks, value, table, drift, g, state_cost, actions,
+                  control_cost, tree_lo, tree_hi, u_center, u_half, cost_min, child_start, child_count,
+                  action_strides, displacement, block_centre, block_half, lower, spacing, inv_spacing, nodes,
+                  strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs, bounds)  # fmt: skip
     return best, best_action, pairs, bounds
