@@ -1,0 +1,172 @@
+"""ID-VMC-VI's ``plan``, degenerate line, ``warm_up`` and byte counts on both paths (added for mutmut
+survivors, docs/testing.md).
+
+Kinds: agreement between methods (the compiled planner's every ``PlanInfo`` field against the
+numpy planner's, call after call, so warm starts carry over on both) and properties (a zero-length
+VMC line applies the ID law toward the command, eq. 11 with ``z_ref = z_d``; the chosen point lies
+on the line ``z(v) = z_ref + v (z_d - z_ref)`` of eq. 11; ``warm_up`` compiles without touching the
+planner's state). Systems: the drag-velocity expression system of ``configs/drag_velocity.yaml``
+(reference rule ``current_state``, 11 PCP nodes) and the unicycle of ``configs/unicycle.yaml``,
+whose heading is an angle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.solvers import make_planner
+
+from .conftest import load_yaml
+
+COMMAND = np.array([1.0, 0.5])
+PCP_NODES = 11
+
+
+def _scenario(backend: str, config: str = "drag_velocity.yaml", reference=None, **lookahead):
+    data = load_yaml(config)
+    if reference is not None:
+        data["reference"] = reference
+    data["grid"]["nodes"] = 15 if config == "drag_velocity.yaml" else [5, 5, 13]
+    data["pcp"]["nodes"] = PCP_NODES
+    data["solver"]["backend"] = backend
+    data["solver"]["lookahead"].update(lookahead)
+    return build_scenario(parse_config(data))
+
+
+def _planners(config: str = "drag_velocity.yaml", reference=None, **lookahead):
+    fast_sc = _scenario("numba", config, reference, **lookahead)
+    ref_sc = _scenario("numpy", config, reference, **lookahead)
+    fast, ref = make_planner("id-vmc-vi", fast_sc.problem), make_planner("id-vmc-vi", ref_sc.problem)
+    assert fast.path == "compiled" and ref.path == "numpy"
+    return fast, ref, ref_sc.theta_initial
+
+
+def _assert_same_plan(fast_out, ref_out):
+    (u_f, info_f), (u_r, info_r) = fast_out, ref_out
+    np.testing.assert_allclose(u_f, u_r, rtol=0, atol=1e-9)
+    for field in ("feasible", "sweeps", "converged", "lookahead_steps", "degenerate"):
+        assert getattr(info_f, field) == getattr(info_r, field), field
+    assert info_f.pcp == pytest.approx(info_r.pcp, rel=0, abs=1e-12, nan_ok=True)
+    np.testing.assert_allclose(info_f.target, info_r.target, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(info_f.reference, info_r.reference, rtol=0, atol=1e-15)
+
+
+def test_compiled_plan_gives_the_numpy_plan_call_after_call(rng):
+    """Every PlanInfo field agrees; the target is the PCP point z(v*) of eq. 11 (current-state reference)."""
+    fast, ref, theta = _planners()
+    states = [np.array([0.0, 0.0]), np.array([0.9, 0.45]), *rng.uniform(-1.0, 1.5, (3, 2))]
+    for x in states:
+        out_f, out_r = fast.plan(x, COMMAND, theta), ref.plan(x, COMMAND, theta)
+        _assert_same_plan(out_f, out_r)
+        info = out_r[1]
+        assert info.feasible and not info.degenerate
+        np.testing.assert_allclose(info.reference, x, rtol=0, atol=1e-15)  # rule current_state
+        assert info.pcp in set(ref.pcp_nodes)
+        np.testing.assert_allclose(info.target, x + info.pcp * (COMMAND - x), rtol=0, atol=1e-12)
+        for out in (out_f, out_r):  # copies: changing them leaves the planner alone
+            out[1].target[:] = 99.0
+            out[1].reference[:] = 99.0
+    assert not np.any(ref.pcp_nodes == 99.0)
+
+
+def test_warm_start_carries_over_and_reset_forgets_it():
+    """From the same state the line and V are the same, so the second call starts at the fixed point."""
+    fast, ref, theta = _planners()
+    x = np.array([0.0, 0.0])
+    for planner in (fast, ref):
+        first = planner.plan(x, COMMAND, theta)[1].sweeps
+        assert first > 2
+        assert planner.plan(x, COMMAND, theta)[1].sweeps <= 2
+        planner.reset()
+        assert planner.plan(x, COMMAND, theta)[1].sweeps == first
+
+
+def test_without_warm_start_every_call_starts_from_zero():
+    fast_sc, ref_sc = _scenario("numba"), _scenario("numpy")
+    for sc in (fast_sc, ref_sc):
+        object.__setattr__(sc.problem.settings, "warm_start", False)
+    for sc in (fast_sc, ref_sc):
+        planner = make_planner("id-vmc-vi", sc.problem)
+        first = planner.plan(np.zeros(2), COMMAND, sc.theta_initial)[1].sweeps
+        assert planner.plan(np.zeros(2), COMMAND, sc.theta_initial)[1].sweeps == first > 2
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.5e-12], ids=["at-command", "within-degenerate-length"])
+def test_a_zero_length_line_applies_the_id_law_toward_the_command(offset):
+    fast, ref, theta = _planners()
+    x = COMMAND + offset
+    expected_u = ref.problem.system.id_control(x[None], COMMAND, theta)[0][0]
+    for planner in (fast, ref):
+        u, info = planner.plan(x, COMMAND, theta)
+        np.testing.assert_allclose(u, expected_u, rtol=0, atol=1e-15)
+        assert info.degenerate and info.feasible and info.converged
+        assert (info.sweeps, info.lookahead_steps, info.pcp) == (0, 1, 1.0)
+        np.testing.assert_array_equal(info.target, COMMAND)
+        np.testing.assert_array_equal(info.reference, x)
+        info.target[:] = 99.0  # a copy
+        assert planner._value is None and planner.table_bytes == 0  # no evaluation ran
+    # just above the degenerate length the line is evaluated
+    u, info = ref.plan(COMMAND + 2e-12, COMMAND, theta)
+    assert not info.degenerate and info.sweeps >= 1
+
+
+def test_a_heading_one_turn_away_is_a_degenerate_line():
+    """Unicycle: the reference (current state) differs from the command by 2 pi in heading only."""
+    fast, ref, theta = _planners("unicycle.yaml")
+    z_d = np.array([0.0, 0.0, -5.0 * np.pi / 6.0])
+    x = z_d + [0.0, 0.0, 2.0 * np.pi]
+    for planner in (fast, ref):
+        u, info = planner.plan(x, z_d, theta)
+        assert info.degenerate
+        np.testing.assert_allclose(u, 0.0, atol=1e-12)  # already there: no speed, no turn
+    # a quarter turn away it is not
+    x = z_d + [0.0, 0.0, 0.5 * np.pi]
+    _assert_same_plan(fast.plan(x, z_d, theta), ref.plan(x, z_d, theta))
+    assert not ref.plan(x, z_d, theta)[1].degenerate
+
+
+def test_no_reachable_candidate_takes_the_fallback_with_the_evaluation_counts():
+    """A fixed reference (-1.5, -1.5): from (-1.5, 2), 2 away from the line, a 1-step lookahead
+    (at most 0.2 of velocity change per step) reaches no PCP point, so both paths fall back."""
+    data = {"rule": "point", "point": [-1.5, -1.5]}
+    fast, ref, theta = _planners(max_steps=1, reference=data)
+    x = np.array([-1.5, 2.0])
+    out_f, out_r = fast.plan(x, COMMAND, theta), ref.plan(x, COMMAND, theta)
+    _assert_same_plan(out_f, out_r)
+    info = out_r[1]
+    assert not info.feasible
+    np.testing.assert_array_equal(info.reference, data["point"])
+    fresh = make_planner("id-vmc-vi", _scenario("numpy", max_steps=1, reference=data).problem)
+    _, _, sweeps, converged = fresh.value_function(np.array(data["point"]), COMMAND, theta)
+    assert (info.sweeps, info.converged) == (sweeps, converged) and sweeps > 2
+
+
+def test_table_bytes_count_their_arrays():
+    """numpy: the policy evaluation's arrays (V twice, stage cost, CSR transition with 2 weights per
+    node, three flag columns), the PCP nodes and the points; compiled: V and its successor, the
+    points, the PCP nodes and four float64 columns per node."""
+    fast, ref, theta = _planners()
+    assert fast.table_bytes == 0 and ref.table_bytes == 0
+    x = np.array([0.0, 0.0])
+    fast.plan(x, COMMAND, theta)
+    ref.plan(x, COMMAND, theta)
+    k, d, s = PCP_NODES, 2, 2
+    csr = sp.csr_matrix((np.zeros(k * s), np.zeros(k * s, np.int64), np.arange(0, k * s + 1, s)), shape=(k, k))
+    policy = 8 * k * 2 + 8 * k + 8 * k * s + csr.indices.nbytes + csr.indptr.nbytes + 3 * k
+    assert ref.table_bytes == policy + 8 * k + 8 * k * d
+    assert fast.table_bytes == 8 * k * 2 + 8 * k * d + 8 * k + 8 * k * 4
+
+
+def test_warm_up_compiles_and_leaves_the_planner_as_it_was():
+    fast, ref, theta = _planners()
+    x = np.array([0.0, 0.0])
+    fast.warm_up(x, COMMAND, theta)
+    assert fast.path == "compiled" and fast.fast is not None
+    assert len(fast.fast.module.vmc_plan.signatures) >= 1
+    assert fast._value is None and fast.table_bytes == 0
+    ref.warm_up(x, COMMAND, theta)
+    assert ref.path == "numpy" and ref._value is None
+    _assert_same_plan(fast.plan(x, COMMAND, theta), ref.plan(x, COMMAND, theta))
