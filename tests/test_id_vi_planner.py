@@ -137,3 +137,46 @@ def test_warm_up_compiles_and_leaves_the_planner_as_it_was():
     ref.warm_up(x, ON_NODE, theta)  # the numpy path has nothing to compile
     assert ref.path == "numpy" and ref._value is None
     _assert_same_plan(fast.plan(x, ON_NODE, theta), ref.plan(x, ON_NODE, theta))
+
+
+def test_the_first_grid_node_can_be_the_state_to_reach():
+    """Node 0 (the grid corner (-1.5, -1.5)) as the command: both paths pick it, feasible (index 0 is a node)."""
+    fast, ref, theta = _planners()
+    corner = fast.nodes[0]
+    np.testing.assert_array_equal(corner, [-1.5, -1.5])
+    x = corner + [0.05, 0.05]
+    out_f, out_r = fast.plan(x, corner, theta), ref.plan(x, corner, theta)
+    _assert_same_plan(out_f, out_r)
+    assert out_f[1].feasible
+    np.testing.assert_array_equal(out_f[1].target, corner)
+
+
+def test_a_compile_failure_in_warm_up_switches_to_the_numpy_path():
+    from numba.core.errors import TypingError
+
+    fast, ref, theta = _planners()
+
+    def planted(*args, **kwargs):
+        raise TypingError("planted")
+
+    fast.fast.id_vi_plan = planted
+    fast.warm_up(np.zeros(2), ON_NODE, theta)
+    assert fast.path == "numpy" and fast.fast is None
+    _assert_same_plan(fast.plan(np.zeros(2), ON_NODE, theta), ref.plan(np.zeros(2), ON_NODE, theta))
+
+
+def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
+    """Lists of ints are read as float arrays: after warm_up, plan compiles nothing new and gives
+    the control of float inputs (warm_up exists to keep compilation out of the timed steps)."""
+    fast, ref, theta = _planners()
+    kernel = fast.fast.module.id_vi_plan
+    fast.warm_up([0, 0], [1, 0], [int(t) for t in theta])
+    compiled = len(kernel.signatures)
+    u, info = fast.plan([0, 0], [1, 0], [int(t) for t in theta])
+    assert len(kernel.signatures) == compiled
+    assert info.target.dtype == np.float64
+    u_ref, info_ref = ref.plan([0, 0], [1, 0], [int(t) for t in theta])
+    _assert_same_plan((u, info), (u_ref, info_ref))
+    fast.reset()
+    _assert_same_plan((u, info), fast.plan(np.zeros(2), np.array([1.0, 0.0]), np.floor(theta)))
+    assert len(kernel.signatures) == compiled

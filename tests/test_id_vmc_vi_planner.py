@@ -170,3 +170,34 @@ def test_warm_up_compiles_and_leaves_the_planner_as_it_was():
     ref.warm_up(x, COMMAND, theta)
     assert ref.path == "numpy" and ref._value is None
     _assert_same_plan(fast.plan(x, COMMAND, theta), ref.plan(x, COMMAND, theta))
+
+
+def test_a_compile_failure_in_warm_up_switches_to_the_numpy_path():
+    from numba.core.errors import TypingError
+
+    fast, ref, theta = _planners()
+
+    def planted(*args, **kwargs):
+        raise TypingError("planted")
+
+    fast.fast.vmc_plan = planted
+    fast.warm_up(np.zeros(2), COMMAND, theta)
+    assert fast.path == "numpy" and fast.fast is None
+    _assert_same_plan(fast.plan(np.zeros(2), COMMAND, theta), ref.plan(np.zeros(2), COMMAND, theta))
+
+
+def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
+    """Lists of ints are read as float arrays: after warm_up, plan compiles nothing new and gives
+    the control of float inputs (warm_up exists to keep compilation out of the timed steps)."""
+    fast, ref, theta = _planners()
+    kernel = fast.fast.module.vmc_plan
+    theta_int = [int(t) for t in theta]
+    fast.warm_up([0, 0], [1, 0], theta_int)
+    compiled = len(kernel.signatures)
+    u, info = fast.plan([0, 0], [1, 0], theta_int)
+    assert len(kernel.signatures) == compiled
+    assert info.target.dtype == np.float64 and info.reference.dtype == np.float64
+    _assert_same_plan((u, info), ref.plan([0, 0], [1, 0], theta_int))
+    fast.reset()
+    _assert_same_plan((u, info), fast.plan(np.zeros(2), np.array([1.0, 0.0]), np.floor(theta)))
+    assert len(kernel.signatures) == compiled
