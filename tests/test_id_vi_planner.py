@@ -165,6 +165,14 @@ def test_a_compile_failure_in_warm_up_switches_to_the_numpy_path():
     _assert_same_plan(fast.plan(np.zeros(2), ON_NODE, theta), ref.plan(np.zeros(2), ON_NODE, theta))
 
 
+def _assert_float_inputs(kernel):
+    """Every specialisation the kernel holds takes x, z_d and theta as float64 arrays (the signatures
+    accumulate over the process, so this does not depend on which test ran first)."""
+    for signature in kernel.signatures:
+        for arg in signature[:3]:
+            assert str(arg).startswith("array(float64"), signature
+
+
 def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
     """Lists of ints are read as float arrays: after warm_up, plan compiles nothing new and gives
     the control of float inputs (warm_up exists to keep compilation out of the timed steps)."""
@@ -172,8 +180,10 @@ def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
     kernel = fast.fast.module.id_vi_plan
     fast.warm_up([0, 0], [1, 0], [int(t) for t in theta])
     compiled = len(kernel.signatures)
+    _assert_float_inputs(kernel)
     u, info = fast.plan([0, 0], [1, 0], [int(t) for t in theta])
     assert len(kernel.signatures) == compiled
+    _assert_float_inputs(kernel)
     assert info.target.dtype == np.float64
     u_ref, info_ref = ref.plan([0, 0], [1, 0], [int(t) for t in theta])
     _assert_same_plan((u, info), (u_ref, info_ref))

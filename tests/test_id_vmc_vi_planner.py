@@ -122,10 +122,43 @@ def test_a_heading_one_turn_away_is_a_degenerate_line():
         u, info = planner.plan(x, z_d, theta)
         assert info.degenerate
         np.testing.assert_allclose(u, 0.0, atol=1e-12)  # already there: no speed, no turn
-    # a quarter turn away it is not
-    x = z_d + [0.0, 0.0, 0.5 * np.pi]
-    _assert_same_plan(fast.plan(x, z_d, theta), ref.plan(x, z_d, theta))
-    assert not ref.plan(x, z_d, theta)[1].degenerate
+
+
+
+def test_the_line_turns_the_short_way_across_the_seam():
+    """Unicycle from heading 5 pi / 6 to -5 pi / 6: the line spans +pi / 3 through pi, not -5 pi / 3."""
+    fast, ref, theta = _planners("unicycle.yaml")
+    z_d = np.array([0.0, 0.0, -5.0 * np.pi / 6.0])
+    x = np.array([0.0, 0.0, 5.0 * np.pi / 6.0])  # the config's start: turn on the spot
+    out_f, out_r = fast.plan(x, z_d, theta), ref.plan(x, z_d, theta)
+    _assert_same_plan(out_f, out_r)
+    info = out_r[1]
+    assert not info.degenerate and info.feasible
+    turned = np.angle(np.exp(1j * (info.target[2] - x[2])))  # wrapped, written out here
+    assert turned == pytest.approx(info.pcp * np.pi / 3.0, abs=1e-9)
+    assert info.pcp > 0.0
+    np.testing.assert_allclose(info.target[:2], 0.0, atol=1e-12)
+
+
+def test_a_line_past_half_a_turn_reads_successor_headings_from_their_nodes():
+    """v_max = 1.5 on a line spanning 0.9 pi of heading: nodes beyond v = 1.1 lie more than pi from the
+    reference, so a successor's heading must be unwrapped from the node it left (``near``);
+    the numpy evaluation must still equal the compiled one, node by node."""
+    data = load_yaml("unicycle.yaml")
+    data["grid"]["nodes"] = [5, 5, 13]
+    data["pcp"] = {"nodes": 16, "v_max": 1.5}
+    values = {}
+    z_d = np.array([0.2, 0.1, 0.45 * np.pi])
+    x = np.array([0.0, 0.0, -0.45 * np.pi])
+    for backend in ("numba", "numpy"):
+        data["solver"]["backend"] = backend
+        planner = make_planner("id-vmc-vi", build_scenario(parse_config(data)).problem)
+        u, info = planner.plan(x, z_d, np.zeros(0))
+        values[backend] = (u, info, planner._value.copy())
+    (u_f, info_f, v_f), (u_r, info_r, v_r) = values["numba"], values["numpy"]
+    np.testing.assert_allclose(v_f, v_r, rtol=1e-10, atol=1e-10)
+    assert v_r.max() < data["solver"]["penalty"]  # no node beyond v = 1.1 read as off the line
+    _assert_same_plan((u_f, info_f), (u_r, info_r))
 
 
 def test_no_reachable_candidate_takes_the_fallback_with_the_evaluation_counts():
@@ -142,6 +175,43 @@ def test_no_reachable_candidate_takes_the_fallback_with_the_evaluation_counts():
     fresh = make_planner("id-vmc-vi", _scenario("numpy", max_steps=1, reference=data).problem)
     _, _, sweeps, converged = fresh.value_function(np.array(data["point"]), COMMAND, theta)
     assert (info.sweeps, info.converged) == (sweeps, converged) and sweeps > 2
+
+
+def test_the_first_pcp_node_can_be_the_one_chosen():
+    """At the wind velocity (0.4, -0.2) the drag is zero and one step changes the velocity by at
+    most 0.2 per axis; the line from there (a fixed reference) to the node (-1.5, 2) has its
+    v = 0.1 point (-0.19, +0.22) away, so with a 1-step lookahead only v = 0 (PCP index 0) is
+    reachable: both paths choose it, feasible."""
+    data = {"rule": "point", "point": [0.4, -0.2]}
+    fast, ref, theta = _planners(max_steps=1, reference=data)
+    x, z_d = np.array([0.41, -0.19]), np.array([-1.5, 2.0])
+    out_f, out_r = fast.plan(x, z_d, theta), ref.plan(x, z_d, theta)
+    _assert_same_plan(out_f, out_r)
+    assert out_r[1].feasible and out_r[1].pcp == 0.0
+    np.testing.assert_allclose(out_r[1].target, data["point"], atol=1e-12)
+
+
+def test_a_blocked_line_takes_the_reference_chosen_for_the_command():
+    """configs/point_obstacle.yaml: from (0, 0) the line to (5, 5) crosses O1 (centre (2.5, 2.5),
+    radius 1), so the reference is re-chosen for the command; the new line misses O1
+    (segment-to-centre distance computed here)."""
+    runs = {}
+    z_d = np.array([5.0, 5.0])
+    x = np.array([0.0, 0.0])
+    for backend in ("numba", "numpy"):
+        data = load_yaml("point_obstacle.yaml")
+        data["grid"]["nodes"] = 11
+        data["pcp"]["nodes"] = 11
+        data["solver"]["backend"] = backend
+        prob = build_scenario(parse_config(data)).problem
+        runs[backend] = make_planner("id-vmc-vi", prob).plan(x, z_d, np.zeros(0))
+    _assert_same_plan(runs["numba"], runs["numpy"])
+    ref_state = runs["numpy"][1].reference
+    assert np.linalg.norm(ref_state - x) > 0.1
+    centre, radius = np.array([2.5, 2.5]), 1.0
+    d = z_d - ref_state
+    s = np.clip((centre - ref_state) @ d / (d @ d), 0.0, 1.0)
+    assert np.linalg.norm(ref_state + s * d - centre) > radius
 
 
 def test_table_bytes_count_their_arrays():
@@ -186,6 +256,14 @@ def test_a_compile_failure_in_warm_up_switches_to_the_numpy_path():
     _assert_same_plan(fast.plan(np.zeros(2), COMMAND, theta), ref.plan(np.zeros(2), COMMAND, theta))
 
 
+def _assert_float_inputs(kernel):
+    """Every specialisation the kernel holds takes x, z_d, z_ref and theta as float64 arrays (the
+    signatures accumulate over the process, so this does not depend on which test ran first)."""
+    for signature in kernel.signatures:
+        for arg in signature[:4]:
+            assert str(arg).startswith("array(float64"), signature
+
+
 def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
     """Lists of ints are read as float arrays: after warm_up, plan compiles nothing new and gives
     the control of float inputs (warm_up exists to keep compilation out of the timed steps)."""
@@ -194,8 +272,10 @@ def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
     theta_int = [int(t) for t in theta]
     fast.warm_up([0, 0], [1, 0], theta_int)
     compiled = len(kernel.signatures)
+    _assert_float_inputs(kernel)
     u, info = fast.plan([0, 0], [1, 0], theta_int)
     assert len(kernel.signatures) == compiled
+    _assert_float_inputs(kernel)
     assert info.target.dtype == np.float64 and info.reference.dtype == np.float64
     _assert_same_plan((u, info), ref.plan([0, 0], [1, 0], theta_int))
     fast.reset()
