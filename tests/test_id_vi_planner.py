@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba.core import types
 
 from vmcdp_cli.config import build_scenario, parse_config
 from vmcdp_cli.solvers import make_planner
@@ -170,7 +171,7 @@ def _assert_float_inputs(kernel):
     accumulate over the process, so this does not depend on which test ran first)."""
     for signature in kernel.signatures:
         for arg in signature[:3]:
-            assert str(arg).startswith("array(float64"), signature
+            assert isinstance(arg, types.Array) and arg.dtype == types.float64, signature
 
 
 def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():

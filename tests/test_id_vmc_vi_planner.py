@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba.core import types
 import scipy.sparse as sp
 
 from vmcdp_cli.config import build_scenario, parse_config
@@ -261,7 +262,7 @@ def _assert_float_inputs(kernel):
     signatures accumulate over the process, so this does not depend on which test ran first)."""
     for signature in kernel.signatures:
         for arg in signature[:4]:
-            assert str(arg).startswith("array(float64"), signature
+            assert isinstance(arg, types.Array) and arg.dtype == types.float64, signature
 
 
 def test_warm_up_and_plan_take_array_likes_and_compile_one_specialisation():
