@@ -119,8 +119,8 @@ def test_the_command_is_a_candidate_only_when_no_node_is_within_reach_tol():
 
 
 def test_compiled_table_bytes_count_its_arrays():
-    """Per node: V, its successor value, the stage-cost base and the cell fraction sum (4 float64),
-    the cell index and fractions (d float64), three one-byte flags; plus the node coordinates."""
+    """Per node, the kernel's arrays: V, its successor value, the stage-cost base and the cell index
+    (4 x 8 bytes), the d cell fractions (d x 8 bytes), three one-byte flags; plus the node coordinates."""
     fast, _, theta = _planners()
     assert fast.table_bytes == 0
     fast.plan(np.zeros(2), ON_NODE, theta)

@@ -6,16 +6,17 @@ numpy planner's, call after call, so warm starts carry over on both) and propert
 VMC line applies the ID law toward the command, eq. 11 with ``z_ref = z_d``; the chosen point lies
 on the line ``z(v) = z_ref + v (z_d - z_ref)`` of eq. 11; ``warm_up`` compiles without touching the
 planner's state). Systems: the drag-velocity expression system of ``configs/drag_velocity.yaml``
-(reference rule ``current_state``, 11 PCP nodes) and the unicycle of ``configs/unicycle.yaml``,
-whose heading is an angle.
+(reference rule ``current_state`` or a fixed point, 11 PCP nodes), the unicycle of
+``configs/unicycle.yaml``, whose heading is an angle, and ``configs/point_obstacle.yaml``, whose
+blocked VMC line is re-chosen.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba.core import types
 import scipy.sparse as sp
+from numba.core import types
 
 from vmcdp_cli.config import build_scenario, parse_config
 from vmcdp_cli.solvers import make_planner
@@ -125,7 +126,6 @@ def test_a_heading_one_turn_away_is_a_degenerate_line():
         np.testing.assert_allclose(u, 0.0, atol=1e-12)  # already there: no speed, no turn
 
 
-
 def test_the_line_turns_the_short_way_across_the_seam():
     """Unicycle from heading 5 pi / 6 to -5 pi / 6: the line spans +pi / 3 through pi, not -5 pi / 3."""
     fast, ref, theta = _planners("unicycle.yaml")
@@ -142,7 +142,7 @@ def test_the_line_turns_the_short_way_across_the_seam():
 
 
 def test_a_line_past_half_a_turn_reads_successor_headings_from_their_nodes():
-    """v_max = 1.5 on a line spanning 0.9 pi of heading: nodes beyond v = 1.1 lie more than pi from the
+    """v_max = 1.5 on a line spanning 0.9 pi of heading: nodes beyond v = 10 / 9 lie more than pi from the
     reference, so a successor's heading must be unwrapped from the node it left (``near``);
     the numpy evaluation must still equal the compiled one, node by node."""
     data = load_yaml("unicycle.yaml")
@@ -158,13 +158,14 @@ def test_a_line_past_half_a_turn_reads_successor_headings_from_their_nodes():
         values[backend] = (u, info, planner._value.copy())
     (u_f, info_f, v_f), (u_r, info_r, v_r) = values["numba"], values["numpy"]
     np.testing.assert_allclose(v_f, v_r, rtol=1e-10, atol=1e-10)
-    assert v_r.max() < data["solver"]["penalty"]  # no node beyond v = 1.1 read as off the line
+    assert v_r.max() < data["solver"]["penalty"]  # no node beyond v = 10 / 9 read as off the line
     _assert_same_plan((u_f, info_f), (u_r, info_r))
 
 
 def test_no_reachable_candidate_takes_the_fallback_with_the_evaluation_counts():
-    """A fixed reference (-1.5, -1.5): from (-1.5, 2), 2 away from the line, a 1-step lookahead
-    (at most 0.2 of velocity change per step) reaches no PCP point, so both paths fall back."""
+    """A fixed reference (-1.5, -1.5): from (-1.5, 2), 2.7 away from the line to (1, 0.5), a 1-step
+    lookahead (the force changes the velocity by at most 0.2 per axis, the drag by about 0.13)
+    reaches no PCP point, so both paths fall back."""
     data = {"rule": "point", "point": [-1.5, -1.5]}
     fast, ref, theta = _planners(max_steps=1, reference=data)
     x = np.array([-1.5, 2.0])
