@@ -278,3 +278,17 @@ def test_a_command_given_a_turn_away_names_the_heading_within_the_grid():
     with pytest.raises(ConfigError) as info:
         parse_config(data)
     assert "periodic" not in str(info.value)
+
+
+def test_vi_memory_estimate_counts_the_unrolled_grid():
+    """The dry-run estimate of VI's tables agrees with the planner's own count on a periodic grid
+    (the unrolled copy of V, its source index and the range-minimum table included): within 10 %."""
+    from vmcdp_cli.estimate import estimate_method
+
+    scenario = _unicycle()
+    planner = make_planner("vi", scenario.problem)
+    x0 = np.asarray(scenario.initial_state, dtype=float)
+    planner.plan(x0, scenario.command(0.0), scenario.theta_initial)
+    counted = planner.table_bytes
+    estimated = estimate_method(scenario, "vi")["table_bytes"]
+    assert abs(estimated - counted) <= 0.10 * counted, (estimated, counted)

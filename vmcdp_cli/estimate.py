@@ -16,6 +16,7 @@ from .config import Scenario
 from .errors import ConfigError
 from .problem import Problem
 from .solvers import BASELINES, PLANNERS, method_unavailable
+from .solvers.vi_branch_bound import range_min_levels
 
 
 def estimate_method(scenario: Scenario, method: str) -> dict:
@@ -32,6 +33,12 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
         states = math.prod(int(c) for c in prob.state_grid.nodes)
         actions = math.prod(int(c) for c in prob.action_grid.nodes) if prob.action_grid else 0
         table = states * 8 * (2 + n + n * m + 1 + n)
+        grid = prob.state_grid
+        if grid.periodic and prob.settings.backend == "numba" and not prob.constraints:
+            # the compiled kernels read V on the grid unrolled over three turns (Grid.unrolled):
+            # a copy of V, its source index and, for branch and bound, the range-minimum table on it
+            counts = [3 * (int(c) - 1) + 1 if a in grid.periodic else int(c) for a, c in enumerate(grid.nodes)]
+            table += math.prod(counts) * 8 * (2 + range_min_levels(counts))
         peak = table + int(prob.settings.chunk_bytes) + actions * 8 * (m + 1)
         return {
             "time_note": _vi_time_note(prob, states * actions),
