@@ -374,28 +374,15 @@ def expression_system_source(
             + _multistep_text(f, g, x_syms, theta_syms, n, m, int(id_steps), angle_dims, sat_lines)
         )  # fmt: skip
     return (
-        HEADER
-        + LSTSQ
-        + sat_header
-        + f'''
-
-N_STATES, N_CONTROLS, N_PARAMS, N_AUX = {n}, {m}, {p}, {n_aux}
-U_LOWER = np.array([{lo}])
-U_UPPER = np.array([{hi}])
+        HEADER + LSTSQ + sat_header
+        + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
+        + _one_step_text(n, m, wrap, sat_lines)
+    )  # fmt: skip
 
 
-@njit(cache=_CACHE, error_model="numpy")
-def make_aux(theta, consts):
-    """Per-step data: the parameters, then every parameter-only sub-tree of F and G."""
-{_indent(aux_lines)}
-    return aux
-
-
-@njit(cache=_CACHE, error_model="numpy")
-def drift_and_input(x, aux, f, g):
-    """F (n,) and G (n, m) at one state."""
-{_indent(fg_lines)}
-
+def _one_step_text(n: int, m: int, wrap: str, sat_lines: str) -> str:
+    """``id_step`` of the paper's one-step law (eq. 7): least squares toward z, saturation, eq. 1."""
+    return f'''
 
 @njit(cache=_CACHE, error_model="numpy")
 def id_step(x, z, aux, u, xn):
@@ -413,60 +400,11 @@ def id_step(x, z, aux, u, xn):
         for j in range({m}):
             acc += g[i, j] * u[j]
         xn[i] = f[i] + acc
-
-
-@njit(cache=_CACHE)
-def node_state(z, z_goal, aux, x):
-    for i in range({n}):
-        x[i] = z[i]
-
-
-@njit(cache=_CACHE, error_model="numpy")
-def param_derivatives(x, theta, df, dg):
-    """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
-{_indent(d_lines)}
-
-
-@njit(cache=_CACHE, error_model="numpy")
-def drift_batch(xs, theta, consts):
-    aux = make_aux(theta, consts)
-    out = np.empty((xs.shape[0], {n}))
-    g = np.empty(({n}, {m}))
-    for k in range(xs.shape[0]):
-        drift_and_input(xs[k], aux, out[k], g)
-    return out
-
-
-@njit(cache=_CACHE, error_model="numpy")
-def input_matrix_batch(xs, theta, consts):
-    aux = make_aux(theta, consts)
-    out = np.empty((xs.shape[0], {n}, {m}))
-    f = np.empty({n})
-    for k in range(xs.shape[0]):
-        drift_and_input(xs[k], aux, f, out[k])
-    return out
-
-
-@njit(cache=_CACHE, error_model="numpy")
-def step_batch(xs, us, theta, consts):
-    aux = make_aux(theta, consts)
-    out = np.empty((xs.shape[0], {n}))
-    f = np.empty({n})
-    g = np.empty(({n}, {m}))
-    for k in range(xs.shape[0]):
-        drift_and_input(xs[k], aux, f, g)
-        for i in range({n}):
-            acc = 0.0
-            for j in range({m}):
-                acc += g[i, j] * us[k, j]
-            out[k, i] = f[i] + acc
-    return out
 '''
-    )
 
 
 def _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines) -> str:
-    """The parts of an expression module besides ``id_step`` (the one-step module's text)."""
+    """The parts of an expression module besides ``id_step`` (shared by the one-step and r-step laws)."""
     return f'''
 
 N_STATES, N_CONTROLS, N_PARAMS, N_AUX = {n}, {m}, {p}, {n_aux}
