@@ -714,5 +714,5 @@ def kernel_module_source(system_source: str, cost_source: str, plan_dims, angle_
     angles = ", ".join("True" if int(d) in {int(a) for a in angle_dims} else "False" for d in plan_dims)
     template = TEMPLATE_PATH.read_text(encoding="utf-8")
     consts = (f"\nPLAN_DIMS = np.array([{dims}], dtype=np.int64)\nANGLE_PLAN = np.array([{angles}], dtype=np.bool_)\n"
-              f"FULL_TURN_TOL = {float(FULL_TURN_TOL)!r}\n")  # fmt: skip
+              f"FULL_TURN_TOL = {float(FULL_TURN_TOL)!r}\nHAS_ANGLES = {'True' if 'True' in angles else 'False'}\n")  # fmt: skip
     return system_source + consts + cost_source + "\n" + template

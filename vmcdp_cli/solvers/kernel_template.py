@@ -64,7 +64,7 @@ def _dist(x, plan_dims, z):
     s = 0.0
     for a in range(plan_dims.shape[0]):
         d = x[plan_dims[a]] - z[a]
-        if ANGLE_PLAN[a]:
+        if HAS_ANGLES and ANGLE_PLAN[a]:
             d = _wrap(d)
         s += d * d
     return np.sqrt(s)
@@ -76,7 +76,7 @@ def _dist_z(a, b):
     s = 0.0
     for i in range(a.shape[0]):
         d = a[i] - b[i]
-        if ANGLE_PLAN[i]:
+        if HAS_ANGLES and ANGLE_PLAN[i]:
             d = _wrap(d)
         s += d ** 2
     return np.sqrt(s)
@@ -85,7 +85,7 @@ def _dist_z(a, b):
 @njit(cache=_CACHE)
 def _periodic_axis(a, lower, upper):
     """Whether grid axis ``a`` is an angle spanning a full turn (the rule of :meth:`vmcdp_cli.grid.Grid.uniform`)."""
-    return ANGLE_PLAN[a] and abs(upper[a] - lower[a] - 2.0 * np.pi) <= FULL_TURN_TOL
+    return HAS_ANGLES and ANGLE_PLAN[a] and abs(upper[a] - lower[a] - 2.0 * np.pi) <= FULL_TURN_TOL
 
 
 @njit(cache=_CACHE)
@@ -155,7 +155,7 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
     kd = z_ref.shape[0]
     axis = z_d - z_ref
     for a in range(kd):
-        if ANGLE_PLAN[a]:
+        if HAS_ANGLES and ANGLE_PLAN[a]:
             axis[a] = _wrap(axis[a])  # the short way round
     length2 = 0.0
     for a in range(kd):
@@ -172,14 +172,14 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
     for i in range(kn):
         for a in range(kd):
             points[i, a] = z_ref[a] + v_nodes[i] * axis[a]
-            if ANGLE_PLAN[a]:
+            if HAS_ANGLES and ANGLE_PLAN[a]:
                 points[i, a] = _wrap(points[i, a])
         node_state(points[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
         cost[i] = stage(x, u, z_d, q, r, dt)
         vn = 0.0
         for a in range(kd):
-            if ANGLE_PLAN[a]:  # unwrapped along the line, as seen from this node's point (pcp.pcp_parameter)
+            if HAS_ANGLES and ANGLE_PLAN[a]:  # unwrapped along the line, as seen from this node's point (pcp.pcp_parameter)
                 along = v_nodes[i] * axis[a]
                 vn += (along + _wrap(xn[plan_dims[a]] - (z_ref[a] + along))) * axis[a]
             else:

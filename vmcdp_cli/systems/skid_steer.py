@@ -23,6 +23,13 @@ def _wrap(a):
 
 
 @njit(cache=True)
+def _skid_scale(u, vmax, omax):
+    """``scale`` saturation of ``u`` into ``[0, V_max] x [-omega_max, omega_max]`` about the box centre (its
+    own function, so that the per-axis path of the ID step allocates nothing)."""
+    scale_into_box(u, np.array([0.0, -omax]), np.array([vmax, omax]), np.array([0.5 * vmax, 0.0]))
+
+
+@njit(cache=True)
 def _skid_id_step(x, z, aux, u, xn):
     """Compiled ID law toward a planar point + saturation + eq. 50 step; aux = [T, V_max, omega_max, b, scale].
 
@@ -37,7 +44,7 @@ def _skid_id_step(x, z, aux, u, xn):
     w_raw = _wrap(head - (x[2] + dt * b)) / dt
     if aux[4] != 0.0:
         u[0], u[1] = v_raw, w_raw
-        scale_into_box(u, np.array([0.0, -omax]), np.array([vmax, omax]), np.array([0.5 * vmax, 0.0]))
+        _skid_scale(u, vmax, omax)
     else:
         u[0] = min(max(v_raw, 0.0), vmax)
         u[1] = min(max(w_raw, -omax), omax)

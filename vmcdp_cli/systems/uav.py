@@ -14,6 +14,14 @@ from .base import ControlAffineSystem
 
 
 @njit(cache=True)
+def _uav_scale(u, aux):
+    """``scale`` saturation of ``u`` into the symmetric box ``|u_i| <= aux[1 + i]`` (its own function, so
+    that the per-axis path of :func:`_uav_id_step` allocates nothing)."""
+    hi = aux[1:4]
+    scale_into_box(u, -hi, hi, np.zeros(3))
+
+
+@njit(cache=True)
 def _uav_id_step(x, z, aux, u, xn):
     """Compiled eq. 7 + saturation + eq. 47 step; aux = [T, u_max (3), I (9), I^-1 (9), scale (1)].
 
@@ -32,8 +40,7 @@ def _uav_id_step(x, z, aux, u, xn):
     raw2 = aux[10] * d0 + aux[11] * d1 + aux[12] * d2 + g2
     if aux[22] != 0.0:
         u[0], u[1], u[2] = raw0, raw1, raw2
-        hi = aux[1:4]
-        scale_into_box(u, -hi, hi, np.zeros(3))
+        _uav_scale(u, aux)
     else:
         u[0] = min(max(raw0, -aux[1]), aux[1])
         u[1] = min(max(raw1, -aux[2]), aux[2])
