@@ -1,67 +1,8 @@
-name: uav_expressions
-paper_reference: null
+name: uav
+paper_reference: table1
 system:
-  kind: expression
-  states:
-  - wx
-  - wy
-  - wz
-  controls:
-  - ux
-  - uy
-  - uz
-  parameters:
-  - Ixx
-  - Iyy
-  - Izz
-  - Ixy
-  - Ixz
-  - Iyz
-  constants: {}
-  angles: []
-  drift:
-  - wx - T * ((Iyy*Izz - Iyz**2) * (wy*(Ixz*wx + Iyz*wy + Izz*wz) - wz*(Ixy*wx + Iyy*wy
-    + Iyz*wz)) + (-Ixy*Izz + Ixz*Iyz) * (-wx*(Ixz*wx + Iyz*wy + Izz*wz) + wz*(Ixx*wx
-    + Ixy*wy + Ixz*wz)) + (Ixy*Iyz - Ixz*Iyy) * (wx*(Ixy*wx + Iyy*wy + Iyz*wz) - wy*(Ixx*wx
-    + Ixy*wy + Ixz*wz))) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-    - Ixz**2*Iyy)
-  - wy - T * ((-Ixy*Izz + Ixz*Iyz) * (wy*(Ixz*wx + Iyz*wy + Izz*wz) - wz*(Ixy*wx +
-    Iyy*wy + Iyz*wz)) + (Ixx*Izz - Ixz**2) * (-wx*(Ixz*wx + Iyz*wy + Izz*wz) + wz*(Ixx*wx
-    + Ixy*wy + Ixz*wz)) + (-Ixx*Iyz + Ixy*Ixz) * (wx*(Ixy*wx + Iyy*wy + Iyz*wz) -
-    wy*(Ixx*wx + Ixy*wy + Ixz*wz))) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-    - Ixz**2*Iyy)
-  - wz - T * ((Ixy*Iyz - Ixz*Iyy) * (wy*(Ixz*wx + Iyz*wy + Izz*wz) - wz*(Ixy*wx +
-    Iyy*wy + Iyz*wz)) + (-Ixx*Iyz + Ixy*Ixz) * (-wx*(Ixz*wx + Iyz*wy + Izz*wz) + wz*(Ixx*wx
-    + Ixy*wy + Ixz*wz)) + (Ixx*Iyy - Ixy**2) * (wx*(Ixy*wx + Iyy*wy + Iyz*wz) - wy*(Ixx*wx
-    + Ixy*wy + Ixz*wz))) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-    - Ixz**2*Iyy)
-  input_matrix:
-  - - T * (Iyy*Izz - Iyz**2) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (-Ixy*Izz + Ixz*Iyz) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (Ixy*Iyz - Ixz*Iyy) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-  - - T * (-Ixy*Izz + Ixz*Iyz) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (Ixx*Izz - Ixz**2) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (-Ixx*Iyz + Ixy*Ixz) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-  - - T * (Ixy*Iyz - Ixz*Iyy) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (-Ixx*Iyz + Ixy*Ixz) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-    - T * (Ixx*Iyy - Ixy**2) / (Ixx*Iyy*Izz - Ixx*Iyz**2 - Ixy**2*Izz + 2*Ixy*Ixz*Iyz
-      - Ixz**2*Iyy)
-  u_lower:
-  - -0.8
-  - -0.8
-  - -0.8
-  u_upper:
-  - 0.8
-  - 0.8
-  - 0.8
+  kind: uav_rates
+  u_max: 0.8
 cost:
   kind: quadratic
   Q:
@@ -120,6 +61,8 @@ solver:
     max_steps: 60
     reach_tol: 1.0e-06
     prune: true
+  id_steps: auto
+  saturation: per_axis
 adaptation:
   enabled: true
   derivative: predicted

@@ -64,6 +64,8 @@ solver:
     max_steps: 150
     reach_tol: 0.001
     prune: true
+  id_steps: auto
+  saturation: per_axis
 adaptation:
   enabled: true
   derivative: predicted

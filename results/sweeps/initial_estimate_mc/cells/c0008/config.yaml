@@ -61,6 +61,8 @@ solver:
     max_steps: 60
     reach_tol: 1.0e-06
     prune: true
+  id_steps: auto
+  saturation: per_axis
 adaptation:
   enabled: true
   derivative: predicted

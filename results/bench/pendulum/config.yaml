@@ -1,0 +1,117 @@
+name: pendulum
+paper_reference: null
+system:
+  kind: expression
+  states:
+  - th
+  - w
+  controls:
+  - u
+  parameters:
+  - b
+  constants:
+    g: 9.81
+    l: 1.0
+    m: 1.0
+  angles:
+  - th
+  drift:
+  - th + T * w + T**2 * (g / l * sin(th) - b * w)
+  - w + T * (g / l * sin(th) - b * w)
+  input_matrix:
+  - - T**2 / (m * l**2)
+  - - T / (m * l**2)
+  u_lower:
+  - -12.0
+  u_upper:
+  - 12.0
+cost:
+  kind: quadratic
+  Q:
+  - 1.0
+  - 0.1
+  R:
+  - 0.001
+constraints:
+  obstacles: []
+  state_bounds: null
+grid:
+  lower:
+  - -0.5
+  - -2.0
+  upper:
+  - 1.0
+  - 1.0
+  nodes: 31
+action_grid:
+  nodes: 25
+  lower: null
+  upper: null
+pcp:
+  nodes: 41
+  v_max: 1.0
+reference:
+  rule: point
+  point:
+  - 0.5
+  - 0.0
+  obstacle: null
+  line_dim: 1
+  line_value: 0.0
+  side: upper
+  keep_clear: true
+  margin: 0.01
+command:
+  steps:
+  - t: 0.0
+    value:
+    - 0.0
+    - 0.0
+  waypoints: []
+solver:
+  tol: 1.0e-06
+  max_sweeps: 1000
+  warm_start: true
+  penalty: 1000.0
+  chunk_mib: 32.0
+  backend: numba
+  lookahead:
+    max_steps: 60
+    reach_tol: 1.0e-06
+    prune: true
+  id_steps: 6
+  saturation: per_axis
+adaptation:
+  enabled: true
+  derivative: predicted
+  true_values:
+  - 0.5
+  initial_estimate:
+  - 0.2
+  step_size: 0.5
+  lower:
+  - 0.0
+  upper:
+  - 5.0
+  max_consecutive_rejections: 25
+simulation:
+  dt: 0.05
+  horizon: 5.0
+  initial_state:
+  - 0.5
+  - 0.0
+  stop_at_target: false
+  target_tol: 0.05
+  max_off_grid_steps: 20
+  error_dims: null
+nmpc:
+  horizon: 10
+  terminal_weight: 1.0
+  max_iter: 100
+  tol: 1.0e-08
+  constraint_tol: 1.0e-06
+  obstacle_margin: 0.0
+methods:
+- id-vmc-vi
+- id-vi
+- vi

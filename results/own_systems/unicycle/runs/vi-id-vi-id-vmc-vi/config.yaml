@@ -1,0 +1,127 @@
+name: unicycle
+paper_reference: null
+system:
+  kind: expression
+  states:
+  - x
+  - y
+  - th
+  controls:
+  - v
+  - w
+  parameters: []
+  constants: {}
+  angles:
+  - th
+  drift:
+  - x
+  - y
+  - th
+  input_matrix:
+  - - T * cos(th)
+    - '0'
+  - - T * sin(th)
+    - '0'
+  - - '0'
+    - T
+  u_lower:
+  - -1.0
+  - -1.0
+  u_upper:
+  - 1.0
+  - 1.0
+cost:
+  kind: quadratic
+  Q:
+  - 1.0
+  - 1.0
+  - 1.0
+  R:
+  - 0.1
+  - 0.1
+constraints:
+  obstacles: []
+  state_bounds: null
+grid:
+  lower:
+  - -1.0
+  - -1.0
+  - -3.141592653589793
+  upper:
+  - 1.0
+  - 1.0
+  - 3.141592653589793
+  nodes:
+  - 11
+  - 11
+  - 13
+action_grid:
+  nodes:
+  - 11
+  - 11
+  lower: null
+  upper: null
+pcp:
+  nodes: 41
+  v_max: 1.0
+reference:
+  rule: current_state
+  point: null
+  obstacle: null
+  line_dim: 1
+  line_value: 0.0
+  side: upper
+  keep_clear: true
+  margin: 0.01
+command:
+  steps:
+  - t: 0.0
+    value:
+    - 0.0
+    - 0.0
+    - -2.6179938779914944
+  waypoints: []
+solver:
+  tol: 1.0e-06
+  max_sweeps: 1000
+  warm_start: true
+  penalty: 1000.0
+  chunk_mib: 32.0
+  backend: numba
+  lookahead:
+    max_steps: 60
+    reach_tol: 1.0e-06
+    prune: true
+  id_steps: auto
+  saturation: per_axis
+adaptation:
+  enabled: false
+  derivative: predicted
+  true_values: []
+  initial_estimate: []
+  step_size: 0.0
+  lower: null
+  upper: null
+  max_consecutive_rejections: 25
+simulation:
+  dt: 0.1
+  horizon: 6.0
+  initial_state:
+  - 0.0
+  - 0.0
+  - 2.6179938779914944
+  stop_at_target: true
+  target_tol: 0.05
+  max_off_grid_steps: 20
+  error_dims: null
+nmpc:
+  horizon: 10
+  terminal_weight: 1.0
+  max_iter: 100
+  tol: 1.0e-08
+  constraint_tol: 1.0e-06
+  obstacle_margin: 0.0
+methods:
+- vi
+- id-vi
+- id-vmc-vi
