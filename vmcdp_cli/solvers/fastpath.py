@@ -32,6 +32,7 @@ from ..codegen import (
 from ..constraints import CircleObstacle, StateBox
 from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from ..jit_cache import load_kernel_module, warn_once
+from . import borrowed
 
 
 def _cost_source(cost) -> str:
@@ -59,7 +60,8 @@ class CompiledModel:
         system, cost, cons = problem.system, problem.cost, problem.constraints
         spec = system.kernel_spec()
         source = kernel_module_source(spec.source, _cost_source(cost), system.plan_dims, system.angle_dims)
-        self.module = load_kernel_module(source, spec.dependencies)
+        # the template imports borrowed(): its text is part of the cache key like the system's own files
+        self.module = load_kernel_module(source, (*spec.dependencies, borrowed.__file__))
         self.consts = np.asarray(spec.consts, dtype=float)
         self.plan_dims = np.asarray(system.plan_dims, dtype=np.int64)
         k, m = len(system.plan_dims), system.m

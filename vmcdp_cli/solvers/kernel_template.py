@@ -19,8 +19,16 @@ Constraints are data: circles ``(centers (C, 2), radii (C,), cdims (C, 2))`` and
 the union of boxes iff it violates some row). A box is convex, so a segment violates it iff an
 end does.
 
+Kernels with per-node or per-rollout-step loops are split in two: an outer function that
+allocates the arrays (and returns them) and an inner one, named ``_..._into``, that takes them
+as parameters and works on :func:`~vmcdp_cli.solvers.borrowed.borrowed` views of its parameters,
+so that the many small calls of its loops (ID step, stage cost, constraint checks) pay no
+reference counting.
+
 The numpy code in :mod:`vmcdp_cli.solvers.common` is the reference; every rule here mirrors it.
 """
+
+from vmcdp_cli.solvers.borrowed import borrowed
 
 
 @njit(cache=_CACHE)
@@ -107,12 +115,24 @@ def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dim
     k = cands.shape[0]
     score = np.full(k, np.inf)
     steps = np.zeros(k, np.int64)
-    best = np.inf
-    x = np.empty(n)
-    xn = np.empty(n)
-    u = np.empty(m)
     # candidates with small V first: they tend to finish cheaply and tighten the pruning bound early
     order = np.argsort(values, kind="mergesort") if prune else np.arange(k)
+    _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
+                    bdim, blo, bhi, prune, order, score, steps, np.empty(n), np.empty(n), np.empty(m))  # fmt: skip
+    return score, steps
+
+
+@njit(cache=_CACHE)
+def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
+                    bdim, blo, bhi, prune, order, score, steps, x, xn, u):  # fmt: skip
+    """The rollouts of :func:`lookahead_kernel`, written into ``score`` and ``steps`` (x, xn, u: scratch)."""
+    x0, z_d, aux, cands, values = borrowed(x0), borrowed(z_d), borrowed(aux), borrowed(cands), borrowed(values)
+    plan_dims, q, r, order = borrowed(plan_dims), borrowed(q), borrowed(r), borrowed(order)
+    centers, radii, cdims = borrowed(centers), borrowed(radii), borrowed(cdims)
+    bdim, blo, bhi = borrowed(bdim), borrowed(blo), borrowed(bhi)
+    score, steps, x, xn, u = borrowed(score), borrowed(steps), borrowed(x), borrowed(xn), borrowed(u)
+    n = x.shape[0]
+    best = np.inf
     for i in order:
         z = cands[i]
         if _dist(x0, plan_dims, z) <= reach_tol and _dist_z(z, z_d) > reach_tol:
@@ -144,7 +164,6 @@ def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dim
             score[i] = total + values[i]
             if score[i] < best:
                 best = score[i]
-    return score, steps
 
 
 @njit(cache=_CACHE)
@@ -153,21 +172,38 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
     """Eq. 15 over the PCP nodes; returns (points (K, k), V (K,), sweeps, converged)."""
     kn = v_nodes.shape[0]
     kd = z_ref.shape[0]
-    axis = z_d - z_ref
+    points = np.empty((kn, kd))
+    value = initial.copy()
+    sweeps, converged = _pcp_values_into(
+        z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt, centers, radii,
+        cdims, bdim, blo, bhi, points, value, np.empty(kd), np.empty(kn), np.zeros(kn, np.int64), np.zeros(kn),
+        np.zeros(kn, np.int64), np.empty(kn), np.empty(n), np.empty(n), np.empty(m))  # fmt: skip
+    return points, value, sweeps, converged
+
+
+@njit(cache=_CACHE)
+def _pcp_values_into(z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt,
+                     centers, radii, cdims, bdim, blo, bhi, points, value, axis, cost, j0, w1, status, new, x, xn,
+                     u):  # fmt: skip
+    """The body of :func:`pcp_value_kernel`: fills ``points`` and iterates ``value`` in place; returns (sweeps, converged).
+
+    ``status`` per node: 0 live, 1 next at target, 2 next bad, 3 pinned 0, 4 pinned penalty.
+    """
+    z_ref, z_d, aux, v_nodes, plan_dims = borrowed(z_ref), borrowed(z_d), borrowed(aux), borrowed(v_nodes), borrowed(plan_dims)
+    q, r, centers, radii, cdims = borrowed(q), borrowed(r), borrowed(centers), borrowed(radii), borrowed(cdims)
+    bdim, blo, bhi, points, value = borrowed(bdim), borrowed(blo), borrowed(bhi), borrowed(points), borrowed(value)
+    axis, cost, j0, w1, status = borrowed(axis), borrowed(cost), borrowed(j0), borrowed(w1), borrowed(status)
+    new, x, xn, u = borrowed(new), borrowed(x), borrowed(xn), borrowed(u)
+    kn = v_nodes.shape[0]
+    kd = z_ref.shape[0]
+    for a in range(kd):
+        axis[a] = z_d[a] - z_ref[a]
     for a in range(kd):
         if HAS_ANGLES and ANGLE_PLAN[a]:
             axis[a] = _wrap(axis[a])  # the short way round
     length2 = 0.0
     for a in range(kd):
         length2 += axis[a] * axis[a]
-    points = np.empty((kn, kd))
-    cost = np.empty(kn)
-    j0 = np.zeros(kn, np.int64)
-    w1 = np.zeros(kn)
-    status = np.zeros(kn, np.int64)  # 0 live, 1 next at target, 2 next bad, 3 pinned 0, 4 pinned penalty
-    x = np.empty(n)
-    xn = np.empty(n)
-    u = np.empty(m)
     h = v_max / (kn - 1)
     for i in range(kn):
         for a in range(kd):
@@ -200,13 +236,11 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
             b = min(max(int(np.floor(pos)), 0), kn - 2)
             j0[i] = b
             w1[i] = min(max(pos - b, 0.0), 1.0)
-    value = initial.copy()
     for i in range(kn):
         if status[i] == 3:
             value[i] = 0.0
         elif status[i] == 4:
             value[i] = penalty
-    new = np.empty(kn)
     sweeps = 0
     converged = False
     for sweep in range(1, max_sweeps + 1):
@@ -231,7 +265,7 @@ def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, 
         if delta < tol:
             converged = True
             break
-    return points, value, sweeps, converged
+    return sweeps, converged
 
 
 @njit(cache=_CACHE)
@@ -279,30 +313,17 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
 
 
 @njit(cache=_CACHE)
-def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol,
-                 plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
-    """Policy evaluation of eq. 8 on the state grid; returns (V (K,), sweeps, converged).
-
-    The stencil, flags and stopping rule are those of :func:`vmcdp_cli.solvers.common.id_policy_step`,
-    :meth:`vmcdp_cli.grid.Grid.stencil` and :func:`vmcdp_cli.solvers.common.evaluate_policy`; the
-    corner order and the summation order are the same, so the values agree to round-off.
-    """
+def _id_vi_nodes_into(nodes, z_d, aux, lower, upper, spacing, counts, strides, penalty, reach_tol, plan_dims, q, r, dt,
+                      centers, radii, cdims, bdim, blo, bhi, cell0, frac, base, live, pin_zero, pin_pen, x, xn, u,
+                      zn):  # fmt: skip
+    """The per-node part of :func:`id_vi_values`: the policy's next state, cell, weights and flags of every node."""
+    nodes, z_d, aux, lower, upper = borrowed(nodes), borrowed(z_d), borrowed(aux), borrowed(lower), borrowed(upper)
+    spacing, counts, strides, plan_dims = borrowed(spacing), borrowed(counts), borrowed(strides), borrowed(plan_dims)
+    q, r, centers, radii, cdims = borrowed(q), borrowed(r), borrowed(centers), borrowed(radii), borrowed(cdims)
+    bdim, blo, bhi, cell0, frac = borrowed(bdim), borrowed(blo), borrowed(bhi), borrowed(cell0), borrowed(frac)
+    base, live, pin_zero, pin_pen = borrowed(base), borrowed(live), borrowed(pin_zero), borrowed(pin_pen)
+    x, xn, u, zn = borrowed(x), borrowed(xn), borrowed(u), borrowed(zn)
     kn, kd = nodes.shape
-    s_count = 1 << kd
-    offset = np.zeros(s_count, np.int64)  # flat offset of each cell corner, in Grid.stencil's order
-    for c in range(s_count):
-        for a in range(kd):
-            offset[c] += ((c >> (kd - 1 - a)) & 1) * strides[a]
-    cell0 = np.empty(kn, np.int64)  # flat index of the cell's first corner
-    frac = np.empty((kn, kd))
-    base = np.empty(kn)
-    live = np.empty(kn, np.bool_)
-    pin_zero = np.empty(kn, np.bool_)
-    pin_pen = np.empty(kn, np.bool_)
-    x = np.empty(n)
-    xn = np.empty(n)
-    u = np.empty(m)
-    zn = np.empty(kd)
     for i in range(kn):
         node_state(nodes[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
@@ -337,6 +358,32 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
         pin_pen[i] = node_bad and not at_target
         live[i] = not (next_terminal or next_bad or pin_zero[i] or pin_pen[i])
         base[i] = cost + (penalty if next_bad else 0.0)
+
+
+@njit(cache=_CACHE)
+def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol,
+                 plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+    """Policy evaluation of eq. 8 on the state grid; returns (V (K,), sweeps, converged).
+
+    The stencil, flags and stopping rule are those of :func:`vmcdp_cli.solvers.common.id_policy_step`,
+    :meth:`vmcdp_cli.grid.Grid.stencil` and :func:`vmcdp_cli.solvers.common.evaluate_policy`; the
+    corner order and the summation order are the same, so the values agree to round-off.
+    """
+    kn, kd = nodes.shape
+    s_count = 1 << kd
+    offset = np.zeros(s_count, np.int64)  # flat offset of each cell corner, in Grid.stencil's order
+    for c in range(s_count):
+        for a in range(kd):
+            offset[c] += ((c >> (kd - 1 - a)) & 1) * strides[a]
+    cell0 = np.empty(kn, np.int64)  # flat index of the cell's first corner
+    frac = np.empty((kn, kd))
+    base = np.empty(kn)
+    live = np.empty(kn, np.bool_)
+    pin_zero = np.empty(kn, np.bool_)
+    pin_pen = np.empty(kn, np.bool_)
+    _id_vi_nodes_into(nodes, z_d, aux, lower, upper, spacing, counts, strides, penalty, reach_tol, plan_dims, q, r,
+                      dt, centers, radii, cdims, bdim, blo, bhi, cell0, frac, base, live, pin_zero, pin_pen,
+                      np.empty(n), np.empty(n), np.empty(m), np.empty(kd))  # fmt: skip
     value = initial.copy()
     for i in range(kn):
         if pin_zero[i]:
