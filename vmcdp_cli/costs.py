@@ -62,6 +62,11 @@ class MinimumTimeCost:
     plan_dims: tuple[int, ...] = field(default=())
     nonnegative: bool = True
 
+    @property
+    def stage_floor(self) -> float:
+        """A lower bound of every stage cost (the lookahead prunes with it): exactly T."""
+        return self.dt
+
     def state_part(self, x, z_d):
         return np.ones(np.atleast_2d(x).shape[0])
 

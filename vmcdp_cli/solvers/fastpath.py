@@ -27,6 +27,7 @@ from ..codegen import (
     MINIMUM_TIME_COST,
     QUADRATIC_COST,
     expression_cost_source,
+    header_dependencies,
     kernel_module_source,
 )
 from ..constraints import CircleObstacle, StateBox
@@ -61,7 +62,7 @@ class CompiledModel:
         spec = system.kernel_spec()
         source = kernel_module_source(spec.source, _cost_source(cost), system.plan_dims, system.angle_dims)
         # the template imports borrowed(): its text is part of the cache key like the system's own files
-        self.module = load_kernel_module(source, (*spec.dependencies, borrowed.__file__))
+        self.module = load_kernel_module(source, (*spec.dependencies, *header_dependencies(), borrowed.__file__))
         self.consts = np.asarray(spec.consts, dtype=float)
         self.plan_dims = np.asarray(system.plan_dims, dtype=np.int64)
         k, m = len(system.plan_dims), system.m
@@ -86,6 +87,9 @@ class CompiledModel:
         self._cons = (self.centers, self.radii, self.cdims, self.bdim, self.blo, self.bhi)
         self._settings = (float(st.tol), int(st.max_sweeps), float(st.penalty), float(st.reach_tol))
         self._lookahead = (int(st.lookahead_max_steps), bool(st.lookahead_prune and self.nonnegative))
+        # the pruning bound of the lookahead: every stage costs at least stage_floor, and a step moves the
+        # planning coordinates by at most step_reach (inf where the system does not bound it)
+        self._bound = (float(getattr(cost, "stage_floor", 0.0)), float(system.max_plan_step()))
 
     def aux(self, theta: np.ndarray) -> np.ndarray:
         """The system's per-step array for parameters ``theta``."""
@@ -97,7 +101,7 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.vmc_plan(
             x, z_d, z_ref, theta, self.consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-            max_steps, prune, self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
+            max_steps, prune, *self._bound, self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
         )  # fmt: skip
 
     def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
@@ -110,7 +114,7 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.id_vi_plan(
             x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
-            reach_tol, max_steps, prune, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
+            reach_tol, max_steps, prune, *self._bound, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
         )  # fmt: skip
 
 
@@ -164,7 +168,7 @@ def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates
     return model.module.lookahead_kernel(
         np.asarray(x0, float), np.asarray(z_d, float), aux, np.ascontiguousarray(candidates, dtype=float),
         np.asarray(values, float), st.lookahead_max_steps, st.reach_tol, model.plan_dims, model.q, model.r,
-        model.dt, *model._cons, model.n, model.m, prune,
+        model.dt, *model._cons, model.n, model.m, prune, *model._bound,
     )  # fmt: skip
 
 

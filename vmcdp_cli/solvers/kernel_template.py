@@ -105,29 +105,60 @@ def control_toward(x, z, aux, n, m):
 
 
 @njit(cache=_CACHE)
+def _steps_at_least(distance, reach_tol, step_reach):
+    """Fewest steps that can bring a state ``distance`` away to within ``reach_tol`` of a point (>= 1).
+
+    ``step_reach`` bounds the planning displacement of one step (inf: unknown, then 1).
+    """
+    need = 1.0
+    if step_reach < np.inf and step_reach > 0.0:
+        need = max(1.0, np.ceil((distance - reach_tol) / (step_reach * (1.0 + 1e-9))))
+    return need
+
+
+@njit(cache=_CACHE)
 def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                     bdim, blo, bhi, n, m, prune):  # fmt: skip
+                     bdim, blo, bhi, n, m, prune, stage_floor, step_reach):  # fmt: skip
     """Eq. 9 / 16 rollouts, one candidate at a time; returns (score (K,), steps (K,)).
 
-    Same rules as :func:`vmcdp_cli.solvers.common.lookahead`; a rollout is abandoned (+inf) once
-    cost so far + V exceeds the best finished score, when ``prune``.
+    Same rules as :func:`vmcdp_cli.solvers.common.lookahead`. With ``prune`` a candidate is
+    skipped, or its rollout abandoned (+inf), once a lower bound of its score exceeds the best
+    finished score: cost so far + V + ``stage_floor`` x the fewest steps still needed
+    (:func:`_steps_at_least`). ``stage_floor`` is a lower bound of every stage cost (T for the
+    minimum-time cost, 0 otherwise) and ``step_reach`` one of the planning displacement of a step
+    (:meth:`vmcdp_cli.systems.base.ControlAffineSystem.max_plan_step`). Such a candidate can
+    neither win nor tie, so the winner is the exhaustive scan's.
     """
     k = cands.shape[0]
     score = np.full(k, np.inf)
     steps = np.zeros(k, np.int64)
-    # candidates with small V first: they tend to finish cheaply and tighten the pruning bound early
-    order = np.argsort(values, kind="mergesort") if prune else np.arange(k)
+    bound = np.empty(k)  # the score's lower bound before any step
+    _score_bounds_into(x0, cands, values, reach_tol, plan_dims, stage_floor, step_reach, bound)
+    # candidates with small bounds first: they tend to finish cheaply and tighten the pruning bound early
+    order = np.argsort(bound, kind="mergesort") if prune else np.arange(k)
     _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                    bdim, blo, bhi, prune, order, score, steps, np.empty(n), np.empty(n), np.empty(m))  # fmt: skip
+                    bdim, blo, bhi, prune, stage_floor, step_reach, order, bound, score, steps, np.empty(n),
+                    np.empty(n), np.empty(m))  # fmt: skip
     return score, steps
 
 
 @njit(cache=_CACHE)
+def _score_bounds_into(x0, cands, values, reach_tol, plan_dims, stage_floor, step_reach, bound):
+    """``bound[i]``: V + ``stage_floor`` x the fewest steps to candidate i (lowered by 1e-9 relative, for round-off)."""
+    x0, cands, values, plan_dims, bound = borrowed(x0), borrowed(cands), borrowed(values), borrowed(plan_dims), borrowed(bound)
+    for i in range(cands.shape[0]):
+        floor = 0.0
+        if stage_floor > 0.0:
+            floor = stage_floor * _steps_at_least(_dist(x0, plan_dims, cands[i]), reach_tol, step_reach)
+        bound[i] = values[i] + floor * (1.0 - 1e-9)
+
+
+@njit(cache=_CACHE)
 def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                    bdim, blo, bhi, prune, order, score, steps, x, xn, u):  # fmt: skip
+                    bdim, blo, bhi, prune, stage_floor, step_reach, order, bound, score, steps, x, xn, u):  # fmt: skip
     """The rollouts of :func:`lookahead_kernel`, written into ``score`` and ``steps`` (x, xn, u: scratch)."""
     x0, z_d, aux, cands, values = borrowed(x0), borrowed(z_d), borrowed(aux), borrowed(cands), borrowed(values)
-    plan_dims, q, r, order = borrowed(plan_dims), borrowed(q), borrowed(r), borrowed(order)
+    plan_dims, q, r, order, bound = borrowed(plan_dims), borrowed(q), borrowed(r), borrowed(order), borrowed(bound)
     centers, radii, cdims = borrowed(centers), borrowed(radii), borrowed(cdims)
     bdim, blo, bhi = borrowed(bdim), borrowed(blo), borrowed(bhi)
     score, steps, x, xn, u = borrowed(score), borrowed(steps), borrowed(x), borrowed(xn), borrowed(u)
@@ -137,8 +168,8 @@ def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims
         z = cands[i]
         if _dist(x0, plan_dims, z) <= reach_tol and _dist_z(z, z_d) > reach_tol:
             continue  # already here and not the command: not a state-to-reach
-        if prune and values[i] > best:
-            continue  # with L >= 0 its score is at least V > best: it can neither win nor tie
+        if prune and bound[i] > best:
+            continue  # its score is at least its bound > best: it can neither win nor tie
         for a in range(n):
             x[a] = x0[a]
         total = 0.0
@@ -155,11 +186,16 @@ def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims
                 break
             for a in range(n):
                 x[a] = xn[a]
-            if _dist(x, plan_dims, z) <= reach_tol:
+            gap = _dist(x, plan_dims, z)
+            if gap <= reach_tol:
                 done = True
                 break
-            if prune and total + values[i] > best:
-                break
+            if prune:
+                rest = 0.0
+                if stage_floor > 0.0:  # at least one more step, each costing at least stage_floor
+                    rest = stage_floor * _steps_at_least(gap, reach_tol, step_reach) * (1.0 - 1e-9)
+                if total + values[i] + rest > best:
+                    break
         if done:
             score[i] = total + values[i]
             if score[i] < best:
@@ -282,7 +318,8 @@ def _choose(score):
 
 @njit(cache=_CACHE)
 def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-             max_steps, prune, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
+             max_steps, prune, stage_floor, step_reach, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n,
+             m):  # fmt: skip
     """One ID-VMC-VI planning step (eq. 11-18) in one call, for a non-degenerate VMC line.
 
     Returns
@@ -301,7 +338,8 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
             if not (value[i] >= 0.0):
                 use_prune = False
     score, steps = lookahead_kernel(x, z_d, aux, points, value, max_steps, reach_tol, plan_dims, q, r, dt,
-                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune)  # fmt: skip
+                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune, stage_floor,
+                                    step_reach)  # fmt: skip
     best = _choose(score)
     u = np.zeros(m)
     chosen_steps = 0
@@ -442,7 +480,7 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
 
 @njit(cache=_CACHE)
 def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty,
-               reach_tol, max_steps, prune, command_candidate, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo,
+               reach_tol, max_steps, prune, stage_floor, step_reach, command_candidate, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo,
                bhi, n, m):  # fmt: skip
     """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points).
 
@@ -460,7 +498,8 @@ def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, stri
             if not (value[i] >= 0.0):
                 use_prune = False
     score, steps = lookahead_kernel(x, z_d, aux, nodes, value, max_steps, reach_tol, plan_dims, q, r, dt,
-                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune)  # fmt: skip
+                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune, stage_floor,
+                                    step_reach)  # fmt: skip
     best = _choose(score)
     u = np.zeros(m)
     chosen_steps = 0
@@ -469,7 +508,8 @@ def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, stri
         cmd = np.empty((1, z_d.shape[0]))
         cmd[0] = z_d
         score_c, steps_c = lookahead_kernel(x, z_d, aux, cmd, np.zeros(1), max_steps, reach_tol, plan_dims, q, r,
-                                            dt, centers, radii, cdims, bdim, blo, bhi, n, m, False)  # fmt: skip
+                                            dt, centers, radii, cdims, bdim, blo, bhi, n, m, False, stage_floor,
+                                            step_reach)  # fmt: skip
         if score_c[0] < (score[best] if best >= 0 else np.inf):
             id_step(x, z_d, aux, u, xn)
             return u, nodes.shape[0], value, sweeps, converged, steps_c[0]

@@ -139,6 +139,15 @@ class ControlAffineSystem(ABC):
         slack = rtol * np.maximum(1.0, np.abs(self.u_upper - self.u_lower))
         return np.all((u >= self.u_lower - slack) & (u <= self.u_upper + slack), axis=-1)
 
+    def max_plan_step(self) -> float:
+        """An upper bound on the planning-coordinate distance one step can cover, under any state and control.
+
+        Only the lookahead's pruning uses it (with the minimum-time cost, a candidate ``d`` away needs at
+        least ``d / max_plan_step`` steps), so it must never be too small; ``inf`` (the default) means no
+        bound is known and prunes as before.
+        """
+        return float("inf")
+
     def project(self, x: np.ndarray) -> np.ndarray:
         """Planning coordinates z of full states, shape (..., k)."""
         index = self.__dict__.get("_plan_index")

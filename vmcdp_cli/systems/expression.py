@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._lazy import sympy as sp
-from ..codegen import KernelSpec, expression_system_source
+from ..codegen import KernelSpec, expression_system_source, header_dependencies
 from ..expressions import ExpressionError, evaluate, parse
 from ..jit_cache import load_kernel_module
 from ..saturation import kernel_dependencies
@@ -98,7 +98,7 @@ class ExpressionSystem(ControlAffineSystem):
 
     def _module(self):
         if self._kernels is None:
-            self._kernels = load_kernel_module(self._source, self._dependencies)
+            self._kernels = load_kernel_module(self._source, (*self._dependencies, *header_dependencies()))
         return self._kernels
 
     def _values(self, x: np.ndarray, theta: np.ndarray) -> dict:

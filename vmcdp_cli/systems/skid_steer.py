@@ -12,14 +12,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..angle_wrap import wrap as _wrap
 from ..saturation import scale_into_box
 from .base import ControlAffineSystem
 
 
+
+
 @njit(cache=True)
-def _wrap(a):
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
-    return np.pi if w == -np.pi else w
+def _coincide(dx, dy):
+    """``np.hypot(dx, dy) < 1e-12`` without the hypot call in the usual case (hypot >= max(|dx|, |dy|))."""
+    if abs(dx) >= 1e-12 or abs(dy) >= 1e-12:
+        return False
+    return np.hypot(dx, dy) < 1e-12
 
 
 @njit(cache=True)
@@ -38,7 +43,7 @@ def _skid_id_step(x, z, aux, u, xn):
     """
     dt, vmax, omax, b = aux[0], aux[1], aux[2], aux[3]
     dx, dy = z[0] - x[0], z[1] - x[1]
-    head = x[2] if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
+    head = x[2] if _coincide(dx, dy) else np.arctan2(dy, dx)
     c, s = np.cos(x[2]), np.sin(x[2])
     v_raw = (dx * c + dy * s) / dt
     w_raw = _wrap(head - (x[2] + dt * b)) / dt
@@ -57,7 +62,7 @@ def _skid_id_step(x, z, aux, u, xn):
 def _skid_node_state(z, z_goal, aux, x):
     x[0], x[1] = z[0], z[1]
     dx, dy = z_goal[0] - z[0], z_goal[1] - z[1]
-    x[2] = 0.0 if np.hypot(dx, dy) < 1e-12 else np.arctan2(dy, dx)
+    x[2] = 0.0 if _coincide(dx, dy) else np.arctan2(dy, dx)
 
 
 @njit(cache=True)
@@ -115,6 +120,10 @@ class SkidSteer(ControlAffineSystem):
     def node_state(self, z, z_goal):
         z = np.atleast_2d(np.asarray(z, dtype=float))
         return np.column_stack([z, bearing(z, z_goal, np.zeros(len(z)))])
+
+    def max_plan_step(self) -> float:
+        """The position moves by T V (cos psi, sin psi) with 0 <= V <= V_max: at most T V_max per step."""
+        return self.dt * float(self.u_upper[0])
 
     def kernel_spec(self):
         """The compiled path's view of the system (see :class:`vmcdp_cli.codegen.KernelSpec`)."""
