@@ -6,7 +6,18 @@ discrete-time control-affine systems ``x+ = F(x, theta) + G(x, theta) u``.
 The library is usable without the command line; see :mod:`vmcdp_cli.cli`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+import os
+
+# Before numpy loads OpenBLAS: one BLAS thread unless the user chose otherwise. Every matrix vmcdp
+# hands to BLAS is small (an inertia, a Jacobian, an LQR Riccati), and OpenBLAS's idle worker
+# threads spin on the cores between calls: on the 2-core benchmark machine they slowed each
+# ID-VMC-VI planning step that followed an adaptation step by up to 2x (Example 1's median
+# ~44 -> ~26 us per step inside a run, Example 2's ~105 -> ~58 us). Set OPENBLAS_NUM_THREADS
+# (or MKL_NUM_THREADS) to override; it has no effect if numpy was imported before vmcdp_cli.
+for _blas_threads in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas_threads, "1")
+
+from importlib.metadata import PackageNotFoundError, version  # noqa: E402
 
 try:
     __version__ = version("vmcdp")

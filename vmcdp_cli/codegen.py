@@ -714,10 +714,12 @@ def kernel_module_source(system_source: str, cost_source: str, plan_dims, angle_
     (``FULL_TURN_TOL``, :mod:`vmcdp_cli.grid`) is periodic.
     """
     from .grid import FULL_TURN_TOL
+    from .pcp import DEGENERATE_LENGTH
 
     dims = ", ".join(str(int(d)) for d in plan_dims)
     angles = ", ".join("True" if int(d) in {int(a) for a in angle_dims} else "False" for d in plan_dims)
     template = TEMPLATE_PATH.read_text(encoding="utf-8")
     consts = (f"\nPLAN_DIMS = np.array([{dims}], dtype=np.int64)\nANGLE_PLAN = np.array([{angles}], dtype=np.bool_)\n"
-              f"FULL_TURN_TOL = {float(FULL_TURN_TOL)!r}\nHAS_ANGLES = {'True' if 'True' in angles else 'False'}\n")  # fmt: skip
+              f"FULL_TURN_TOL = {float(FULL_TURN_TOL)!r}\nDEGENERATE_LENGTH = {float(DEGENERATE_LENGTH)!r}\n"
+              f"HAS_ANGLES = {'True' if 'True' in angles else 'False'}\n")  # fmt: skip
     return system_source + consts + cost_source + "\n" + template

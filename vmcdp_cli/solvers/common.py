@@ -36,7 +36,7 @@ from ..problem import Problem
 from ..tracking import plan_distance
 
 
-@dataclass
+@dataclass(slots=True)  # built every planning step: slots make that ~2x cheaper
 class PlanInfo:
     """What one planning step did.
 

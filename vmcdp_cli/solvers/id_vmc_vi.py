@@ -73,14 +73,14 @@ class IDVMCVIPlanner(Planner):
         z_d = np.asarray(z_d, dtype=float)
         sysm = self.problem.system
         reference_state = np.asarray(self.problem.reference.reference(sysm.project(x), z_d), dtype=float)
+        if self.fast is not None:  # the kernel tells a degenerate line itself
+            return self._plan_compiled(x, z_d, np.asarray(theta_hat, float), reference_state)
         gap = z_d - reference_state
         if self._angles:
             gap = plan_difference(sysm, z_d, reference_state)
         if float(gap @ gap) <= DEGENERATE_LENGTH**2:  # is_degenerate without its norm call
             u, _ = sysm.id_control(x[None], z_d, theta_hat)
-            return u[0], PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)
-        if self.fast is not None:
-            return self._plan_compiled(x, z_d, np.asarray(theta_hat, float), reference_state)
+            return u[0], self._degenerate_info(z_d, reference_state)
         points, value, sweeps, converged = self.value_function(reference_state, z_d, theta_hat)
         score, steps = lookahead(self.problem, x, z_d, theta_hat, points, value)
         best = choose(score)
@@ -92,19 +92,24 @@ class IDVMCVIPlanner(Planner):
             reference=np.asarray(reference_state, float).copy(),
         )
 
+    @staticmethod
+    def _degenerate_info(z_d, reference_state) -> PlanInfo:
+        return PlanInfo(0, True, 1, z_d.copy(), pcp=1.0, degenerate=True, reference=reference_state)
+
     def _plan_compiled(self, x, z_d, theta_hat, reference_state):
-        """The whole step (eq. 15, eq. 16, eq. 18) in one compiled call."""
+        """The whole step (eq. 15, eq. 16, eq. 18, or the degenerate line's ID step) in one compiled call."""
         st = self.problem.settings
         initial = self._value if (st.warm_start and self._value is not None) else self._zeros
-        u, best, points, value, sweeps, converged, steps = self.fast.vmc_plan(
+        u, best, target, value, sweeps, converged, steps = self.fast.vmc_plan(
             x, z_d, reference_state, theta_hat, self.pcp_nodes, self._v_max, initial
         )
+        if best == -2:
+            return u, self._degenerate_info(z_d, reference_state)
         self._value = value
         # V and its successor, the points, and the kernel's per-node cost, stencil and status arrays
-        self._table_bytes = value.nbytes * 2 + points.nbytes + self.pcp_nodes.nbytes + len(value) * (8 * 4)
+        self._table_bytes = value.nbytes * 2 + value.nbytes * len(z_d) + self.pcp_nodes.nbytes + len(value) * (8 * 4)
         if best < 0:
             return self.infeasible_fallback(x, z_d, theta_hat, sweeps, converged, reference=reference_state)
         return u, PlanInfo(
-            sweeps, converged, int(steps), points[best].copy(), pcp=float(self.pcp_nodes[best]),
-            reference=reference_state.copy(),
+            sweeps, converged, int(steps), target, pcp=float(self.pcp_nodes[best]), reference=reference_state.copy(),
         )  # fmt: skip

@@ -31,7 +31,7 @@ The numpy code in :mod:`vmcdp_cli.solvers.common` is the reference; every rule h
 from vmcdp_cli.solvers.borrowed import borrowed
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
     for c in range(radii.shape[0]):
         px, py = x[cdims[c, 0]] - centers[c, 0], x[cdims[c, 1]] - centers[c, 1]
@@ -44,7 +44,7 @@ def _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
     return False
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def _segment_hits(xa, xb, centers, radii, cdims, bdim, blo, bhi):
     for c in range(radii.shape[0]):
         ax, ay = xa[cdims[c, 0]], xa[cdims[c, 1]]
@@ -66,7 +66,7 @@ def _segment_hits(xa, xb, centers, radii, cdims, bdim, blo, bhi):
     return False
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def _dist(x, plan_dims, z):
     """Distance from state ``x``'s planning coordinates to ``z``, angle components wrapped."""
     s = 0.0
@@ -78,7 +78,7 @@ def _dist(x, plan_dims, z):
     return np.sqrt(s)
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def _dist_z(a, b):
     """Distance between planning points, angle components wrapped."""
     s = 0.0
@@ -320,15 +320,29 @@ def _choose(score):
 def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
              max_steps, prune, stage_floor, step_reach, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n,
              m):  # fmt: skip
-    """One ID-VMC-VI planning step (eq. 11-18) in one call, for a non-degenerate VMC line.
+    """One ID-VMC-VI planning step (eq. 11-18) in one call.
 
     Returns
     -------
     u : (m,) control toward the chosen PCP point (meaningless when ``best == -1``)
-    best : int, chosen PCP node, -1 if no candidate was feasible
-    points : (K, k); value : (K,); sweeps : int; converged : bool; steps : int (l of the choice)
+    best : int, chosen PCP node; -1 if no candidate was feasible; -2 if the VMC line is degenerate
+        (its length is at most ``DEGENERATE_LENGTH``), when ``u`` is the ID control toward ``z_d``
+    target : (k,) the chosen point (a copy; ``z_d`` when degenerate)
+    value : (K,) V over the PCP nodes (``initial`` when degenerate); sweeps : int; converged : bool
+    steps : int, l of the choice (1 when degenerate)
     """
     aux = make_aux(theta, consts)
+    u = np.zeros(m)
+    xn = np.empty(n)
+    length2 = 0.0
+    for a in range(z_ref.shape[0]):
+        d = z_d[a] - z_ref[a]
+        if HAS_ANGLES and ANGLE_PLAN[a]:
+            d = _wrap(d)
+        length2 += d * d
+    if length2 <= DEGENERATE_LENGTH * DEGENERATE_LENGTH:
+        id_step(x, z_d, aux, u, xn)
+        return u, -2, z_d.copy(), initial.copy(), 0, True, 1
     points, value, sweeps, converged = pcp_value_kernel(
         z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt,
         centers, radii, cdims, bdim, blo, bhi, n, m)  # fmt: skip
@@ -341,13 +355,13 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
                                     centers, radii, cdims, bdim, blo, bhi, n, m, use_prune, stage_floor,
                                     step_reach)  # fmt: skip
     best = _choose(score)
-    u = np.zeros(m)
     chosen_steps = 0
+    target = np.full(z_ref.shape[0], np.nan)
     if best >= 0:
-        xn = np.empty(n)
-        id_step(x, points[best], aux, u, xn)
+        target[:] = points[best]
+        id_step(x, target, aux, u, xn)
         chosen_steps = steps[best]
-    return u, best, points, value, sweeps, converged, chosen_steps
+    return u, best, target, value, sweeps, converged, chosen_steps
 
 
 @njit(cache=_CACHE)
