@@ -19,7 +19,7 @@ from .base import ControlAffineSystem
 
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _coincide(dx, dy):
     """``np.hypot(dx, dy) < 1e-12`` without the hypot call in the usual case (hypot >= max(|dx|, |dy|))."""
     if abs(dx) >= 1e-12 or abs(dy) >= 1e-12:
@@ -34,7 +34,7 @@ def _skid_scale(u, vmax, omax):
     scale_into_box(u, np.array([0.0, -omax]), np.array([vmax, omax]), np.array([0.5 * vmax, 0.0]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _skid_id_step(x, z, aux, u, xn):
     """Compiled ID law toward a planar point + saturation + eq. 50 step; aux = [T, V_max, omega_max, b, scale].
 
