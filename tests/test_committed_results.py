@@ -39,9 +39,7 @@ README = ROOT / "README.md"
 PREDATES_MANIFESTS: set[str] = set()
 #: Results directories whose manifest names another commit than the rest (issue 14: the Table 1
 #: VI runs were made eight code commits before the ID runs). Same rule: the list can only shrink.
-OTHER_COMMIT = {"results/table1_vi41"}  # the 200-step 41^6 VI run (44 min) was made one commit before the rest:
-# that commit sped up the built-in systems' one-step ID law (no allocation on its per-axis path), which VI
-# does not call; its table note in results/table1 names its commit
+OTHER_COMMIT: set[str] = set()  # every committed result, the 41^6 VI run included, comes from one commit
 
 BLOCK = re.compile(r"<!--\s*results:\s*(\S+)\s*-->\n(.*?)<!--\s*/results\s*-->", re.S)
 UNIT_SCALE = {"s": 1.0, "ms": 1e-3, "µs": 1e-6, "us": 1e-6, "B": 1.0, "KiB": 2.0**10, "MiB": 2.0**20,
