@@ -89,7 +89,8 @@ class CompiledModel:
         self._lookahead = (int(st.lookahead_max_steps), bool(st.lookahead_prune and self.nonnegative))
         # the pruning bound of the lookahead: every stage costs at least stage_floor, and a step moves the
         # planning coordinates by at most step_reach (inf where the system does not bound it)
-        self._bound = (float(getattr(cost, "stage_floor", 0.0)), float(system.max_plan_step()))
+        floor = float(getattr(cost, "stage_floor", 0.0))
+        self._bound = (floor, float(system.max_plan_step()) if floor > 0.0 else float("inf"))
 
     def aux(self, theta: np.ndarray) -> np.ndarray:
         """The system's per-step array for parameters ``theta``."""

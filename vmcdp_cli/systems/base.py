@@ -144,7 +144,8 @@ class ControlAffineSystem(ABC):
 
         Only the lookahead's pruning uses it (with the minimum-time cost, a candidate ``d`` away needs at
         least ``d / max_plan_step`` steps), so it must never be too small; ``inf`` (the default) means no
-        bound is known and prunes as before.
+        bound is known and prunes as before. Expression and linear systems derive theirs from F and G
+        (:mod:`vmcdp_cli.step_reach`); a built-in system states its own.
         """
         return float("inf")
 

@@ -25,6 +25,7 @@ from ..codegen import KernelSpec, expression_system_source, header_dependencies
 from ..expressions import ExpressionError, evaluate, parse
 from ..jit_cache import load_kernel_module
 from ..saturation import kernel_dependencies
+from ..step_reach import plan_step_bound
 from .base import ControlAffineSystem
 
 _NO_CONSTS = np.zeros(0)
@@ -91,6 +92,15 @@ class ExpressionSystem(ControlAffineSystem):
             self.dt, self.saturation, self.id_steps,
         )  # fmt: skip
         self._kernels = None
+
+    def max_plan_step(self) -> float:
+        """The one-step reach of the planning coordinates, derived from F and G (:mod:`vmcdp_cli.step_reach`)."""
+        bound = self.__dict__.get("_plan_step_bound")
+        if bound is None:  # sympy interval arithmetic: computed once
+            bound = self.__dict__["_plan_step_bound"] = plan_step_bound(
+                self._f, self._g, self._x, self.plan_dims, self.u_lower, self.u_upper
+            )
+        return bound
 
     def kernel_spec(self) -> KernelSpec:
         """The compiled path's view of the system (printed from the sympy trees)."""

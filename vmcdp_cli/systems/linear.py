@@ -28,17 +28,30 @@ class LinearSystem(ControlAffineSystem):
         self.dt = float(dt)
         self.saturation = saturation
 
-    def kernel_spec(self):
-        """The compiled path's view: F = A x and G = B printed as expressions (no parameters)."""
+    def _expressions(self):
+        """``(states, F = A x, G = B)`` as sympy trees."""
         import sympy as sp
-
-        from ..codegen import KernelSpec, expression_system_source
-        from ..saturation import kernel_dependencies
 
         n, m = self.b.shape
         xs = [sp.Symbol(f"x_{i}", real=True) for i in range(n)]
         f = [sp.Add(*[sp.Float(float(self.a[i, j])) * xs[j] for j in range(n)]) for i in range(n)]
         g = [[sp.Float(float(self.b[i, j])) for j in range(m)] for i in range(n)]
+        return xs, f, g
+
+    def max_plan_step(self) -> float:
+        """``sum_j |B_pj| max|u_j|`` per planning row where that row of A is the identity's, else inf."""
+        from ..step_reach import plan_step_bound
+
+        xs, f, g = self._expressions()
+        return plan_step_bound(f, g, xs, self.plan_dims, self.u_lower, self.u_upper)
+
+    def kernel_spec(self):
+        """The compiled path's view: F = A x and G = B printed as expressions (no parameters)."""
+        from ..codegen import KernelSpec, expression_system_source
+        from ..saturation import kernel_dependencies
+
+        n, m = self.b.shape
+        xs, f, g = self._expressions()
         src = expression_system_source(f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)], xs,
                                        [], self.u_lower, self.u_upper, (), self.dt, self.saturation,
                                        self.id_steps)  # fmt: skip
