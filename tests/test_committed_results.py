@@ -43,8 +43,8 @@ OTHER_COMMIT: set[str] = set()  # every committed result, the 41^6 VI run includ
 
 BLOCK = re.compile(r"<!--\s*results:\s*(\S+)\s*-->\n(.*?)<!--\s*/results\s*-->", re.S)
 UNIT_SCALE = {"s": 1.0, "ms": 1e-3, "µs": 1e-6, "us": 1e-6, "B": 1.0, "KiB": 2.0**10, "MiB": 2.0**20,
-              "GiB": 2.0**30, "x": 1.0, "": 1.0}  # fmt: skip
-NUMBER = re.compile(r"^\s*([-+]?[0-9][0-9,]*(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)\s*(µs|us|ms|s|B|KiB|MiB|GiB|x)?(?:\s|$)")
+              "GiB": 2.0**30, "x": 1.0, "m": 1.0, "": 1.0}  # fmt: skip
+NUMBER = re.compile(r"^\s*([-+]?[0-9][0-9,]*(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)\s*(µs|us|ms|s|m|B|KiB|MiB|GiB|x)?(?:\s|$)")
 
 # table.md row label -> table.csv metric
 ROW_METRICS = {
@@ -57,7 +57,11 @@ ROW_METRICS = {
     "Time ratio to ID-VMC-VI": "time_ratio_to_id-vmc-vi",
     "Memory ratio to ID-VMC-VI (tables)": "memory_ratio_to_id-vmc-vi",
     "Memory ratio to ID-VMC-VI (peak)": "peak_ratio_to_id-vmc-vi",
+    "Arrival time": "arrival_time",
+    "Steps with no feasible candidate": "infeasible_steps",
+    "Executed steps violating a constraint": "violating_steps",
 }
+CLEARANCE_ROW = "Minimum clearance to "  # + obstacle name -> min_clearance_<name>
 TEXT_ROWS = {"Search space"}
 # table.csv vmcdp metric -> summary.csv column
 SUMMARY_COLUMNS = {
@@ -68,6 +72,9 @@ SUMMARY_COLUMNS = {
     "memory_peak": "peak_bytes",
     "performance_index": "performance_index",
     "search_space_nodes": "search_space_nodes",
+    "arrival_time": "arrival_time",
+    "infeasible_steps": "infeasible_steps",
+    "violating_steps": "violating_steps",
 }
 RATIOS = {
     "time_ratio_to_id-vmc-vi": "plan_s_mean",
@@ -180,8 +187,11 @@ def test_compare_table_md_shows_the_numbers_of_table_csv(folder):
         label = cells[0]
         if label in TEXT_ROWS:
             continue
-        assert label in ROW_METRICS, f"{rel(folder)}/table.md: row {label!r} has no known metric; add it to ROW_METRICS"
-        metric = ROW_METRICS[label]
+        if label.startswith(CLEARANCE_ROW):
+            metric = "min_clearance_" + label[len(CLEARANCE_ROW) :]
+        else:
+            assert label in ROW_METRICS, f"{rel(folder)}/table.md: row {label!r} has no known metric; add it to ROW_METRICS"
+            metric = ROW_METRICS[label]
         for (method, source), text in zip(columns, cells[1:]):
             sel = table[(table["method"] == method) & (table["metric"] == metric) & (table["source"] == source)]
             where = f"{rel(folder)}/table.md [{label}, {method} {source}]"
@@ -202,8 +212,8 @@ def test_compare_table_csv_holds_the_numbers_of_summary_csv(folder):
     ours = table[table["source"] == "vmcdp"]
     assert set(ours["method"]) == set(last)
     for _, r in ours.iterrows():
-        if r["metric"] in SUMMARY_COLUMNS:
-            expected = float(last[r["method"]][SUMMARY_COLUMNS[r["metric"]]])
+        if r["metric"] in SUMMARY_COLUMNS or r["metric"].startswith("min_clearance_"):
+            expected = float(last[r["method"]][SUMMARY_COLUMNS.get(r["metric"], r["metric"])])
         else:
             assert r["metric"] in RATIOS, f"{rel(folder)}/table.csv: unknown metric {r['metric']!r}"
             col = RATIOS[r["metric"]]

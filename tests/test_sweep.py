@@ -45,6 +45,7 @@ def test_grid_sweep_on_the_local_cluster_writes_cells_and_resumes(tiny, tmp_path
     table = pd.read_csv(out / "sweep.csv")
     assert len(table) == 4  # four cells x one method
     assert list(table.columns[:6]) == ["cell", "adaptation.step_size", "pcp.nodes", "method", "status", "reason"]
+    assert "sample" not in table.columns  # a grid sweep draws no samples
     assert {"performance_index", "plan_s_median", "param_error_final"} <= set(table.columns)
     assert (table["status"] == "complete").all()
     # Cartesian product, first key slowest
@@ -96,6 +97,7 @@ def test_sweep_on_a_scheduler_by_address_records_a_failing_cell(tiny, tmp_path):
     assert table["status"].tolist() == ["complete", "complete", "failed", "failed"]
     assert table["reason"].iloc[2].startswith("id-vmc-vi: ") and "refused" in table["reason"].iloc[2]
     assert table["reason"].iloc[3].startswith("id-vi: ") and "refused" in table["reason"].iloc[3]
+    assert not table["reason"].iloc[2].startswith("id-vmc-vi: id-vmc-vi: ")  # the method is named once
     assert table["executor"].tolist() == [worker] * 4
     side = pd.read_csv(out / "methods.csv")  # both methods of a cell on one row; NaN for the failed cell
     assert side["cell"].tolist() == ["c0000", "c0001"] and np.isnan(side["relative_difference[id-vi]"].iloc[1])
@@ -277,3 +279,27 @@ def test_methods_side_by_side_and_the_method_difference_plot(tmp_path):
     assert result.exit_code == 0, result.output
     assert (folder / "plots" / "sweep_performance_index_method_difference.png").is_file()
     assert compact_label('{"rule": "point", "point": [0.0, 0.0, 0.0]}') == "rule=point point=[0 x3]"
+
+
+def test_ctrl_c_while_the_cluster_shuts_down_still_ends_the_sweep_marked(tiny, tmp_path, monkeypatch):
+    import distributed
+
+    from vmcdp_cli.sweep import prepare_cells, run_sweep
+
+    definition = define_sweep(str(tiny), grid=["adaptation.step_size=[1e-3]"])
+    cells = prepare_cells(definition)
+    real_close, fired = distributed.LocalCluster.close, []
+
+    def close_then_ctrl_c(self, *args, **kwargs):
+        real_close(self, *args, **kwargs)
+        if not fired:  # once: Ctrl-C lands after every cell finished, while the cluster closes
+            fired.append(True)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(distributed.LocalCluster, "close", close_then_ctrl_c)
+    out = tmp_path / "late"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(definition, out, workers=1, cells=cells)
+    sweep = _manifest(out / "manifest.json")
+    assert sweep["status"] == "interrupted" and sweep["finished"]  # not left "running"
+    assert pd.read_csv(out / "sweep.csv")["status"].tolist() == ["complete"]

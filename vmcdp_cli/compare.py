@@ -28,6 +28,7 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -252,6 +253,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
             {"method": m, "metric": "search_space_nodes", "source": "vmcdp", "value": r["search_space_nodes"],
              "unit": "nodes"},
         ]  # fmt: skip
+        rows += _outcome_rows(m, r, scenario)
         if paper and m in paper["methods"]:
             pm = paper["methods"][m]
             rows += [
@@ -322,6 +324,12 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
             p = val(m, "performance_index", "paper")
             pi.append(f"{p:.4g}" if p is not None else "—")
     lines.append("| " + " | ".join(pi) + " |")
+    if _has_constraints(scenario):
+        line("Arrival time", human_seconds, "arrival_time", paper_metric=False)
+        for o in scenario.problem.constraints.obstacles:
+            line(f"Minimum clearance to {o.name}", lambda v: f"{v:.3g} m", f"min_clearance_{o.name}", paper_metric=False)
+        line("Steps with no feasible candidate", lambda v: f"{v:.0f}", "infeasible_steps", paper_metric=False)
+        line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
@@ -341,6 +349,31 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI."
     )
     return table, lines, notes
+
+
+def _has_constraints(scenario: Scenario) -> bool:
+    return bool(scenario.problem.constraints.items)
+
+
+def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
+    """Arrival, clearance and constraint rows of a method, for a config with constraints (none otherwise).
+
+    Arrival is left out when the target was not reached (the table shows "—"), a clearance when the
+    summary has no column for that obstacle.
+    """
+    if not _has_constraints(scenario):
+        return []
+    rows = []
+    arrival = float(r.get("arrival_time", float("nan")))
+    if np.isfinite(arrival):
+        rows.append({"method": method, "metric": "arrival_time", "source": "vmcdp", "value": arrival, "unit": "s"})
+    for o in scenario.problem.constraints.obstacles:
+        column = f"min_clearance_{o.name}"
+        if column in r.index and np.isfinite(float(r[column])):
+            rows.append({"method": method, "metric": column, "source": "vmcdp", "value": float(r[column]), "unit": "m"})
+    for metric in ("infeasible_steps", "violating_steps"):
+        rows.append({"method": method, "metric": metric, "source": "vmcdp", "value": float(r[metric]), "unit": "steps"})
+    return rows
 
 
 def _commit_note(run_dir: Path) -> str:

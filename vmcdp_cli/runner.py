@@ -156,7 +156,8 @@ def run_experiment(
             except SimulationError as exc:
                 row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)
                 row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
-                problems.append(f"{method}: {exc}")
+                text = str(exc)  # simulate's own failures already name the method
+                problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
             except KeyboardInterrupt as exc:
                 _interrupted(manifest, summaries, method, written, exc)
                 raise

@@ -43,6 +43,7 @@ import pandas as pd
 from .errors import ConfigError, ResultsExistError, SimulationError
 from .results import Manifest
 from .runner import SUMMARY_COLUMNS
+from .signals import deferred
 from .sweep_definition import Cell, SweepDefinition, expand_cells, validate_cells
 
 #: Leading columns of sweep.csv before the swept keys (``sample`` only for Monte Carlo sweeps).
@@ -193,7 +194,7 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
             except (pd.errors.EmptyDataError, KeyError):
                 summary = {}
         for method in definition.methods:
-            row = {"cell": cell.id, "sample": cell.sample}
+            row = {"cell": cell.id, "sample": cell.sample} if definition.random else {"cell": cell.id}
             row.update({k: _value_text(cell.params.get(k)) for k in keys})
             found = summary.get(method)
             if found is not None:
@@ -382,10 +383,14 @@ def run_sweep(
         counts.interrupted, counts.running = len(pending), 0
         raise
     finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        late_stop = None
+        try:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        except KeyboardInterrupt as stop:  # Ctrl-C while the cluster shuts down: the sweep still ends marked
+            status, late_stop = "interrupted", stop
         if status == "interrupted":  # a cell that finished while the tasks were being cancelled is complete
             by_id = {c.id: c for c in cells}
             for cid, result in outcome.items():
@@ -394,15 +399,18 @@ def run_sweep(
                 if _cell_is_complete(by_id[cid], out / "cells" / cid, definition.methods):
                     outcome[cid] = {"status": "complete", "reason": ""}
                     counts.done, counts.interrupted = counts.done + 1, counts.interrupted - 1
-        table = collect_table(out, definition, cells, outcome)
-        _write_table(out, table)
-        manifest.data["cells"] = counts.as_dict()
-        error = None if status == "complete" else f"{counts.failed} of {counts.total} cells failed"
-        if status == "interrupted":
-            error = "interrupted by the user"
-        elif status == "failed" and sys.exc_info()[1] is not None:
-            error = f"{type(sys.exc_info()[1]).__name__}: {sys.exc_info()[1]}"
-        manifest.finish(status, error)
+        with deferred():  # a further signal waits until the table and the manifest are written
+            table = collect_table(out, definition, cells, outcome)
+            _write_table(out, table)
+            manifest.data["cells"] = counts.as_dict()
+            error = None if status == "complete" else f"{counts.failed} of {counts.total} cells failed"
+            if status == "interrupted":
+                error = "interrupted by the user"
+            elif status == "failed" and sys.exc_info()[1] is not None:
+                error = f"{type(sys.exc_info()[1]).__name__}: {sys.exc_info()[1]}"
+            manifest.finish(status, error)
+        if late_stop is not None:
+            raise late_stop
     return SweepResult(out, counts, status, table)
 
 
