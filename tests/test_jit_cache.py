@@ -2,13 +2,12 @@
 
 Kind: property tests on real subprocesses (``vmcdp run`` of Example 1, short horizon) with a
 private cache directory through ``VMCDP_CACHE_DIR``. The steps share one cache, in order:
-two cold runs at once, then warm runs that must not add or rewrite a single file, then a copy of
-the cache with every file overwritten by garbage, which must still run (compiling in memory) and
-say so once on stderr.
+two cold runs at once, then warm runs that must not add or rewrite a single file, then every
+numba file of the cache overwritten by garbage, which must still run (compiling in memory), say so
+once on stderr and leave a cache that hits again.
 """
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -75,18 +74,25 @@ def test_a_warm_run_compiles_nothing_and_adds_no_file(warm_cache):
         assert _files(cache) == before  # same files, same sizes, not rewritten: every kernel was a cache hit
 
 
-def test_a_cache_full_of_garbage_still_runs_and_says_so_once(warm_cache, tmp_path):
+def test_a_cache_full_of_garbage_still_runs_says_so_once_and_is_rebuilt(warm_cache):
     cache, outs, _ = warm_cache
-    bad = tmp_path / "bad"
-    shutil.copytree(cache, bad)
-    numba_files = [p for p in bad.rglob("*") if p.is_file() and p.suffix in (".nbi", ".nbc")]
-    assert numba_files
+    # in place: numba files its entries under the kernel module's absolute path, so a copied cache
+    # would never be read
+    numba_files = [p for p in cache.rglob("*") if p.is_file() and p.suffix in (".nbi", ".nbc")]
+    assert any(p.suffix == ".nbi" and "kernels" in str(p) for p in numba_files)  # the generated kernels' too
     for p in numba_files:
         p.write_bytes(b"\x80\x04garbage" * 7)
-    rc, text = _finish(_start(bad, outs / "garbage"))
+    rc, text = _finish(_start(cache, outs / "garbage"))
     assert rc == 0, text
-    assert text.count("the JIT cache is unreadable") == 1, text
+    assert text.count("the JIT cache") == 1, text  # one line, though both loading and saving met garbage
     assert "Traceback" not in text
+    rc, text = _finish(_start(cache, outs / "rebuilt"))
+    assert rc == 0 and "the JIT cache" not in text, text
+    assert not any(p.read_bytes().startswith(b"\x80\x04garbage") for p in cache.rglob("*.nbi"))
+    before = _files(cache)
+    rc, text = _finish(_start(cache, outs / "warm-again"))
+    assert rc == 0, text
+    assert _files(cache) == before  # the rebuilt cache hits: nothing compiled, nothing rewritten
 
 
 def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch):

@@ -14,8 +14,11 @@ Design (issue 17)
   function in it is ``@njit(cache=True)`` with only arrays and scalars as arguments, so numba's
   index for it holds one entry per signature and stops growing after the first run.
 * A corrupt or unreadable cache never crashes a run: numba's cache load and save are wrapped so
-  that any failure there is a cache miss (compile in memory), reported once on stderr; a kernel
-  directory that cannot be written falls back to a private temporary directory.
+  that any failure there is a cache miss (compile in memory), reported once on stderr (one line,
+  whether loading, saving or both failed). An index file that cannot be read is deleted and
+  rebuilt by the save, so garbage costs one recompiling run, not every run after it; a garbage
+  data file is overwritten by the same save. A kernel directory that cannot be written falls back
+  to a private temporary directory.
 """
 
 from __future__ import annotations
@@ -113,18 +116,50 @@ def install_failsafe_cache() -> None:
         try:
             return load(self, sig, target_context)
         except Exception as exc:  # noqa: BLE001 - any cache failure is a miss
-            warn_once("cache-load", f"the JIT cache is unreadable ({type(exc).__name__}: {exc}); compiling in memory")
+            warn_once("cache", f"the JIT cache is unreadable ({type(exc).__name__}: {exc}); compiling in memory "
+                      "and rewriting it")  # fmt: skip
             return None
 
     def save_overload(self, sig, data):
         try:
             save(self, sig, data)
+            return
         except Exception as exc:  # noqa: BLE001 - a failed save only costs a recompile next time
-            warn_once("cache-save", f"the JIT cache could not be written ({type(exc).__name__}: {exc}); "
-                      "compiled kernels are kept in memory only")  # fmt: skip
+            failure = exc
+        if _drop_unreadable_index(self):  # garbage in the index: rebuild it rather than recompile forever
+            try:
+                save(self, sig, data)
+                return
+            except Exception as exc:  # noqa: BLE001
+                failure = exc
+        warn_once("cache", f"the JIT cache could not be written ({type(failure).__name__}: {failure}); "
+                  "compiled kernels are kept in memory only")  # fmt: skip
 
     cls.load_overload, cls.save_overload = load_overload, save_overload
     cls._vmcdp_failsafe = True
+
+
+def _drop_unreadable_index(cache) -> bool:
+    """Delete a numba cache's index file if it cannot be read; whether it did.
+
+    numba reads the index before every save, so an index full of garbage would make every later
+    save fail, and every later run compile again. A readable index is never touched (another
+    process may be adding to it).
+    """
+    cache_file = getattr(cache, "_cache_file", None)
+    index = getattr(cache_file, "_index_path", None)
+    if index is None:
+        return False
+    try:
+        cache_file._load_index()
+        return False
+    except Exception:  # noqa: BLE001 - unreadable: garbage, truncated, wrong pickle
+        pass
+    try:
+        os.unlink(index)
+    except OSError:
+        return False
+    return True
 
 
 def _versions() -> str:
