@@ -28,6 +28,7 @@ import pandas as pd
 import pytest
 
 from vmcdp_cli.bench import BENCH_MD_COLUMNS, SCALING_MD_COLUMNS, SLOPES_MD_COLUMNS
+from vmcdp_cli.startup_bench import STARTUP_MD_COLUMNS
 from vmcdp_cli.compare import LABEL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -253,6 +254,10 @@ def test_bench_and_scaling_markdown_shows_the_numbers_of_their_csvs():
         checked += 1
     for md in sorted(RESULTS.rglob("scaling.md")):
         check_scaling_markdown(md)
+        checked += 1
+    for md in sorted(RESULTS.rglob("startup.md")):
+        rows = markdown_rows(md.read_text(encoding="utf-8").splitlines())
+        _check_md_against_csv(rows, pd.read_csv(md.parent / "startup.csv"), STARTUP_MD_COLUMNS, rel(md))
         checked += 1
     bench_dirs = {p.parent for p in RESULTS.rglob("bench.csv")} | {p.parent for p in RESULTS.rglob("scaling.csv")}
     without = sorted(rel(d) for d in bench_dirs if not any((d / n).exists() for n in ("bench.md", "scaling.md")))

@@ -59,7 +59,7 @@ def bench_manifest(
 
     Parameters
     ----------
-    kind : {"bench", "scaling"}
+    kind : {"bench", "scaling", "startup"}
     """
     import numba
     import scipy

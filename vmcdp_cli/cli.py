@@ -302,8 +302,12 @@ def bench(
         None, "--also", help="Another config timed back to back with the same methods and overrides "
         "(repeatable; e.g. a system and its expression twin); bench.csv gets each row's config and its "
         "median against the first config's"),
+    startup: bool = typer.Option(
+        False, "--startup", help="Time whole `vmcdp run` commands instead, in fresh processes: one with an "
+        "empty private JIT cache (cold), then --repeat with the cache it left (warm), and `vmcdp --help`; "
+        "writes startup.csv"),
 ) -> None:
-    """Time planning steps along the closed loop (or run the scaling study)."""
+    """Time planning steps along the closed loop (or run the scaling study, or time whole runs cold and warm)."""
     import pandas as pd
 
     from .bench import (
@@ -311,6 +315,7 @@ def bench(
         write_scaling_markdown,
     )  # fmt: skip
     from .outdir import OutputDirectory
+    from .startup_bench import startup_rows, write_startup_markdown
 
     with _exit_codes():
         requested = _requested_methods(method)
@@ -320,19 +325,26 @@ def bench(
         check_memory({m: estimate_method(scenario, m) for m in chosen})
         if also and scaling:
             raise ConfigError.single("--also", "times configs back to back; it does not combine with --scaling")
+        if startup and (scaling or also):
+            raise ConfigError.single("--startup", "times whole runs of one config; it does not combine with "
+                                     "--scaling or --also")  # fmt: skip
         others = []
         for path in also or []:  # every config is checked before anything is timed
             other = load_config(path, overrides or [], methods=chosen)
             other_scenario = build_scenario(other)
             check_memory({m: estimate_method(other_scenario, m) for m in chosen})
             others.append((path, other, other_scenario))
-        kind = "scaling" if scaling else "bench"
-        target = out_dir or _default_out(kind, config)
+        kind = "scaling" if scaling else "startup" if startup else "bench"
+        target = out_dir or _default_out("bench" if startup else kind, config)
         claim = OutputDirectory(target, overwrite)
         stage = claim.open()
         try:
             manifest = bench_manifest(stage, sys.argv, config, spec, chosen, kind)
-            if scaling:
+            if startup:
+                rows = startup_rows(config, requested or [], overrides or [], repeat)
+                pd.DataFrame(rows).to_csv(stage / "startup.csv", index=False)
+                write_startup_markdown(rows, stage / "startup.md")
+            elif scaling:
                 rows, slopes = scaling_study(spec, chosen, steps)
                 pd.DataFrame(rows).to_csv(stage / "scaling.csv", index=False)
                 pd.DataFrame(slopes).to_csv(stage / "slopes.csv", index=False)
@@ -353,6 +365,10 @@ def bench(
         finally:
             claim.discard()
             claim.release()
+    if startup:
+        out.print((target / "startup.md").read_text(encoding="utf-8"), markup=False)
+        out.print(f"written to {target}", markup=False)
+        return
     table = Table(title=f"vmcdp {kind}", box=box.SIMPLE_HEAD)
     several = not scaling and len({r["config"] for r in rows}) > 1
     cols = (["config"] if several else []) + ["method"] + (["D"] if scaling else [])

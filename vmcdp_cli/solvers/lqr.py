@@ -34,12 +34,11 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import sympy as sp
 
+from .._lazy import sympy as sp
 from ..costs import ExpressionCost, QuadraticTrackingCost
 from ..errors import ConfigError, SimulationError
 from ..problem import Problem
-from ..symbolic import Linearisation, symbolic_model
 from .common import PlanInfo, Planner
 
 
@@ -119,6 +118,8 @@ class LQRPlanner(Planner):
         why = self.unavailable(system, problem.cost, problem.constraints)
         if why:
             raise ConfigError.single("methods", why)
+        from ..symbolic import Linearisation, symbolic_model  # sympy: imported only when LQR runs
+
         self.linearisation = Linearisation(symbolic_model(system))
         q, r, _ = quadratic_weights(problem.cost, system)
         self.q = system.dt * q

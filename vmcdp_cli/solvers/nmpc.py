@@ -49,7 +49,6 @@ from ..constraints import CircleObstacle, StateBox
 from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from ..errors import ConfigError, SimulationError
 from ..problem import Problem
-from ..symbolic import casadi_available, symbolic_model, to_casadi
 from ..tracking import plan_angles
 from .common import PlanInfo, Planner
 
@@ -64,7 +63,9 @@ class NMPCPlanner(Planner):
     @staticmethod
     def unavailable(system, cost, constraints) -> str | None:
         """Why NMPC cannot be used on this problem, or None."""
-        if not casadi_available():
+        try:
+            import casadi  # noqa: F401
+        except ImportError:
             return f"nmpc needs CasADi, which is not installed: {INSTALL_HINT}"
         if not isinstance(cost, (QuadraticTrackingCost, MinimumTimeCost, ExpressionCost)):
             return f"nmpc cannot express a {type(cost).__name__} in CasADi"
@@ -97,6 +98,8 @@ class NMPCPlanner(Planner):
         st = problem.nmpc
         n, m, p, k, horizon = system.n, system.m, system.p, len(system.plan_dims), st.horizon
         self.horizon = horizon
+        from ..symbolic import symbolic_model, to_casadi  # sympy: imported only when NMPC runs
+
         model = symbolic_model(system)
         xs, us, ts = ca.SX.sym("x", n), ca.SX.sym("u", m), ca.SX.sym("theta", p)
         zs = ca.SX.sym("z_d", k)
@@ -164,6 +167,8 @@ class NMPCPlanner(Planner):
         mapping = {s: xs[i] for i, s in enumerate(cost._x)} | {s: zs[i] for i, s in enumerate(cost._zd)}
         for a, i in getattr(cost, "angle_pairs", ()):  # the branch nearest the command, as ExpressionCost
             mapping[cost._x[i]] = zs[a] - e[a]
+        from ..symbolic import to_casadi
+
         return to_casadi(cost._lx, mapping), to_casadi(cost._lu, {s: us[j] for j, s in enumerate(cost._u)})
 
     @property
