@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+import stat
 
 import pytest
 from typer.testing import CliRunner
@@ -149,6 +151,17 @@ def test_dry_run_prints_estimates_and_computes_nothing(tmp_path):
 
 
 # ------------------------------------------------------------ write, then publish (issue 18)
+def test_a_published_directory_has_the_mode_mkdir_gives(write_config, tmp_path):
+    """Results are staged in a private temporary directory; the published one must not stay 0o700."""
+    cfg = _tiny(write_config, methods=["id-vmc-vi"])
+    old = os.umask(0o022)
+    try:
+        assert runner.invoke(app, ["run", str(cfg), "--out", str(tmp_path / "run")]).exit_code == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "run").stat().st_mode) == 0o755
+
+
 def test_overwrite_replaces_the_whole_directory(write_config, tmp_path):
     """A compare directory overwritten by a run keeps none of its old files (issue 18 item 6)."""
     cfg = _tiny(write_config, methods=["id-vmc-vi"])

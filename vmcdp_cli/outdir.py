@@ -168,6 +168,7 @@ class OutputDirectory:
             self._lock()
             check_output_path(self.target, self.overwrite, self.option)  # another writer may have published
             self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.vmcdp-tmp-", dir=self.target.parent))
+            os.chmod(self.staging, _directory_mode())  # mkdtemp's 0o700 would make published results private
         except OSError as exc:
             self.release()
             raise ConfigError.single(self.option, f"cannot write {self.target}: {exc.strerror or exc}") from None
@@ -228,3 +229,10 @@ class OutputDirectory:
                 pass
             os.close(self._lock_fd)
             self._lock_fd = None
+
+
+def _directory_mode() -> int:
+    """The mode ``mkdir`` would give a new directory: 0o777 less the process's umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o777 & ~mask
