@@ -412,6 +412,15 @@ def _two_writers(d):
     (d / "trajectory.csv").write_text(text + "id-vmc-vi,9,0.9,1.0\n")  # a row of another width under one header
 
 
+def _set_cell(path, column, value, row=0):
+    """Write ``value`` into ``column`` of data row ``row`` (0 = the line after the header) of a CSV."""
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows[row + 1][rows[0].index(column)] = value
+    with path.open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+
+
 PLOT_INPUTS = {
     "empty trajectory.csv": (lambda d: (d / "trajectory.csv").write_text(""), "trajectory.csv: file is empty"),
     "trajectory.csv of another width": (_two_writers, "line 5 has 4 fields but the header has"),
@@ -419,6 +428,13 @@ PLOT_INPUTS = {
     "bad YAML in config.yaml": (lambda d: (d / "config.yaml").write_text("a: [\n"), "config.yaml: YAML syntax error"),
     "invalid config.yaml": (lambda d: (d / "config.yaml").write_text("name: x\n"), "config.yaml: system: Field required"),
     "plots is a file": (lambda d: (d / "plots").write_text(""), "plots: exists and is not a directory"),
+    # issue 18 item 13: a cell that is not a number, in a column plot reads or draws
+    "text in the step column": (
+        lambda d: _set_cell(d / "trajectory.csv", "step", "abc", 1), "trajectory.csv: column step: line 3 holds 'abc'"
+    ),
+    "text in a drawn state column": (
+        lambda d: _set_cell(d / "trajectory.csv", "x1", "abc", 2), "trajectory.csv: column x1: line 4 holds 'abc'"
+    ),
     "config.yaml of another system": (
         lambda d: (d / "config.yaml").write_text(yaml.safe_dump(_set(load_yaml("skid_steer.yaml"), "grid.nodes", 5))),
         "the two files come from different runs",
@@ -434,13 +450,23 @@ def test_plot_checks_its_inputs(name, finished_run, tmp_path):
     result = runner.invoke(app, ["plot", str(d)])
     assert result.exit_code == 2, result.output
     assert expected in result.output and "Traceback" not in result.output
+    assert name == "plots is a file" or not (d / "plots").exists()  # refused before any figure is drawn
 
 
-def test_plot_checks_the_table_of_a_compare_directory(finished_run, tmp_path):
+@pytest.mark.parametrize(
+    "damage, expected",
+    [
+        (lambda t: t.write_text(""), "table.csv: file is empty"),
+        (lambda t: _set_cell(t, "value", "abc"), "table.csv: column value: line 2 holds 'abc', not a number"),
+    ],
+    ids=["empty", "text in value"],
+)
+def test_plot_checks_the_table_of_a_compare_directory(damage, expected, finished_run, tmp_path):
     d = _copy(finished_run[2], tmp_path / "C")
-    (d / "table.csv").write_text("")
+    damage(d / "table.csv")
     result = runner.invoke(app, ["plot", str(d)])
-    assert result.exit_code == 2 and "table.csv: file is empty" in result.output
+    assert result.exit_code == 2 and expected in result.output, result.output
+    assert "Traceback" not in result.output and not (d / "plots").exists()
 
 
 @pytest.mark.parametrize("cut", ["inside a number", "inside a method name"])
@@ -476,11 +502,24 @@ def test_compare_with_a_missing_source_leaves_the_old_output_untouched(finished_
     assert _snapshot(compare_dir) == before
 
 
-@pytest.mark.parametrize("name", ["empty summary.csv", "summary.csv with a header only", "trajectory short of rows"])
+SOURCE_CELLS = {  # issue 18 item 13: a --from file with text where a number belongs
+    "text in summary.csv": ("summary.csv", "plan_s_mean", "abc", "summary.csv: column plan_s_mean: line 2 holds 'abc'"),
+    "no steps in summary.csv": ("summary.csv", "steps", "", "summary.csv: column steps: line 2 has no value"),
+    "text in trajectory.csv": ("trajectory.csv", "step", "abc", "trajectory.csv: column step: line 3 holds 'abc'"),
+    "text in a state of trajectory.csv": ("trajectory.csv", "x2", "1.0.0", "trajectory.csv: column x2: line 3"),
+}
+
+
+@pytest.mark.parametrize(
+    "name", ["empty summary.csv", "summary.csv with a header only", "trajectory short of rows", *SOURCE_CELLS]
+)
 def test_compare_checks_each_source_file(name, finished_run, tmp_path):
     cfg, run_dir, _ = finished_run
     d = _copy(run_dir, tmp_path / "R")
-    if name == "empty summary.csv":
+    if name in SOURCE_CELLS:
+        file, column, value, expected = SOURCE_CELLS[name]
+        _set_cell(d / file, column, value, row=1 if file == "trajectory.csv" else 0)
+    elif name == "empty summary.csv":
         (d / "summary.csv").write_text("")
         expected = "summary.csv: file is empty"
     elif name == "summary.csv with a header only":

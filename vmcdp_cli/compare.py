@@ -121,6 +121,11 @@ def load_paper(config_path: Path, key: str | None) -> dict | None:
 #: The summary.csv columns a compare table is built from (a run of an older vmcdp may lack newer ones).
 _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first",
                  "table_bytes", "peak_bytes", "search_space_nodes")  # fmt: skip
+#: summary.csv columns that hold numbers (or nothing); a --from file with text there is refused.
+_SUMMARY_NUMERIC = ("steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max", "plan_s_first",
+                    "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
+                    "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps",
+                    "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
 #: Config fields that change no computed number (a --from run may differ in them).
 _NOT_COMPUTED = ("methods", "name", "paper_reference")
 
@@ -204,12 +209,18 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
                 "--from", f"{run_dir} was run with a different config: {shown}. Pass --allow-mismatch to use it anyway"
             )
     traj_required = ["method", "step", "t"]
+    summary_numeric = list(_SUMMARY_NUMERIC)
+    traj_numeric = ["step", "t"]
     if scenario is not None:
         system = scenario.problem.system
         traj_required += [f"x{i}" for i in range(system.n)] + [f"xd{i}" for i in range(len(system.plan_dims))]
         traj_required += [f"u{j}" for j in range(system.m)]
-    trajectory = read_csv_file(run_dir / "trajectory.csv", traj_required)
-    summary = read_csv_file(run_dir / "summary.csv", _SUMMARY_USED)
+        traj_numeric = traj_required[1:] + [f"theta_err{i}" for i in range(system.p)]
+        summary_numeric += [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+    trajectory = read_csv_file(run_dir / "trajectory.csv", traj_required, numeric=traj_numeric,
+                               filled=["method", "step"])  # fmt: skip
+    summary = read_csv_file(run_dir / "summary.csv", _SUMMARY_USED, numeric=summary_numeric,
+                            filled=["method", "steps"])  # fmt: skip
     if summary.empty:
         raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
     return trajectory, summary, cfg, differences

@@ -14,6 +14,7 @@ import csv
 import io
 import os
 import stat
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -78,13 +79,27 @@ def read_yaml_file(path: str | Path, label: str | None = None, max_bytes: int = 
         raise ConfigError.single(label or str(path), describe_yaml_error(exc)) from None
 
 
-def read_csv_file(path: str | Path, required: list[str] | tuple[str, ...] = (), max_bytes: int = MAX_CSV_BYTES):
-    """A result CSV as a DataFrame, checked for truncation, ragged rows and required columns.
+def read_csv_file(
+    path: str | Path,
+    required: Sequence[str] = (),
+    max_bytes: int = MAX_CSV_BYTES,
+    numeric: Sequence[str] = (),
+    filled: Sequence[str] = (),
+):
+    """A result CSV as a DataFrame, checked for truncation, ragged rows, required columns and cell types.
 
     A last line without its line terminator is what a run cut off mid-write
     leaves (kill -9, a full disk); it is dropped and reported through
     ``DataFrame.attrs["dropped_partial_line"]``. Rows with more or fewer fields
     than the header are refused, naming the line.
+
+    Parameters
+    ----------
+    required : column names the file must have
+    numeric : column names whose cells must be numbers (or empty); those present are
+        converted to a numeric dtype, so later arithmetic cannot meet a string.
+        Columns not in the file are skipped (``required`` says which must be there).
+    filled : column names whose cells may not be empty (those present)
 
     Returns
     -------
@@ -115,8 +130,44 @@ def read_csv_file(path: str | Path, required: list[str] | tuple[str, ...] = (), 
     missing = [c for c in required if c not in frame.columns]
     if missing:
         raise ConfigError.single(name, f"lacks the column(s) {', '.join(missing)}; is it a vmcdp result file?")
+    require_numeric(frame, numeric, name)
+    for column in (c for c in filled if c in frame.columns):
+        empty = frame[column].isna().to_numpy()
+        if empty.any():
+            raise ConfigError.single(name, f"column {column}: line {_line(frame, empty)} has no value")
     frame.attrs["dropped_partial_line"] = dropped
     return frame
+
+
+def _line(frame, bad) -> int:
+    """The file line of the first row flagged in ``bad`` (line 1 is the header)."""
+    return int(bad.argmax()) + 2
+
+
+def require_numeric(frame, columns: Sequence[str], name: str) -> None:
+    """Convert ``columns`` of ``frame`` (those present) to numbers in place; a cell that is not one is refused.
+
+    Empty cells stay NaN (a run leaves some empty on purpose, e.g. ``arrival_time`` of a
+    method that never arrived). ``name`` is the file named in the error.
+
+    Raises
+    ------
+    ConfigError
+        ``FILE: column C: line L holds 'abc', not a number``.
+    """
+    import pandas as pd
+
+    for column in dict.fromkeys(c for c in columns if c in frame.columns):
+        values = frame[column]
+        if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
+            continue
+        converted = pd.to_numeric(values, errors="coerce")
+        bad = (converted.isna() & values.notna()).to_numpy()
+        if bad.any():
+            cell = str(values.iloc[int(bad.argmax())])
+            shown = cell if len(cell) <= 40 else cell[:37] + "..."
+            raise ConfigError.single(name, f"column {column}: line {_line(frame, bad)} holds {shown!r}, not a number")
+        frame[column] = converted
 
 
 def is_regular_file(path: Path) -> bool:

@@ -55,7 +55,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
 
     from .config import build_scenario, parse_config
     from .errors import ConfigWarning
-    from .inputs import read_csv_file, read_yaml_file
+    from .inputs import read_csv_file, read_yaml_file, require_numeric
     from .solvers import METHODS
 
     traj = run_dir / "trajectory.csv"
@@ -67,7 +67,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
     config = read_yaml_file(cfg)
     if not isinstance(config, dict):
         raise ConfigError.single(str(cfg), "is not a vmcdp config (not a mapping)")
-    data = read_csv_file(traj, ["method", "step", "t"])
+    data = read_csv_file(traj, ["method", "step", "t"], numeric=["step", "t"])
     if data.attrs.get("dropped_partial_line"):
         warnings.warn(f"{traj}: the last line is incomplete (the run was cut off); it is ignored", ConfigWarning)
     if data.empty:
@@ -91,6 +91,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
             str(traj), f"lacks the column(s) {', '.join(missing[:6])} that {cfg.name} implies; "
             "the two files come from different runs"
         )  # fmt: skip
+    require_numeric(data, drawn, str(traj))
     beyond = [f"x{system.n}", f"xd{len(system.plan_dims)}", f"u{system.m}", f"theta_err{system.p}"]
     extra = [c for c in beyond if c in data.columns]
     if extra:
@@ -408,7 +409,7 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
     if table_path.exists():
         from .inputs import read_csv_file
 
-        table = read_csv_file(table_path, ["method", "metric", "source", "value"])
+        table = read_csv_file(table_path, ["method", "metric", "source", "value"], numeric=["value"])
         if table.empty:
             raise ConfigError.single(str(table_path), "has no rows")
     out = run_dir / "plots"
