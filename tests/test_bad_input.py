@@ -628,3 +628,63 @@ def test_compare_accepts_the_overrides_a_source_run_names(finished_run, tmp_path
     out2 = tmp_path / "C2"
     result = runner.invoke(app, ["compare", str(other), "--methods", "id-vmc-vi", "--from", str(short), "--out", str(out2)])
     _check(result, "was run with a different config: pcp.nodes (81 here, 41 there)", out2)
+
+
+# ----------------------------------------- sweep values and sweep files read like configs (issue 18 items 11, 16)
+DEEP = "[" * 3000 + "]" * 3000
+
+
+def _sweep_file(tmp_path, body):
+    path = tmp_path / "study.yaml"
+    path.write_bytes(body.encode("utf-8", "surrogateescape"))
+    return path
+
+
+SWEEP_CASES = {
+    # name: (extra arguments given a base config and tmp_path, expected text in the message)
+    "3000-deep --grid value": (
+        lambda cfg, tmp: [str(cfg), "--grid", f"adaptation.step_size={DEEP}"],
+        "--grid: adaptation.step_size: '[[[[",
+    ),
+    "3000-deep --random argument": (
+        lambda cfg, tmp: [str(cfg), "--random", f"adaptation.initial_estimate=uniform({DEEP}, 2)", "--samples", "2"],
+        "nesting deeper than 64 levels",
+    ),
+    "duplicate key in a --grid value": (
+        lambda cfg, tmp: [str(cfg), "--grid", "adaptation.step_size=[{a: 1, a: 2}]"],
+        "--grid: adaptation.step_size: '[{a: 1, a: 2}]' is not valid YAML (YAML error at line 1, column 9: "
+        "duplicate key 'a')",
+    ),
+    "3000-deep sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, f"config: {cfg}\ngrid: {{simulation.horizon: {DEEP}}}\n"))],
+        "study.yaml: YAML error at line 2, column 90: nesting deeper than 64 levels",
+    ),
+    "duplicate key in a sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(
+            tmp, f"config: {cfg}\ngrid: {{simulation.horizon: [0.2]}}\ngrid: {{simulation.horizon: [0.3]}}\n"))],
+        "study.yaml: YAML error at line 3, column 1: duplicate key 'grid'",
+    ),  # fmt: skip
+    "duplicate nested key in a sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(
+            tmp, f"config: {cfg}\ngrid: {{simulation.horizon: [0.2], simulation.horizon: [0.3]}}\n"))],
+        "duplicate key 'simulation.horizon'",
+    ),  # fmt: skip
+    "huge sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, "# " + "x" * 1_100_000 + "\n"))],
+        "study.yaml: file is 1100003 bytes; files read here are limited to 1000000",
+    ),
+    "empty sweep file": (lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, ""))], "study.yaml: file is empty"),
+    "sweep file not UTF-8": (lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, "\udcff"))], "study.yaml: is not UTF-8"),
+    "sweep file is a directory": (lambda cfg, tmp: ["--sweep", str(tmp)], "is a directory, not a file"),
+    "sweep file is a character device": (lambda cfg, tmp: ["--sweep", "/dev/zero"], "/dev/zero: is not a regular file"),
+    "missing sweep file": (lambda cfg, tmp: ["--sweep", str(tmp / "nope.yaml")], "nope.yaml: no such sweep file"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_CASES))
+def test_bad_sweep_input(name, write_config, tmp_path):
+    make, expected = SWEEP_CASES[name]
+    cfg = write_config(_uav())
+    out = tmp_path / "sweep"
+    result = runner.invoke(app, ["sweep", *make(cfg, tmp_path), "--out", str(out), "--workers", "1"])
+    _check(result, expected, out)

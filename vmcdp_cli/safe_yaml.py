@@ -59,8 +59,10 @@ class StrictSafeLoader(yaml.SafeLoader):
 StrictSafeLoader.add_constructor("tag:yaml.org,2002:map", StrictSafeLoader.construct_yaml_map)
 
 
-def load_yaml_text(text: str) -> Any:
+def load_yaml_text(text: str, loader: type[StrictSafeLoader] = StrictSafeLoader) -> Any:
     """Parse YAML text like ``yaml.safe_load`` but with the guards of :class:`StrictSafeLoader`.
+
+    ``loader`` may be a subclass (the numeric loader of :mod:`vmcdp_cli.yamlnum`), which keeps the guards.
 
     Raises
     ------
@@ -68,7 +70,7 @@ def load_yaml_text(text: str) -> Any:
         Syntax errors, duplicate keys and too-deep nesting (with ``problem`` and ``problem_mark``).
     """
     try:
-        return yaml.load(text, Loader=StrictSafeLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=loader)  # noqa: S506 - a SafeLoader subclass
     except RecursionError:  # deep nesting inside a single scalar-free flow collection
         raise yaml.YAMLError(f"nesting deeper than {MAX_DEPTH} levels") from None
 

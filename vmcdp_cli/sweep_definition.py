@@ -44,6 +44,8 @@ from .config import apply_overrides, build_scenario, dump_config, parse_config, 
 from .distributions import Distribution, parse_distribution, parse_random_option
 from .errors import ConfigError
 from .estimate import check_memory, estimate_method
+from .inputs import MAX_YAML_BYTES, read_text_file
+from .safe_yaml import describe_yaml_error
 from .solvers import METHODS
 from .yamlnum import load_yaml_text, load_yaml_value
 
@@ -188,14 +190,19 @@ def _grid_item(item: str) -> tuple[str, list]:
 
 
 def read_sweep_file(path: str | Path) -> SweepFileSpec:
-    """Read and check a sweep file; problems are ``sweep.<field>: message``."""
-    p = Path(path)
-    if not p.is_file():
+    """Read and check a sweep file; problems are ``sweep.<field>: message``.
+
+    Read like a config (:func:`vmcdp_cli.inputs.read_text_file`: a regular, non-empty UTF-8
+    file within :data:`~vmcdp_cli.inputs.MAX_YAML_BYTES`; duplicate keys and deep nesting
+    refused), with the numeric loader that reads ``1e-3`` as a number.
+    """
+    if not Path(path).exists():
         raise ConfigError.single(str(path), "no such sweep file")
+    text = read_text_file(path, MAX_YAML_BYTES)
     try:
-        data = load_yaml_text(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ConfigError.single(str(path), f"cannot be read as YAML: {exc}") from None
+        data = load_yaml_text(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError.single(str(path), describe_yaml_error(exc)) from None
     if not isinstance(data, dict):
         raise ConfigError.single(str(path), "must be a mapping of sweep fields")
     try:

@@ -3,7 +3,10 @@
 ``yaml.safe_load`` follows YAML 1.1, where a float needs a dot (``1.0e-3``), so
 ``1e-3`` comes back as the string ``"1e-3"``. Sweep values and distribution
 arguments are written that way all the time; this loader is the safe loader
-plus the YAML 1.2 float pattern. Nothing is evaluated.
+plus the YAML 1.2 float pattern. Nothing is evaluated. It is the strict loader
+of :mod:`vmcdp_cli.safe_yaml`, so sweep values and sweep files are refused for
+duplicate keys and for nesting deeper than :data:`~vmcdp_cli.safe_yaml.MAX_DEPTH`
+exactly as configs are.
 """
 
 from __future__ import annotations
@@ -12,9 +15,12 @@ import re
 
 import yaml
 
+from .safe_yaml import StrictSafeLoader, describe_yaml_error
+from .safe_yaml import load_yaml_text as _strict_load
 
-class NumericSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``1e-3``, ``2E+5`` and ``.5`` as floats."""
+
+class NumericSafeLoader(StrictSafeLoader):
+    """:class:`~vmcdp_cli.safe_yaml.StrictSafeLoader` that also reads ``1e-3``, ``2E+5`` and ``.5`` as floats."""
 
 
 NumericSafeLoader.add_implicit_resolver(
@@ -40,11 +46,18 @@ def load_yaml_value(text: str):
         The text is not valid YAML.
     """
     try:
-        return yaml.load(text, Loader=NumericSafeLoader)  # noqa: S506 - a SafeLoader subclass
+        return _strict_load(text, NumericSafeLoader)
     except yaml.YAMLError as exc:
-        raise ValueError(f"{text!r} is not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        shown = text if len(text) <= 60 else text[:57] + "..."
+        raise ValueError(f"{shown!r} is not valid YAML ({describe_yaml_error(exc)})") from None
 
 
 def load_yaml_text(text: str):
-    """A whole YAML document (a sweep file), read with :class:`NumericSafeLoader`."""
-    return yaml.load(text, Loader=NumericSafeLoader)  # noqa: S506 - a SafeLoader subclass
+    """A whole YAML document (a sweep file), read with :class:`NumericSafeLoader`.
+
+    Raises
+    ------
+    yaml.YAMLError
+        As :func:`vmcdp_cli.safe_yaml.load_yaml_text` (syntax, duplicate keys, depth).
+    """
+    return _strict_load(text, NumericSafeLoader)
