@@ -119,6 +119,20 @@ CASES = {
     "declared name shadows a function": (lambda: _set(_expr(), "system.states.0", "sin"), "system.states.0:"),
     "cost expression with unknown name": (lambda: _set(_expr(), "cost.state", "(vx - target)**2"), "cost: unknown name"),
     "input matrix of wrong shape": (lambda: _set(_expr(), "system.input_matrix", [["T / m"]]), "system.input_matrix"),
+    # an expression cost is sign-checked on the grids: a grid of the wrong length must reach the length check
+    "expression system, grid.nodes of three axes": (
+        lambda: _set(_expr(), "grid.nodes", [3, 3, 3]), "grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, empty grid.nodes": (lambda: _set(_expr(), "grid.nodes", []), "grid.nodes: must be one integer"),
+    "expression system, action_grid.nodes of three axes": (
+        lambda: _set(_expr(), "action_grid.nodes", [3, 3, 3]), "action_grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, empty action_grid.nodes": (
+        lambda: _set(_expr(), "action_grid.nodes", []), "action_grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, action_grid.lower of one entry": (
+        lambda: _expr() | {"action_grid": {"nodes": 21, "lower": [0.0]}}, "action_grid.lower: must have 2 entries"
+    ),
     # issue 18 item 8: sizes that overflowed a fixed-width estimate
     "2**21 nodes per axis": (lambda: _set(_uav(), "grid.nodes", 2097152), "grid.nodes: must be <= 1000000 per axis"),
     "2**32 nodes per axis": (

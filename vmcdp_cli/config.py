@@ -967,6 +967,11 @@ def _check_pcp_reach_tol(spec: ConfigSpec, system: ControlAffineSystem, k: int) 
 _COST_SIGN_STATE_SAMPLES = 200_000
 
 
+def _lengths_fit(nodes, lower, upper, k: int) -> bool:
+    """A grid of ``k`` axes can be built: ``nodes`` is one integer or ``k``, ``lower``/``upper`` have ``k`` entries."""
+    return (isinstance(nodes, int) or len(nodes) == k) and len(lower) == k and len(upper) == k
+
+
 def _check_cost_sign(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> list[tuple[str, str]]:
     """Refuse an expression cost that is negative at a grid node or control sample (issue 19 item 10).
 
@@ -975,13 +980,17 @@ def _check_cost_sign(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> l
     samples is ``min l_x + min l_u``: ``l_x`` at every grid node (at most
     :data:`_COST_SIGN_STATE_SAMPLES`, else a seeded uniform sample of nodes) for each
     command, ``l_u`` at the action-grid nodes or, without an action grid, the corners,
-    centre and 64 seeded samples of the control box.
+    centre and 64 seeded samples of the control box. A grid or action grid of the wrong
+    length is skipped here (the length checks report it, naming ``grid.nodes`` or
+    ``action_grid.nodes``); the control box stands in for an action grid that cannot be built.
     """
     try:
         cost = _make_cost(spec, system)
     except (ExpressionError, ValueError):
         return []
     g = spec.grid
+    if not _lengths_fit(g.nodes, g.lower, g.upper, k):
+        return []
     grid = Grid.uniform(g.lower, g.upper, g.nodes)
     x0 = np.asarray(spec.simulation.initial_state, dtype=float)
     if len(x0) != system.n:
@@ -995,11 +1004,14 @@ def _check_cost_sign(spec: ConfigSpec, system: ControlAffineSystem, k: int) -> l
     x = np.repeat(x0[None], len(z), axis=0)
     x[:, list(system.plan_dims)] = z
     lo, hi = np.asarray(system.u_lower, dtype=float), np.asarray(system.u_upper, dtype=float)
-    if spec.action_grid is not None and math.prod(
-        [spec.action_grid.nodes] * system.m if isinstance(spec.action_grid.nodes, int) else spec.action_grid.nodes
-    ) <= _COST_SIGN_STATE_SAMPLES:
-        ag = spec.action_grid
-        a = Grid.uniform(lo if ag.lower is None else ag.lower, hi if ag.upper is None else ag.upper, ag.nodes)
+    ag = spec.action_grid
+    a_lo, a_hi = (None, None) if ag is None else (lo if ag.lower is None else ag.lower, hi if ag.upper is None else ag.upper)
+    if (
+        ag is not None
+        and _lengths_fit(ag.nodes, a_lo, a_hi, system.m)
+        and math.prod([ag.nodes] * system.m if isinstance(ag.nodes, int) else ag.nodes) <= _COST_SIGN_STATE_SAMPLES
+    ):
+        a = Grid.uniform(a_lo, a_hi, ag.nodes)
         u = np.stack(np.meshgrid(*a.axes, indexing="ij"), axis=-1).reshape(-1, system.m)
     else:
         corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(system.m, -1).T
