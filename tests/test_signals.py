@@ -214,3 +214,98 @@ def test_a_signal_right_after_a_row_is_written_still_counts_that_row(tmp_path, m
         summary = list(csv.DictReader(fh))
     assert len(rows) == 4
     assert [(s["status"], int(s["steps"])) for s in summary] == [("interrupted", 4)]
+
+
+# ------------------------------------------------------------------ outside the command's own handling
+def _handler_installed(pid: int) -> bool:
+    """vmcdp's start-up handler is in place: the process catches SIGTERM (Python alone catches only SIGINT)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+    return bool(caught >> (signal.SIGTERM - 1) & 1)
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the signal mask from /proc")
+@pytest.mark.parametrize("name, after", [("SIGINT", 0.0), ("SIGINT", 0.15), ("SIGTERM", 0.05)])
+def test_a_signal_while_vmcdp_starts_exits_128_plus_n_with_one_line(name, after, tmp_path):
+    """Start-up (numpy, numba, pandas, pydantic: most of a second) used to die with a KeyboardInterrupt
+    traceback and -2. The signal is sent as soon as vmcdp's handler is in place (the first line of
+    vmcdp_cli/__init__.py; only Python's own start-up comes before it), or ``after`` seconds later, still
+    inside the imports. A loaded machine only makes the imports slower; should the signal still land after
+    start-up (the run already writing), that attempt says nothing about start-up and is retried."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(horizon=0.3)))
+    env = os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"}
+    signum = getattr(signal, name)
+    for attempt in range(4):
+        out = tmp_path / f"run{attempt}"
+        proc = subprocess.Popen([sys.executable, "-m", "vmcdp_cli", "run", str(cfg), "--out", str(out)], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path, text=True)  # fmt: skip
+        deadline = time.monotonic() + 60
+        while not _handler_installed(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert proc.poll() is None, "vmcdp ended before its start-up handler was seen"
+        time.sleep(after)
+        proc.send_signal(signum)
+        stdout, stderr = proc.communicate(timeout=120)
+        assert "Traceback" not in stderr, stderr
+        if list(tmp_path.glob(f"*run{attempt}*")):  # the run had begun writing: not a start-up case, retry
+            continue
+        assert proc.returncode == 128 + signum, (proc.returncode, stderr)
+        assert stderr.strip() == f"interrupted by {name}" and stdout == ""
+        return
+    pytest.fail("the signal never landed during start-up in 4 attempts")
+
+
+LATE = """
+import atexit, os, signal, sys
+import vmcdp_cli.cli as cli, vmcdp_cli.outdir as outdir, vmcdp_cli.signals as signals
+signals.install_startup_handler()  # what vmcdp_cli/__init__.py does for the vmcdp command
+where, sig = sys.argv[1], getattr(signal, sys.argv[2])
+kill = lambda: os.kill(os.getpid(), sig)
+if where == "published":  # right after the rename, still inside run_experiment and _exit_codes
+    publish = outdir.OutputDirectory.publish
+    outdir.OutputDirectory.publish = lambda self: (publish(self), kill())[0]
+elif where == "printing":
+    summary = cli._print_summary
+    cli._print_summary = lambda rows: (kill(), summary(rows))[1]
+else:  # "shutdown": while the interpreter exits
+    atexit.register(kill)
+sys.argv = ["vmcdp", *sys.argv[3:]]
+cli.main()
+"""
+
+
+@pytest.mark.parametrize(
+    "where, name", [("published", "SIGINT"), ("published", "SIGTERM"), ("printing", "SIGINT"), ("shutdown", "SIGINT"),
+                    ("shutdown", "SIGTERM")],
+)  # fmt: skip
+def test_a_signal_after_the_results_are_published_changes_nothing(where, name, tmp_path):
+    """After publishing, a signal used to give 130/143 with "partial results kept" beside a manifest saying
+    complete (or -2/-15 at shutdown, with a traceback for SIGINT). Now the run ends 0, as complete as it is."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(horizon=0.3)))
+    out = tmp_path / "run"
+    env = os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, "-c", LATE, where, name, "run", str(cfg), "--out", str(out)], env=env,
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc
+    assert "Traceback" not in proc.stderr and "interrupted" not in proc.stderr and "partial" not in proc.stderr
+    assert f"results written to {out}" in proc.stdout
+    assert json.loads((out / "manifest.json").read_text())["status"] == "complete"
+
+
+def test_publishing_a_run_inside_a_compare_does_not_settle_the_compare(tmp_path):
+    """Only the command's own (outermost) directory settles it: a signal after compare's inner run is
+    published still interrupts the compare, which is marked interrupted."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(_tiny(horizon=0.3)))
+    out = tmp_path / "C"
+    env = os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"}
+    args = ["compare", str(cfg), "--methods", "id-vmc-vi", "--out", str(out)]
+    proc = subprocess.run([sys.executable, "-c", LATE, "published", "SIGINT", *args], env=env, capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)  # fmt: skip
+    assert proc.returncode == 130 and "interrupted by SIGINT" in proc.stderr, proc
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"

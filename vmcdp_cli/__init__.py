@@ -8,6 +8,14 @@ The library is usable without the command line; see :mod:`vmcdp_cli.cli`.
 
 import os
 
+from . import signals as _signals  # the standard library only
+
+# First, before the imports below (most of a second): when this process is the vmcdp command, a
+# Ctrl-C or SIGTERM during start-up ends it with one line and exit 128 + N, not a KeyboardInterrupt
+# traceback from inside numba's import. A program that merely imports vmcdp keeps its own handlers.
+if _signals.launched_as_cli():
+    _signals.install_startup_handler()
+
 # Before numpy loads OpenBLAS: one BLAS thread unless the user chose otherwise. Every matrix vmcdp
 # hands to BLAS is small (an inertia, a Jacobian, an LQR Riccati), and OpenBLAS's idle worker
 # threads spin on the cores between calls: on the 2-core benchmark machine they slowed each

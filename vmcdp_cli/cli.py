@@ -30,7 +30,7 @@ from .config import ConfigSpec, build_scenario, config_dict, dump_config, load_c
 from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
 from .formatting import format_bytes, format_seconds
-from .signals import exit_code, interruptible, interruption_of, signal_name
+from .signals import exit_code, ignore_signals, interruptible, interruption_of, signal_name
 from .solvers import BASELINES, METHODS
 
 #: The paper's methods, which ``compare`` runs by default (the baselines on request).
@@ -500,14 +500,18 @@ def schema() -> None:
 
 
 def main() -> None:
+    """The console script. Once the command has returned (and said how it ended), signals are ignored,
+    so that the interpreter's shutdown cannot turn its exit code into -2 or -15 (:mod:`vmcdp_cli.signals`)."""
     try:
         app()
     except VmcdpError as exc:  # a typed error that a command did not map: still no traceback
         err.print(f"error: {exc}", markup=False)
         sys.exit(1)
-    except KeyboardInterrupt as exc:  # a signal outside a command's own handling (e.g. while starting)
+    except KeyboardInterrupt as exc:  # a signal outside a command's own handling (without the start-up handler)
         err.print(f"interrupted by {signal_name(exc)}", markup=False)
         sys.exit(exit_code(exc))
+    finally:
+        ignore_signals()
 
 
 if __name__ == "__main__":

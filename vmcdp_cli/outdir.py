@@ -15,7 +15,11 @@ A command that writes ``DIR`` (``run``, ``compare``, ``bench``)
    manifest says which): the old ``DIR`` is renamed aside, the new one renamed to
    ``DIR``, the old one deleted. A process killed with ``kill -9`` never publishes:
    ``DIR`` keeps its previous content and the partial rows stay in the hidden
-   ``.DIR.vmcdp-tmp-*`` sibling.
+   ``.DIR.vmcdp-tmp-*`` sibling. Publishing the outermost directory a command
+   opened (a compare's, not the run it makes inside it) is the moment its results
+   are final: from then on the command ignores signals
+   (:func:`vmcdp_cli.signals.settle`), so a Ctrl-C while the summary is printed
+   cannot report a complete result as interrupted.
 
 A vmcdp result is recognised by its ``manifest.json``: a JSON object holding
 the field :data:`MARKER` (``"vmcdp_result"``, whose value is the kind of
@@ -34,9 +38,14 @@ import shutil
 import signal
 import stat
 import tempfile
+import threading
 from pathlib import Path
 
 from .errors import ConfigError, ResultsExistError
+from .signals import settle
+
+#: Result directories opened in the main thread and not yet published or discarded.
+_OPEN_IN_MAIN = [0]
 
 #: The manifest field that marks a directory as a vmcdp result; its value is "run", "compare" or "bench".
 MARKER = "vmcdp_result"
@@ -157,6 +166,7 @@ class OutputDirectory:
         self.overwrite = overwrite
         self.option = option
         self.staging: Path | None = None
+        self._counted = False  # counted in _OPEN_IN_MAIN
         self._lock_fd: int | None = None
         self._lock_path = self.target.parent / f".{self.target.name}.vmcdp-lock"
 
@@ -174,7 +184,15 @@ class OutputDirectory:
         except BaseException:
             self.release()
             raise
+        if threading.current_thread() is threading.main_thread():
+            _OPEN_IN_MAIN[0] += 1
+            self._counted = True
         return self.staging
+
+    def _closed(self) -> None:
+        if self._counted:
+            _OPEN_IN_MAIN[0] -= 1
+            self._counted = False
 
     def _lock(self) -> None:
         while True:
@@ -202,11 +220,14 @@ class OutputDirectory:
         old = None
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)  # the two renames are not interrupted
         try:
+            if self._counted and _OPEN_IN_MAIN[0] == 1:
+                settle()  # the command's own result: later signals are ignored (one held now is dropped)
             if os.path.lexists(self.target):
                 old = self.target.parent / f".{self.target.name}.vmcdp-old-{secrets.token_hex(4)}"
                 os.rename(self.target, old)
             os.rename(self.staging, self.target)
             self.staging = None
+            self._closed()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         if old is not None:
@@ -218,9 +239,11 @@ class OutputDirectory:
         if self.staging is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
             self.staging = None
+            self._closed()
 
     def release(self) -> None:
         """Drop the lock (and its file)."""
+        self._closed()
         if self._lock_fd is not None:
             try:
                 os.unlink(self._lock_path)

@@ -43,7 +43,7 @@ import pandas as pd
 from .errors import ConfigError, ResultsExistError, SimulationError
 from .results import Manifest
 from .runner import SUMMARY_COLUMNS
-from .signals import deferred
+from .signals import deferred, settle
 from .sweep_definition import Cell, SweepDefinition, expand_cells, validate_cells
 
 #: Leading columns of sweep.csv before the swept keys (``sample`` only for Monte Carlo sweeps).
@@ -409,6 +409,7 @@ def run_sweep(
             elif status == "failed" and sys.exc_info()[1] is not None:
                 error = f"{type(sys.exc_info()[1]).__name__}: {sys.exc_info()[1]}"
             manifest.finish(status, error)
+            settle()  # the sweep's table and manifest are final: a later signal changes nothing, and is ignored
         if late_stop is not None:
             raise late_stop
     return SweepResult(out, counts, status, table)
