@@ -119,6 +119,20 @@ CASES = {
     "declared name shadows a function": (lambda: _set(_expr(), "system.states.0", "sin"), "system.states.0:"),
     "cost expression with unknown name": (lambda: _set(_expr(), "cost.state", "(vx - target)**2"), "cost: unknown name"),
     "input matrix of wrong shape": (lambda: _set(_expr(), "system.input_matrix", [["T / m"]]), "system.input_matrix"),
+    # an expression cost is sign-checked on the grids: a grid of the wrong length must reach the length check
+    "expression system, grid.nodes of three axes": (
+        lambda: _set(_expr(), "grid.nodes", [3, 3, 3]), "grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, empty grid.nodes": (lambda: _set(_expr(), "grid.nodes", []), "grid.nodes: must be one integer"),
+    "expression system, action_grid.nodes of three axes": (
+        lambda: _set(_expr(), "action_grid.nodes", [3, 3, 3]), "action_grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, empty action_grid.nodes": (
+        lambda: _set(_expr(), "action_grid.nodes", []), "action_grid.nodes: must be one integer or 2 integers"
+    ),
+    "expression system, action_grid.lower of one entry": (
+        lambda: _expr() | {"action_grid": {"nodes": 21, "lower": [0.0]}}, "action_grid.lower: must have 2 entries"
+    ),
     # issue 18 item 8: sizes that overflowed a fixed-width estimate
     "2**21 nodes per axis": (lambda: _set(_uav(), "grid.nodes", 2097152), "grid.nodes: must be <= 1000000 per axis"),
     "2**32 nodes per axis": (
@@ -412,6 +426,15 @@ def _two_writers(d):
     (d / "trajectory.csv").write_text(text + "id-vmc-vi,9,0.9,1.0\n")  # a row of another width under one header
 
 
+def _set_cell(path, column, value, row=0):
+    """Write ``value`` into ``column`` of data row ``row`` (0 = the line after the header) of a CSV."""
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows[row + 1][rows[0].index(column)] = value
+    with path.open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+
+
 PLOT_INPUTS = {
     "empty trajectory.csv": (lambda d: (d / "trajectory.csv").write_text(""), "trajectory.csv: file is empty"),
     "trajectory.csv of another width": (_two_writers, "line 5 has 4 fields but the header has"),
@@ -419,6 +442,13 @@ PLOT_INPUTS = {
     "bad YAML in config.yaml": (lambda d: (d / "config.yaml").write_text("a: [\n"), "config.yaml: YAML syntax error"),
     "invalid config.yaml": (lambda d: (d / "config.yaml").write_text("name: x\n"), "config.yaml: system: Field required"),
     "plots is a file": (lambda d: (d / "plots").write_text(""), "plots: exists and is not a directory"),
+    # issue 18 item 13: a cell that is not a number, in a column plot reads or draws
+    "text in the step column": (
+        lambda d: _set_cell(d / "trajectory.csv", "step", "abc", 1), "trajectory.csv: column step: line 3 holds 'abc'"
+    ),
+    "text in a drawn state column": (
+        lambda d: _set_cell(d / "trajectory.csv", "x1", "abc", 2), "trajectory.csv: column x1: line 4 holds 'abc'"
+    ),
     "config.yaml of another system": (
         lambda d: (d / "config.yaml").write_text(yaml.safe_dump(_set(load_yaml("skid_steer.yaml"), "grid.nodes", 5))),
         "the two files come from different runs",
@@ -434,13 +464,23 @@ def test_plot_checks_its_inputs(name, finished_run, tmp_path):
     result = runner.invoke(app, ["plot", str(d)])
     assert result.exit_code == 2, result.output
     assert expected in result.output and "Traceback" not in result.output
+    assert name == "plots is a file" or not (d / "plots").exists()  # refused before any figure is drawn
 
 
-def test_plot_checks_the_table_of_a_compare_directory(finished_run, tmp_path):
+@pytest.mark.parametrize(
+    "damage, expected",
+    [
+        (lambda t: t.write_text(""), "table.csv: file is empty"),
+        (lambda t: _set_cell(t, "value", "abc"), "table.csv: column value: line 2 holds 'abc', not a number"),
+    ],
+    ids=["empty", "text in value"],
+)
+def test_plot_checks_the_table_of_a_compare_directory(damage, expected, finished_run, tmp_path):
     d = _copy(finished_run[2], tmp_path / "C")
-    (d / "table.csv").write_text("")
+    damage(d / "table.csv")
     result = runner.invoke(app, ["plot", str(d)])
-    assert result.exit_code == 2 and "table.csv: file is empty" in result.output
+    assert result.exit_code == 2 and expected in result.output, result.output
+    assert "Traceback" not in result.output and not (d / "plots").exists()
 
 
 @pytest.mark.parametrize("cut", ["inside a number", "inside a method name"])
@@ -476,11 +516,24 @@ def test_compare_with_a_missing_source_leaves_the_old_output_untouched(finished_
     assert _snapshot(compare_dir) == before
 
 
-@pytest.mark.parametrize("name", ["empty summary.csv", "summary.csv with a header only", "trajectory short of rows"])
+SOURCE_CELLS = {  # issue 18 item 13: a --from file with text where a number belongs
+    "text in summary.csv": ("summary.csv", "plan_s_mean", "abc", "summary.csv: column plan_s_mean: line 2 holds 'abc'"),
+    "no steps in summary.csv": ("summary.csv", "steps", "", "summary.csv: column steps: line 2 has no value"),
+    "text in trajectory.csv": ("trajectory.csv", "step", "abc", "trajectory.csv: column step: line 3 holds 'abc'"),
+    "text in a state of trajectory.csv": ("trajectory.csv", "x2", "1.0.0", "trajectory.csv: column x2: line 3"),
+}
+
+
+@pytest.mark.parametrize(
+    "name", ["empty summary.csv", "summary.csv with a header only", "trajectory short of rows", *SOURCE_CELLS]
+)
 def test_compare_checks_each_source_file(name, finished_run, tmp_path):
     cfg, run_dir, _ = finished_run
     d = _copy(run_dir, tmp_path / "R")
-    if name == "empty summary.csv":
+    if name in SOURCE_CELLS:
+        file, column, value, expected = SOURCE_CELLS[name]
+        _set_cell(d / file, column, value, row=1 if file == "trajectory.csv" else 0)
+    elif name == "empty summary.csv":
         (d / "summary.csv").write_text("")
         expected = "summary.csv: file is empty"
     elif name == "summary.csv with a header only":
@@ -589,3 +642,63 @@ def test_compare_accepts_the_overrides_a_source_run_names(finished_run, tmp_path
     out2 = tmp_path / "C2"
     result = runner.invoke(app, ["compare", str(other), "--methods", "id-vmc-vi", "--from", str(short), "--out", str(out2)])
     _check(result, "was run with a different config: pcp.nodes (81 here, 41 there)", out2)
+
+
+# ----------------------------------------- sweep values and sweep files read like configs (issue 18 items 11, 16)
+DEEP = "[" * 3000 + "]" * 3000
+
+
+def _sweep_file(tmp_path, body):
+    path = tmp_path / "study.yaml"
+    path.write_bytes(body.encode("utf-8", "surrogateescape"))
+    return path
+
+
+SWEEP_CASES = {
+    # name: (extra arguments given a base config and tmp_path, expected text in the message)
+    "3000-deep --grid value": (
+        lambda cfg, tmp: [str(cfg), "--grid", f"adaptation.step_size={DEEP}"],
+        "--grid: adaptation.step_size: '[[[[",
+    ),
+    "3000-deep --random argument": (
+        lambda cfg, tmp: [str(cfg), "--random", f"adaptation.initial_estimate=uniform({DEEP}, 2)", "--samples", "2"],
+        "nesting deeper than 64 levels",
+    ),
+    "duplicate key in a --grid value": (
+        lambda cfg, tmp: [str(cfg), "--grid", "adaptation.step_size=[{a: 1, a: 2}]"],
+        "--grid: adaptation.step_size: '[{a: 1, a: 2}]' is not valid YAML (YAML error at line 1, column 9: "
+        "duplicate key 'a')",
+    ),
+    "3000-deep sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, f"config: {cfg}\ngrid: {{simulation.horizon: {DEEP}}}\n"))],
+        "study.yaml: YAML error at line 2, column 90: nesting deeper than 64 levels",
+    ),
+    "duplicate key in a sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(
+            tmp, f"config: {cfg}\ngrid: {{simulation.horizon: [0.2]}}\ngrid: {{simulation.horizon: [0.3]}}\n"))],
+        "study.yaml: YAML error at line 3, column 1: duplicate key 'grid'",
+    ),  # fmt: skip
+    "duplicate nested key in a sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(
+            tmp, f"config: {cfg}\ngrid: {{simulation.horizon: [0.2], simulation.horizon: [0.3]}}\n"))],
+        "duplicate key 'simulation.horizon'",
+    ),  # fmt: skip
+    "huge sweep file": (
+        lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, "# " + "x" * 1_100_000 + "\n"))],
+        "study.yaml: file is 1100003 bytes; files read here are limited to 1000000",
+    ),
+    "empty sweep file": (lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, ""))], "study.yaml: file is empty"),
+    "sweep file not UTF-8": (lambda cfg, tmp: ["--sweep", str(_sweep_file(tmp, "\udcff"))], "study.yaml: is not UTF-8"),
+    "sweep file is a directory": (lambda cfg, tmp: ["--sweep", str(tmp)], "is a directory, not a file"),
+    "sweep file is a character device": (lambda cfg, tmp: ["--sweep", "/dev/zero"], "/dev/zero: is not a regular file"),
+    "missing sweep file": (lambda cfg, tmp: ["--sweep", str(tmp / "nope.yaml")], "nope.yaml: no such sweep file"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_CASES))
+def test_bad_sweep_input(name, write_config, tmp_path):
+    make, expected = SWEEP_CASES[name]
+    cfg = write_config(_uav())
+    out = tmp_path / "sweep"
+    result = runner.invoke(app, ["sweep", *make(cfg, tmp_path), "--out", str(out), "--workers", "1"])
+    _check(result, expected, out)
