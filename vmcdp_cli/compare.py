@@ -383,7 +383,9 @@ def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
         if column in r.index and np.isfinite(float(r[column])):
             rows.append({"method": method, "metric": column, "source": "vmcdp", "value": float(r[column]), "unit": "m"})
     for metric in ("infeasible_steps", "violating_steps"):
-        rows.append({"method": method, "metric": metric, "source": "vmcdp", "value": float(r[metric]), "unit": "steps"})
+        if metric in r.index and np.isfinite(float(r[metric])):  # a summary.csv of an older vmcdp may lack them
+            rows.append({"method": method, "metric": metric, "source": "vmcdp", "value": float(r[metric]),
+                         "unit": "steps"})  # fmt: skip
     return rows
 
 

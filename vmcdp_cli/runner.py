@@ -185,13 +185,14 @@ def run_experiment(
         manifest.finish("complete")
         return rows
     finally:
-        for fh in (trajectory, summaries):
-            if fh is not None:
-                fh.close()
-        try:
-            if manifest is None:  # stopped before anything was written
-                target.discard()
-            else:
-                target.publish()
-        finally:
-            target.release()
+        with deferred():  # a signal here waits: closing the files and publishing are never cut short
+            for fh in (trajectory, summaries):
+                if fh is not None:
+                    fh.close()
+            try:
+                if manifest is None:  # stopped before anything was written
+                    target.discard()
+                else:
+                    target.publish()
+            finally:
+                target.release()
