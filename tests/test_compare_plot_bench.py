@@ -197,3 +197,23 @@ def test_bench_reports_vi_pairs_against_the_exhaustive_count():
     # the exhaustive count is a whole number of sweeps over 9^3 states x 9^3 actions
     assert row["pairs_exhaustive_median"] % (9**3 * 9**3) == 0
     assert row["plan_s_first"] > 0
+
+
+def test_compare_shows_arrival_clearance_and_constraint_rows_for_a_constrained_config(write_config, tmp_path):
+    """Issue 16's point with the line left blocked: the fallback steers some steps, and the table says so."""
+    out = tmp_path / "obstacle"
+    result = runner.invoke(app, ["compare", str(CONFIGS / "point_obstacle.yaml"), "--methods", "id-vmc-vi",
+                                 "--set", "reference.keep_clear=false", "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    table = pd.read_csv(out / "table.csv").set_index("metric")["value"]
+    summary = pd.read_csv(out / "summary.csv").iloc[-1]
+    assert summary["infeasible_steps"] > 0  # the case exercises the row
+    for metric in ("arrival_time", "min_clearance_O1", "infeasible_steps", "violating_steps"):
+        assert table[metric] == pytest.approx(float(summary[metric]), rel=1e-12), metric
+    text = (out / "table.md").read_text(encoding="utf-8")
+    assert f"| Steps with no feasible candidate | {int(summary['infeasible_steps'])} |" in text
+    assert "| Minimum clearance to O1 |" in text
+    plain = tmp_path / "plain"  # a config without constraints gets none of these rows
+    cfg = write_config(coarse_uav(horizon=0.3, methods=["id-vmc-vi"]))
+    assert runner.invoke(app, ["compare", str(cfg), "--out", str(plain)]).exit_code == 0
+    assert not set(pd.read_csv(plain / "table.csv")["metric"]) & {"arrival_time", "infeasible_steps"}
