@@ -153,8 +153,7 @@ def settle() -> None:
         return
     _PHASE["settled"] = True
     _DEFERRAL["pending"] = None
-    for s in HANDLED:
-        signal.signal(s, signal.SIG_IGN)
+    ignore_signals()
 
 
 def ignore_signals() -> None:
