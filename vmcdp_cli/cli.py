@@ -27,7 +27,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from .config import ConfigSpec, build_scenario, config_dict, dump_config, load_config, unique_methods
-from .errors import ConfigError, ConfigWarning, SimulationError, VmcdpError
+from .errors import ConfigError, ConfigWarning, ResultsNotWritten, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
 from .formatting import format_bytes, format_seconds
 from .signals import exit_code, ignore_signals, interruptible, interruption_of, signal_name
@@ -92,8 +92,9 @@ def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
         if rows:
             _print_summary(rows)
         err.print(f"error: {exc}", markup=False)
-        if kept() is not None:
-            err.print(f"partial results kept in {kept()}", markup=False)
+        where = getattr(exc, "kept", None) if isinstance(exc, ResultsNotWritten) else kept()
+        if where is not None and Path(where).exists():
+            err.print(f"partial results kept in {where}", markup=False)
         raise typer.Exit(1) from None
     except KeyboardInterrupt as exc:
         err.print(f"interrupted by {signal_name(exc)}", markup=False)

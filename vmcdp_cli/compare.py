@@ -34,7 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import __version__
 from .config import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
-from .errors import ConfigError, SimulationError
+from .errors import ConfigError, ResultsNotWritten, SimulationError
 from .inputs import read_csv_file, read_yaml_file
 from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
@@ -422,6 +422,10 @@ def _space(scenario: Scenario, method: str) -> str:
     return f"{g} states x {a} actions"
 
 
+def _previous(out_dir: Path) -> str:
+    return "keeps its previous results" if os.path.lexists(out_dir) else "was not created"
+
+
 def compare(
     scenario: Scenario,
     config_path: Path,
@@ -486,6 +490,9 @@ def compare(
             try:
                 run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
                                config_path=str(config_path), progress=progress)  # fmt: skip
+            except ResultsNotWritten as exc:  # a full disk: nothing of this compare is published either
+                raise ResultsNotWritten(f"{exc}; nothing was published: {out_dir} {_previous(out_dir)}",
+                                        claim.keep()) from exc  # fmt: skip
             except (SimulationError, KeyboardInterrupt) as exc:
                 status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
                 manifest.update(status=status, error=str(exc) or status)
@@ -516,6 +523,9 @@ def compare(
         atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
         claim.publish()
         published = True
+    except OSError as exc:  # a file of the compare could not be written: publish nothing, keep what was written
+        reason = f"writing the results failed: {exc.strerror or exc}" + (f" ({exc.filename})" if exc.filename else "")
+        raise ResultsNotWritten(f"{reason}; nothing was published: {out_dir} {_previous(out_dir)}", claim.keep()) from exc
     finally:
         if not published:
             claim.discard()

@@ -40,5 +40,16 @@ class SimulationError(VmcdpError):
         self.summary = summary
 
 
+class ResultsNotWritten(SimulationError):
+    """Writing the results failed (a full disk, an I/O error); nothing was published (CLI exit 1).
+
+    ``kept`` is the unpublished staging directory holding what was written, or None.
+    """
+
+    def __init__(self, message: str, kept=None):
+        super().__init__(message)
+        self.kept = kept
+
+
 class ConfigWarning(UserWarning):
     """A config that runs but not quite as written (e.g. a method listed twice); the CLI prints it."""

@@ -1,6 +1,7 @@
 """Write, then publish: how every vmcdp command that writes a result directory touches the disk.
 
-A command that writes ``DIR`` (``run``, ``compare``, ``bench``)
+A command that writes ``DIR`` (``run``, ``compare``, ``bench``; ``sweep`` takes
+steps 1 and 2 for its directory and writes it in place, each cell through all four)
 
 1. checks ``DIR`` before anything is computed: not a symbolic link, not a file,
    its name short enough, its first existing ancestor a directory; when ``DIR``
@@ -12,8 +13,13 @@ A command that writes ``DIR`` (``run``, ``compare``, ``bench``)
 3. writes everything into a fresh sibling ``.DIR.vmcdp-tmp-XXXXXXXX``, rows
    flushed as they are produced;
 4. publishes at the end, whatever the outcome (complete, failed, interrupted; the
-   manifest says which): the old ``DIR`` is renamed aside, the new one renamed to
-   ``DIR``, the old one deleted. A process killed with ``kill -9`` never publishes:
+   manifest says which), but only when every file was written as the manifest
+   says: the old ``DIR`` is renamed aside, the new one renamed to ``DIR``, the old
+   one deleted. When a write fails (a full disk: ``ENOSPC``), nothing is published:
+   ``DIR`` keeps its previous content, the lock is released and the staging
+   directory is kept (:meth:`OutputDirectory.keep`) and named in the error.
+   The next writer of ``DIR`` removes staging directories left that way or by a
+   killed process, and says so (:meth:`OutputDirectory.claim`). A process killed with ``kill -9`` never publishes:
    ``DIR`` keeps its previous content and the partial rows stay in the hidden
    ``.DIR.vmcdp-tmp-*`` sibling. Publishing the outermost directory a command
    opened (a compare's, not the run it makes inside it) is the moment its results
@@ -170,13 +176,43 @@ class OutputDirectory:
         self._lock_fd: int | None = None
         self._lock_path = self.target.parent / f".{self.target.name}.vmcdp-lock"
 
-    def open(self) -> Path:
-        """Check the target, take the lock and create the staging directory; returns the staging path."""
+    def claim(self) -> None:
+        """Check the target and take the lock, without a staging directory (a sweep writes ``target`` in place).
+
+        Hidden directories a dead writer left beside ``target`` (``.NAME.vmcdp-tmp-*`` it never
+        published, ``.NAME.vmcdp-old-*`` it never deleted) are removed once the lock is held (no live
+        writer can own them then), each named in a :class:`~vmcdp_cli.errors.ConfigWarning`.
+        """
         check_output_path(self.target, self.overwrite, self.option)
         try:
             self.target.parent.mkdir(parents=True, exist_ok=True)
             self._lock()
             check_output_path(self.target, self.overwrite, self.option)  # another writer may have published
+            self._remove_stale()
+        except OSError as exc:
+            self.release()
+            raise ConfigError.single(self.option, f"cannot write {self.target}: {exc.strerror or exc}") from None
+        except BaseException:
+            self.release()
+            raise
+
+    def _remove_stale(self) -> None:
+        import warnings
+
+        from .errors import ConfigWarning
+
+        prefixes = (f".{self.target.name}.vmcdp-tmp-", f".{self.target.name}.vmcdp-old-")
+        for entry in sorted(self.target.parent.iterdir()):
+            if entry.name.startswith(prefixes) and entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+                kind = "unpublished partial results" if ".vmcdp-tmp-" in entry.name else "a replaced result"
+                warnings.warn(f"removed {entry}: {kind} left by an earlier vmcdp process that stopped before it "
+                              "finished (killed, or the disk was full)", ConfigWarning, stacklevel=2)  # fmt: skip
+
+    def open(self) -> Path:
+        """Check the target, take the lock and create the staging directory; returns the staging path."""
+        self.claim()
+        try:
             self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.vmcdp-tmp-", dir=self.target.parent))
             os.chmod(self.staging, _directory_mode())  # mkdtemp's 0o700 would make published results private
         except OSError as exc:
@@ -234,6 +270,16 @@ class OutputDirectory:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
         return self.target
+
+    def keep(self) -> Path | None:
+        """Leave the staging directory where it is, unpublished (a write failed); returns its path.
+
+        ``target`` keeps its previous content; the next writer of ``target`` removes the
+        staging directory (:meth:`claim`).
+        """
+        kept, self.staging = self.staging, None
+        self._closed()
+        return kept
 
     def discard(self) -> None:
         """Delete the staging directory (nothing is published)."""

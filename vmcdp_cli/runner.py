@@ -7,18 +7,21 @@ than ``complete``) does not stop the others; once all have run,
 :class:`RunIncomplete` reports every method that did not complete. An
 interruption (Ctrl-C, SIGTERM, SIGHUP) stops at once. Whatever happens, the rows
 computed so far stay on disk, every method that started has a ``summary.csv``
-row with its status, and ``manifest.json`` records how the run ended.
+row with its status, and ``manifest.json`` records how the run ended. When a file
+cannot be written (a full disk), nothing is published (:class:`ResultsNotWritten`):
+a previous result in ``out_dir`` stays as it was.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from .config import Scenario, dump_config
-from .errors import SimulationError
+from .errors import ResultsNotWritten, SimulationError
 from .outdir import OutputDirectory, atomic_write_text
 from .results import AtomicCsv, CsvAppender, Manifest
 from .signals import deferred, interruption_of, signal_name
@@ -124,6 +127,9 @@ def run_experiment(
     RunIncomplete
         Some method failed or ended with a status other than ``complete``; the
         other methods ran, and all rows and summaries are on disk.
+    ResultsNotWritten
+        A file could not be written (a full disk): nothing was published, ``out_dir``
+        keeps its previous content, the partial files stay in the staging directory it names.
     KeyboardInterrupt
         A signal stopped the run (:class:`vmcdp_cli.signals.Interrupted`); rows,
         the interrupted method's summary row and the manifest are on disk.
@@ -131,6 +137,7 @@ def run_experiment(
     target = OutputDirectory(Path(out_dir), overwrite)
     stage = target.open()
     trajectory = summaries = manifest = None
+    write_error: OSError | None = None
     try:
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
         manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
@@ -184,15 +191,40 @@ def run_experiment(
             raise RunIncomplete("; ".join(problems), rows)
         manifest.finish("complete")
         return rows
+    except OSError as exc:  # a file could not be written (a full disk): the outcome is decided in finally
+        write_error = exc
+        raise
     finally:
         with deferred():  # a signal here waits: closing the files and publishing are never cut short
             for fh in (trajectory, summaries):
                 if fh is not None:
-                    fh.close()
+                    try:
+                        fh.close()
+                    except OSError as exc:  # the last buffered rows did not reach the disk
+                        write_error = write_error or exc
             try:
+                if write_error is not None:
+                    raise _not_written(target, manifest, write_error) from write_error
                 if manifest is None:  # stopped before anything was written
                     target.discard()
                 else:
                     target.publish()
             finally:
                 target.release()
+
+
+def _not_written(target: OutputDirectory, manifest: Manifest | None, error: OSError) -> ResultsNotWritten:
+    """The error of a run whose files could not all be written: nothing is published, the staging directory is kept.
+
+    The kept manifest is marked ``failed`` with the write error when that still fits on the disk
+    (otherwise it says ``running``, which is not the truth either way: the directory is not a result).
+    """
+    reason = f"writing the results failed: {error.strerror or error}" + (f" ({error.filename})" if error.filename else "")
+    if manifest is not None:
+        try:
+            manifest.finish("failed", reason)
+        except OSError:
+            pass
+    previous = "keeps its previous results" if os.path.lexists(target.target) else "was not created"
+    kept = target.keep()
+    return ResultsNotWritten(f"{reason}; nothing was published: {target.target} {previous}", kept)
