@@ -408,7 +408,7 @@ def sweep(
         "normal(mu, sigma, lower=, upper=); scale=path.to.field multiplies each draw (repeatable)",
     ),
     samples: Optional[int] = typer.Option(None, "--samples", min=1, help="Monte Carlo draws (with --random)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws [0]"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the Monte Carlo draws (>= 0) [0]"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Methods per cell (repeatable)"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Fixed override for every cell: path=value"),
     out_dir: Optional[Path] = typer.Option(
@@ -422,6 +422,9 @@ def sweep(
     ),
     sweep_file: Optional[Path] = typer.Option(None, "--sweep", help="Sweep file (YAML) with config, grid, random ..."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Start over instead of resuming into --out"),
+    max_cells: int = typer.Option(
+        10_000, "--max-cells", min=1, help="Refuse a sweep of more cells than this (checked before any cell is built)"
+    ),
 ) -> None:
     """Run a parameter study or Monte Carlo study, one run directory per cell, on Dask."""
     import os
@@ -434,7 +437,7 @@ def sweep(
         definition = define_sweep(
             config, str(sweep_file) if sweep_file else None, grid, random, samples, seed, method, overrides
         )
-        cells = prepare_cells(definition)
+        cells = prepare_cells(definition, max_cells)
         stem = sweep_file.stem if sweep_file else Path(definition.config_path).stem
         target = out_dir or _default_out("sweeps", stem)
         n_workers = workers or os.cpu_count() or 1

@@ -174,6 +174,7 @@ class OutputDirectory:
         self.staging: Path | None = None
         self._counted = False  # counted in _OPEN_IN_MAIN
         self._lock_fd: int | None = None
+        self._file_lock: FileLock | None = None
         self._lock_path = self.target.parent / f".{self.target.name}.vmcdp-lock"
 
     def claim(self) -> None:
@@ -232,23 +233,13 @@ class OutputDirectory:
             self._counted = False
 
     def _lock(self) -> None:
-        while True:
-            fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                raise ConfigError.single(
-                    self.option, f"another vmcdp process is writing to {self.target} (lock {self._lock_path})"
-                ) from None
-            try:
-                same = os.fstat(fd).st_ino == os.stat(self._lock_path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                self._lock_fd = fd
-                return
-            os.close(fd)  # the previous holder removed the file between our open and flock: retry
+        lock = FileLock(self._lock_path)
+        if not lock.acquire(block=False):
+            raise ConfigError.single(
+                self.option, f"another vmcdp process is writing to {self.target} (lock {self._lock_path})"
+            )
+        self._file_lock = lock
+        self._lock_fd = lock.fd
 
     def publish(self) -> Path:
         """Move the staging directory to the target (replacing the old one); returns the target."""
@@ -291,13 +282,52 @@ class OutputDirectory:
     def release(self) -> None:
         """Drop the lock (and its file)."""
         self._closed()
-        if self._lock_fd is not None:
+        if self._file_lock is not None:
+            self._file_lock.release()
+            self._file_lock = None
+            self._lock_fd = None
+
+
+class FileLock:
+    """An exclusive ``fcntl.flock`` on ``path``, the file removed when released.
+
+    The kernel drops the lock when its holder dies (even by ``kill -9``); the file a
+    dead holder left is taken over by the next one.
+    """
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.fd: int | None = None
+
+    def acquire(self, block: bool) -> bool:
+        """Take the lock; with ``block`` wait for it, otherwise return False when another process holds it."""
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
-                os.unlink(self._lock_path)
+                fcntl.flock(fd, fcntl.LOCK_EX if block else fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                return False
+            except BaseException:
+                os.close(fd)
+                raise
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return True
+            os.close(fd)  # the previous holder removed the file between our open and flock: retry
+
+    def release(self) -> None:
+        if self.fd is not None:
+            try:
+                os.unlink(self.path)
             except OSError:
                 pass
-            os.close(self._lock_fd)
-            self._lock_fd = None
+            os.close(self.fd)
+            self.fd = None
 
 
 def _directory_mode() -> int:

@@ -30,6 +30,7 @@ again.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import time
@@ -43,8 +44,8 @@ import pandas as pd
 from .errors import ConfigError, ResultsExistError, SimulationError
 from .results import Manifest
 from .runner import SUMMARY_COLUMNS
-from .signals import deferred, settle
-from .sweep_definition import Cell, SweepDefinition, expand_cells, validate_cells
+from .signals import deferred, settle, signal_name
+from .sweep_definition import MAX_CELLS, Cell, SweepDefinition, expand_cells, validate_cells
 
 #: Leading columns of sweep.csv before the swept keys (``sample`` only for Monte Carlo sweeps).
 ID_COLUMNS = ["cell", "sample"]
@@ -83,29 +84,47 @@ def run_cell(
     executor: str | None,
     command_line: list[str],
     config_path: str,
+    config_text: str | None = None,
 ) -> dict:
     """Run one cell into ``cell_dir`` (a Dask task; runs on a worker).
+
+    The cell is claimed first (``cells/.<id>.vmcdp-cell-lock``, waited for): a task of an earlier
+    driver still running the same cell (an orphan of a killed driver) finishes first. A cell whose
+    directory is then complete with this config (:func:`cell_is_complete`: written by that orphan,
+    or by a worker that died before its result reached the driver) is not run again.
 
     Returns
     -------
     dict
-        ``status`` (``complete`` or ``failed``), ``reason`` and ``executor`` (``local`` or the worker's address).
+        ``status`` (``complete`` or ``failed``), ``reason``, ``executor`` (``local`` or the address
+        of the worker that wrote the files on disk) and ``reused`` (True when the cell was found complete).
     """
     from .config import build_scenario, parse_config
+    from .outdir import FileLock
     from .runner import run_experiment
 
     address = executor or _worker_address()
-    scenario = build_scenario(parse_config(data))
+    path = Path(cell_dir)
+    cell = Cell(cell_info["id"], cell_info.get("params", {}), cell_info.get("sample"), data, config_text or "")
+    claim = FileLock(path.parent / f".{path.name}.vmcdp-cell-lock")
+    claim.acquire(block=True)
     try:
-        run_experiment(
-            scenario, methods, cell_dir, overwrite=True, command_line=command_line, config_path=config_path,
-            manifest_extra={"sweep_cell": cell_info, "executor": address}, keep_going=True,
-        )  # fmt: skip
-    except SimulationError as exc:
-        return {"status": "failed", "reason": str(exc), "executor": address}
-    except Exception as exc:  # a cell's failure of any kind is recorded; the sweep goes on
-        return {"status": "failed", "reason": f"{type(exc).__name__}: {exc}", "executor": address}
-    return {"status": "complete", "reason": "", "executor": address}
+        if config_text is not None and cell_is_complete(cell, path, methods):
+            found = _read_json(path / "manifest.json") or {}
+            return {"status": "complete", "reason": "", "executor": found.get("executor") or "", "reused": True}
+        scenario = build_scenario(parse_config(data))
+        try:
+            run_experiment(
+                scenario, methods, path, overwrite=True, command_line=command_line, config_path=config_path,
+                manifest_extra={"sweep_cell": cell_info, "executor": address}, keep_going=True,
+            )  # fmt: skip
+        except SimulationError as exc:
+            return {"status": "failed", "reason": str(exc), "executor": address, "reused": False}
+        except Exception as exc:  # a cell's failure of any kind is recorded; the sweep goes on
+            return {"status": "failed", "reason": f"{type(exc).__name__}: {exc}", "executor": address, "reused": False}
+        return {"status": "complete", "reason": "", "executor": address, "reused": False}
+    finally:
+        claim.release()
 
 
 def _worker_address() -> str:
@@ -118,47 +137,80 @@ def _worker_address() -> str:
 
 
 def _read_json(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
+    from .outdir import read_manifest
+
+    return read_manifest(path.parent) if path.name == "manifest.json" else None
 
 
-def _cell_is_complete(cell: Cell, cell_dir: Path, methods: list[str]) -> bool:
+def cell_is_complete(cell: Cell, cell_dir: Path, methods: list[str]) -> bool:
+    """True when ``cell_dir`` holds this cell's complete result, every file agreeing with the manifest.
+
+    The manifest says ``complete``, names this cell (``sweep_cell.id``) and these methods, the
+    resolved ``config.yaml`` is this cell's, and ``summary.csv`` has a ``complete`` row for every
+    method. Anything else (failed, interrupted, running, another config, a missing or damaged
+    file) is run again on resume.
+    """
     manifest = _read_json(cell_dir / "manifest.json")
     if not manifest or manifest.get("status") != "complete" or manifest.get("methods") != list(methods):
         return False
-    try:
-        return (cell_dir / "config.yaml").read_text(encoding="utf-8") == cell.config_text
-    except OSError:
+    if (manifest.get("sweep_cell") or {}).get("id") != cell.id:
         return False
+    try:
+        if (cell_dir / "config.yaml").read_text(encoding="utf-8") != cell.config_text:
+            return False
+        summary = pd.read_csv(cell_dir / "summary.csv")
+    except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        return False
+    if not {"method", "status"} <= set(summary.columns):
+        return False
+    status = dict(zip(summary["method"].astype(str), summary["status"].astype(str)))
+    return all(status.get(m) == "complete" for m in methods)
+
+
+_cell_is_complete = cell_is_complete  # the name earlier code used
 
 
 def prepare_sweep_directory(out: Path, definition: SweepDefinition, cells: list[Cell], overwrite: bool) -> None:
-    """Create ``out``, clear it (``overwrite``) or check that it holds the same sweep (resume)."""
-    if out.exists() and not out.is_dir():
-        raise ResultsExistError.single(str(out), "exists and is not a directory")
-    manifest = _read_json(out / "manifest.json") if out.is_dir() else None
-    if overwrite:
-        shutil.rmtree(out / "cells", ignore_errors=True)
-        shutil.rmtree(out / "plots", ignore_errors=True)
-        for name in ("sweep.csv", "manifest.json"):
-            (out / name).unlink(missing_ok=True)
-    elif out.is_dir() and any(out.iterdir()):
-        if not manifest or manifest.get("kind") != "sweep":
-            raise ResultsExistError.single(str(out), "already holds results that are not a sweep; pass --overwrite")
-        if _identity(manifest.get("definition") or {}) != _identity(_comparable(definition)):
+    """Check that ``out`` may be written: empty, or (resume) the same sweep, or (``overwrite``) a vmcdp result.
+
+    Reads only; :func:`run_sweep` calls it before connecting to the scheduler and again once it holds
+    the lock of ``out``. ``--overwrite`` never removes a directory that is not a vmcdp result
+    (:func:`vmcdp_cli.outdir.check_output_path`).
+    """
+    from .outdir import check_output_path
+
+    check_output_path(out, overwrite=True)  # refuses a file, a symlink, a directory that is not a vmcdp result
+    if overwrite or not out.is_dir() or not any(out.iterdir()):
+        return
+    manifest = _read_json(out / "manifest.json")
+    if not manifest or manifest.get("kind") != "sweep":
+        raise ResultsExistError.single(str(out), "already holds results that are not a sweep; pass --overwrite")
+    if _identity(manifest.get("definition") or {}) != _identity(_comparable(definition)):
+        raise ResultsExistError.single(
+            str(out), "holds a different sweep; pass --overwrite to replace it or choose another --out"
+        )
+    for cell in cells:
+        config = out / "cells" / cell.id / "config.yaml"
+        try:
+            differs = config.is_file() and config.read_text(encoding="utf-8") != cell.config_text
+        except (OSError, UnicodeDecodeError):
+            differs = True
+        if differs:
             raise ResultsExistError.single(
-                str(out), "holds a different sweep; pass --overwrite to replace it or choose another --out"
-            )
-        for cell in cells:
-            config = out / "cells" / cell.id / "config.yaml"
-            if config.is_file() and config.read_text(encoding="utf-8") != cell.config_text:
-                raise ResultsExistError.single(
-                    str(out), f"cell {cell.id} was run with another config (was the base config edited?); "
-                    "pass --overwrite to start over",
-                )  # fmt: skip
-    (out / "cells").mkdir(parents=True, exist_ok=True)
+                str(out), f"cell {cell.id} was run with another config (was the base config edited?); "
+                "pass --overwrite to start over",
+            )  # fmt: skip
+
+
+def _clear(out: Path) -> None:
+    """Remove the sweep in ``out`` (checked to be a vmcdp result) and leave ``out`` empty; called under its lock."""
+    import secrets
+
+    if out.exists():
+        old = out.parent / f".{out.name}.vmcdp-old-{secrets.token_hex(4)}"
+        os.rename(out, old)
+        shutil.rmtree(old, ignore_errors=True)
+    out.mkdir()
 
 
 def _identity(definition: dict) -> dict:
@@ -181,11 +233,7 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
     keys = definition.keys
     for cell in cells:
         cell_dir = out / "cells" / cell.id
-        manifest = _read_json(cell_dir / "manifest.json") or {}
-        result = outcome.get(cell.id, {})
-        status = result.get("status") or manifest.get("status") or "not run"
-        reason = result.get("reason") or manifest.get("error") or ""
-        executor = result.get("executor") or manifest.get("executor") or ""
+        status, reason, executor = cell_state(cell, cell_dir, definition.methods, outcome.get(cell.id, {}))
         summary = {}
         if (cell_dir / "summary.csv").is_file():
             try:
@@ -212,6 +260,28 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
     extra = [c for c in SUMMARY_COLUMNS if c not in ("method", "status")]
     extra += [c for c in frame.columns if c not in columns and c not in extra]
     return frame.reindex(columns=columns + extra)
+
+
+def cell_state(cell: Cell, cell_dir: Path, methods: list[str], result: dict) -> tuple[str, str, str]:
+    """A cell's ``(status, reason, executor)`` for sweep.csv: what its directory on disk says.
+
+    The files decide: a cell is ``complete`` only when :func:`cell_is_complete` says so (whatever
+    its task returned), and the executor is the one its manifest names (the worker that wrote the
+    files). The task's result (``result``) gives the status and reason only when the directory does
+    not hold this cell's finished run: the task died (a worker lost) or never started.
+    """
+    manifest = _read_json(cell_dir / "manifest.json") or {}
+    mine = (manifest.get("sweep_cell") or {}).get("id") == cell.id
+    if mine and cell_is_complete(cell, cell_dir, methods):
+        return "complete", "", str(manifest.get("executor") or "")
+    on_disk = manifest.get("status") if mine else None
+    if result.get("status") == "complete" or (on_disk == "complete" and not result):  # files disagree with it
+        return "failed", "the cell's files do not match its manifest (damaged or of another run)", ""
+    if on_disk in ("failed", "interrupted") and result.get("status") in (None, on_disk):
+        return on_disk, str(result.get("reason") or manifest.get("error") or ""), str(manifest.get("executor") or "")
+    if result:
+        return str(result["status"]), str(result.get("reason") or ""), str(result.get("executor") or "")
+    return ("interrupted" if on_disk == "running" else "not run"), "", ""
 
 
 def _reason_for(method: str, status: str, reason: str) -> str:
@@ -263,6 +333,37 @@ def _write_table(out: Path, table: pd.DataFrame) -> None:
         tmp.replace(out / "methods.csv")
 
 
+#: Address schemes ``--scheduler`` accepts: what a ``dask scheduler`` listens on by default, and TLS.
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+
+def check_scheduler_address(address: str) -> None:
+    """Refuse (ConfigError on ``--scheduler``) an address that is not ``[tcp://|tls://]host:port``.
+
+    ``tls://`` also needs Dask's TLS settings (``distributed.comm.tls.ca-file`` and the client
+    certificate, in the Dask config): without them it is refused here, before connecting.
+    """
+    from urllib.parse import urlsplit
+
+    text = address if "://" in address else f"tcp://{address}"
+    parts = urlsplit(text)
+    if parts.scheme not in SCHEDULER_SCHEMES:
+        raise ConfigError.single("--scheduler", f"{address}: the scheme {parts.scheme}:// is not supported; "
+                                 f"give {' or '.join(s + '://host:port' for s in SCHEDULER_SCHEMES)}")  # fmt: skip
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or port is None or parts.path not in ("", "/") or parts.query or parts.fragment:
+        raise ConfigError.single("--scheduler", f"{address} is not an address of the form tcp://host:port")
+    if parts.scheme == "tls":
+        import dask
+
+        if not (dask.config.get("distributed.comm.tls.ca-file", None) and dask.config.get("distributed.comm.tls.client.cert", None)):
+            raise ConfigError.single("--scheduler", f"{address}: tls:// needs the Dask config's distributed.comm.tls "
+                                     "ca-file and client cert (see the Dask TLS docs); none is set")  # fmt: skip
+
+
 def _open_client(scheduler: str | None, workers: int):
     """A Dask client: a LocalCluster of ``workers`` single-threaded processes, or ``Client(scheduler)``."""
     import logging
@@ -271,10 +372,12 @@ def _open_client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
 
     if scheduler:
+        check_scheduler_address(scheduler)
         try:
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError.single("--scheduler", f"cannot connect to {scheduler}: {exc}") from None
+        except Exception as exc:  # noqa: BLE001 - every way a connection fails is one line, exit 2
+            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ConfigError.single("--scheduler", f"cannot connect to {scheduler}: {text}") from None
     # One task per worker thread at a time, so "running" counts what is executing.
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
         cluster = LocalCluster(
@@ -328,19 +431,48 @@ def run_sweep(
     import distributed
 
     from . import __version__
+    from .outdir import MARKER, OutputDirectory
 
     out = Path(out_dir)
     cells = cells if cells is not None else prepare_cells(definition)
-    prepare_sweep_directory(out, definition, cells, overwrite)
-    todo = [c for c in cells if not _cell_is_complete(c, out / "cells" / c.id, definition.methods)]
-    counts = SweepCounts(total=len(cells), skipped=len(cells) - len(todo))
+    prepare_sweep_directory(out, definition, cells, overwrite)  # reads only: exit 2 here writes nothing
+    pending = cells if overwrite else [c for c in cells if not cell_is_complete(c, out / "cells" / c.id, definition.methods)]
+    client = cluster = None
+    if scheduler:  # connect before anything is written: an unreachable scheduler is exit 2 with nothing on disk
+        client, cluster = _open_client(scheduler, workers)
+    claim = OutputDirectory(out, overwrite=True)
+    try:
+        claim.claim()  # one driver per sweep directory (exit 2 for a second one); stale staging removed
+        prepare_sweep_directory(out, definition, cells, overwrite)  # again, under the lock
+        if overwrite:
+            _clear(out)
+        (out / "cells").mkdir(parents=True, exist_ok=True)
+    except BaseException:
+        claim.release()
+        if client is not None:
+            client.close()
+        raise
+    try:
+        return _run_claimed(definition, out, cells, overwrite, scheduler, workers, command_line, progress,
+                            client, cluster, __version__, dask.__version__, distributed.__version__, MARKER)  # fmt: skip
+    finally:
+        claim.release()
+
+
+def _run_claimed(definition, out, cells, overwrite, scheduler, workers, command_line, progress, client, cluster,
+                 version, dask_version, distributed_version, marker) -> SweepResult:  # fmt: skip
+    """The body of :func:`run_sweep` once ``out`` is locked (and, with ``scheduler``, the client connected)."""
+    todo = [c for c in cells if not cell_is_complete(c, out / "cells" / c.id, definition.methods)]
+    before = {c.id for c in cells} - {c.id for c in todo}
+    counts = SweepCounts(total=len(cells), skipped=len(before))
     outcome: dict[str, dict] = {}
     manifest = Manifest(out / "manifest.json", command_line or [], definition.config_path, definition.methods)
     manifest.data.update(
-        kind="sweep", vmcdp_version=__version__, dask=dask.__version__, distributed=distributed.__version__,
+        kind="sweep", vmcdp_version=version, dask=dask_version, distributed=distributed_version,
         definition=_comparable(definition), grid_keys=list(definition.grid), random_keys=list(definition.random),
         scheduler=scheduler or "local", workers=None, cells=counts.as_dict(),
     )  # fmt: skip
+    manifest.data[marker] = "sweep"
     manifest.save()
 
     def report() -> None:
@@ -350,12 +482,13 @@ def run_sweep(
             progress(counts)
 
     report()
-    client = cluster = None
     futures: dict = {}
     status = "complete"
+    stop_signal = None
     try:
         if todo:
-            client, cluster = _open_client(scheduler, workers)
+            if client is None:
+                client, cluster = _open_client(None, workers)
             manifest.data["workers"] = sorted(client.scheduler_info().get("workers", {}))
             executor = "local" if cluster is not None else None
             line = list(command_line or [])
@@ -363,24 +496,22 @@ def run_sweep(
                 info = {"id": cell.id, "sample": cell.sample, "params": cell.params}
                 future = client.submit(
                     run_cell, cell.data, definition.methods, str((out / "cells" / cell.id).resolve()), info,
-                    executor, line, definition.config_path, pure=False, key=f"vmcdp-cell-{cell.id}-{time.time_ns()}",
+                    executor, line, definition.config_path, cell.config_text, pure=False,
+                    key=f"vmcdp-cell-{cell.id}-{time.time_ns()}",
                 )  # fmt: skip
                 futures[future] = cell
-            _collect(client, futures, outcome, counts, report,
-                     on_done=lambda: _write_table(out, collect_table(out, definition, cells, outcome)))
-        if counts.failed:
-            status = "failed"
+            _collect(client, futures, outcome, counts, report, out, definition.methods,
+                     on_done=lambda: _write_table(out, collect_table(out, definition, cells, outcome)))  # fmt: skip
     except Exception:
         status = "failed"
         raise
-    except KeyboardInterrupt:
-        status = "interrupted"
-        pending = [f for f in futures if futures[f].id not in outcome]
-        if client is not None and pending:
-            client.cancel(pending)
-        for f in pending:
+    except KeyboardInterrupt as exc:
+        status, stop_signal = "interrupted", exc
+        waiting = [f for f in futures if futures[f].id not in outcome]
+        if client is not None and waiting:
+            client.cancel(waiting)
+        for f in waiting:
             outcome[futures[f].id] = {"status": "interrupted", "reason": "the sweep was interrupted"}
-        counts.interrupted, counts.running = len(pending), 0
         raise
     finally:
         late_stop = None
@@ -390,33 +521,41 @@ def run_sweep(
             if cluster is not None:
                 cluster.close()
         except KeyboardInterrupt as stop:  # Ctrl-C while the cluster shuts down: the sweep still ends marked
-            status, late_stop = "interrupted", stop
-        if status == "interrupted":  # a cell that finished while the tasks were being cancelled is complete
-            by_id = {c.id: c for c in cells}
-            for cid, result in outcome.items():
-                if result["status"] != "interrupted":
-                    continue
-                if _cell_is_complete(by_id[cid], out / "cells" / cid, definition.methods):
-                    outcome[cid] = {"status": "complete", "reason": ""}
-                    counts.done, counts.interrupted = counts.done + 1, counts.interrupted - 1
+            status, late_stop, stop_signal = "interrupted", stop, stop
         with deferred():  # a further signal waits until the table and the manifest are written
             table = collect_table(out, definition, cells, outcome)
             _write_table(out, table)
+            _count_from_table(counts, table, before)  # the counts say what sweep.csv says
+            if status != "interrupted":
+                status = "failed" if counts.failed else status
             manifest.data["cells"] = counts.as_dict()
             error = None if status == "complete" else f"{counts.failed} of {counts.total} cells failed"
             if status == "interrupted":
-                error = "interrupted by the user"
-            elif status == "failed" and sys.exc_info()[1] is not None:
+                error = f"interrupted by {signal_name(stop_signal)}"
+            elif sys.exc_info()[1] is not None:
                 error = f"{type(sys.exc_info()[1]).__name__}: {sys.exc_info()[1]}"
-            manifest.finish(status, error)
+            manifest.finish(status, error, signal_name(stop_signal) if stop_signal is not None else None)
             settle()  # the sweep's table and manifest are final: a later signal changes nothing, and is ignored
         if late_stop is not None:
             raise late_stop
     return SweepResult(out, counts, status, table)
 
 
+def _count_from_table(counts: SweepCounts, table: pd.DataFrame, before: set[str]) -> None:
+    """Set the cell counts from sweep.csv: a cell is done when all its rows are complete."""
+    per_cell = table.groupby("cell", sort=False)["status"].agg(lambda s: "complete" if (s == "complete").all() else
+                                                              ("interrupted" if (s.isin(["interrupted", "not run"])).all()
+                                                               else "failed"))  # fmt: skip
+    counts.skipped = sum(1 for c, st in per_cell.items() if c in before and st == "complete")
+    counts.done = sum(1 for c, st in per_cell.items() if c not in before and st == "complete")
+    counts.failed = sum(1 for st in per_cell if st == "failed")
+    counts.interrupted = sum(1 for st in per_cell if st == "interrupted")
+    counts.running = 0
+
+
 def _collect(
-    client, futures: dict, outcome: dict, counts: SweepCounts, report: Callable[[], None], on_done: Callable[[], None]
+    client, futures: dict, outcome: dict, counts: SweepCounts, report: Callable[[], None], out: Path,
+    methods: list[str], on_done: Callable[[], None],
 ) -> None:
     """Wait for the tasks, recording each cell as it finishes (then ``on_done()``); refresh the counts every second."""
     from distributed import wait
@@ -434,7 +573,7 @@ def _collect(
             except Exception as exc:  # the task itself died (a worker lost, say): the cell failed
                 result = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}", "executor": ""}
             outcome[cell.id] = result
-            if result["status"] == "complete":
+            if cell_is_complete(cell, out / "cells" / cell.id, methods):  # the files decide, not the task
                 counts.done += 1
             else:
                 counts.failed += 1
@@ -446,9 +585,12 @@ def _collect(
         report()
 
 
-def prepare_cells(definition: SweepDefinition) -> list[Cell]:
-    """Expand and validate every cell (nothing runs; ConfigError names the first bad cell)."""
-    cells = expand_cells(definition)
+def prepare_cells(definition: SweepDefinition, max_cells: int = MAX_CELLS) -> list[Cell]:
+    """Expand and validate every cell (nothing runs; ConfigError names the first bad cell).
+
+    A sweep of more than ``max_cells`` cells is refused before any cell is built.
+    """
+    cells = expand_cells(definition, max_cells)
     if not cells:
         raise ConfigError.single("--grid", "the sweep has no cells")
     return validate_cells(cells, definition.methods)

@@ -61,7 +61,7 @@ class SweepFileSpec(BaseModel):
     grid: dict[str, list[Any]] = {}
     random: dict[str, str] = {}
     samples: int | None = Field(None, ge=1)
-    seed: int | None = None
+    seed: int | None = Field(None, ge=0)
     description: str = ""
 
 
@@ -249,8 +249,12 @@ def define_sweep(
     for key, values in spec.grid.items():
         if not values:
             raise ConfigError.single(f"sweep.grid.{key}", "must list at least one value")
+    given: set[str] = set()
     for item in grid or []:
         key, values = _grid_item(item)
+        if key in given:
+            raise ConfigError.single("--grid", f"{key} is given twice; list all its values in one --grid")
+        given.add(key)
         grid_values[key] = values
     dists: dict[str, Distribution] = {}
     for key, text in spec.random.items():
@@ -258,13 +262,19 @@ def define_sweep(
             dists[key] = parse_distribution(text)
         except ValueError as exc:
             raise ConfigError.single(f"sweep.random.{key}", str(exc)) from None
+    drawn: set[str] = set()
     for item in random or []:
         key, dist = parse_random_option(item)
+        if key in drawn:
+            raise ConfigError.single("--random", f"{key} is given twice; give one distribution per key")
+        drawn.add(key)
         dists[key] = dist
     both = sorted(set(grid_values) & set(dists))
     if both:
         raise ConfigError.single("--random", f"{both[0]} is both a grid key and a Monte Carlo key")
 
+    if seed is not None and seed < 0:
+        raise ConfigError.single("--seed", f"{seed}: must be >= 0 (a seed of numpy.random.default_rng)")
     n_samples = samples if samples is not None else spec.samples
     if dists and not n_samples:
         raise ConfigError.single("--samples", "give the number of Monte Carlo draws (--samples N) with --random")
@@ -330,8 +340,34 @@ def draw_samples(definition: SweepDefinition) -> list[dict[str, np.ndarray]]:
     ]
 
 
-def expand_cells(definition: SweepDefinition) -> list[Cell]:
-    """Every cell's config mapping (not yet validated), in a fixed order."""
+#: Most cells a sweep may have unless ``--max-cells`` raises it: every cell is validated before anything
+#: runs and gets a directory, so the count is decided before any cell is built.
+MAX_CELLS = 10_000
+
+
+def cell_count(definition: SweepDefinition) -> int:
+    """The number of cells: the product of the grid's value counts times the samples (no cell is built)."""
+    count = 1
+    for values in definition.grid.values():
+        count *= len(values)
+    return count * (definition.samples if definition.random else 1)
+
+
+def check_cell_count(definition: SweepDefinition, max_cells: int = MAX_CELLS) -> int:
+    """The cell count, refused (``--max-cells``) above ``max_cells``, before any cell is built."""
+    count = cell_count(definition)
+    if count > max_cells:
+        sizes = [str(len(v)) for v in definition.grid.values()] + ([f"{definition.samples} samples"] if definition.random else [])
+        raise ConfigError.single(
+            "--max-cells", f"the sweep has {count} cells ({' x '.join(sizes)}), more than the limit of {max_cells}; "
+            f"pass --max-cells {count} to run them all, or sweep fewer values"
+        )  # fmt: skip
+    return count
+
+
+def expand_cells(definition: SweepDefinition, max_cells: int = MAX_CELLS) -> list[Cell]:
+    """Every cell's config mapping (not yet validated), in a fixed order; refused above ``max_cells`` cells."""
+    check_cell_count(definition, max_cells)
     grid_points = list(itertools.product(*definition.grid.values())) if definition.grid else [()]
     draws = draw_samples(definition) if definition.random else [None]
     cells = []
@@ -368,17 +404,24 @@ def validate_cells(cells: list[Cell], methods: list[str]) -> list[Cell]:
         and the number of other invalid cells.
     """
     checked, first_bad, bad_count = [], None, 0
+    seen: dict[str, str | ConfigError] = {}  # canonical config -> its resolved text, or its error
     for cell in cells:
-        try:
-            spec = parse_config(cell.data)
-            scenario = build_scenario(spec)
-            check_memory({m: estimate_method(scenario, m) for m in methods})
-        except ConfigError as exc:
+        key = json.dumps(cell.data, sort_keys=True, default=repr)
+        if key not in seen:  # cells that share a config are validated once
+            try:
+                spec = parse_config(cell.data)
+                scenario = build_scenario(spec)
+                check_memory({m: estimate_method(scenario, m) for m in methods})
+                seen[key] = dump_config(spec)
+            except ConfigError as exc:
+                seen[key] = exc
+        found = seen[key]
+        if isinstance(found, ConfigError):
             bad_count += 1
             if first_bad is None:
-                first_bad = (cell, exc)
+                first_bad = (cell, found)
             continue
-        checked.append(Cell(cell.id, cell.params, cell.sample, cell.data, dump_config(spec)))
+        checked.append(Cell(cell.id, cell.params, cell.sample, cell.data, found))
     if first_bad is not None:
         cell, exc = first_bad
         problems = [(f"cells.{cell.id}.{path}" if path else f"cells.{cell.id}", msg) for path, msg in exc.problems]
