@@ -429,7 +429,7 @@ def sweep(
     """Run a parameter study or Monte Carlo study, one run directory per cell, on Dask."""
     import os
 
-    from .sweep import run_sweep, prepare_cells, summarise
+    from .sweep import check_scheduler_address, prepare_cells, run_sweep, summarise
     from .sweep_definition import define_sweep
 
     target: Path | None = None
@@ -437,28 +437,39 @@ def sweep(
         definition = define_sweep(
             config, str(sweep_file) if sweep_file else None, grid, random, samples, seed, method, overrides
         )
+        if scheduler:
+            check_scheduler_address(scheduler)  # before the cells are validated: a typo costs nothing
         cells = prepare_cells(definition, max_cells)
         stem = sweep_file.stem if sweep_file else Path(definition.config_path).stem
         target = out_dir or _default_out("sweeps", stem)
         n_workers = workers or os.cpu_count() or 1
         where = scheduler or f"a local cluster of {n_workers} worker process(es)"
-        err.print(f"{len(cells)} cells x {len(definition.methods)} method(s) on {where}", markup=False)
-        with Progress(
-            TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-            TimeElapsedColumn(), console=err,
-        ) as bar:  # fmt: skip
-            task = bar.add_task("", total=len(cells))
+        shown: dict = {}
 
-            def progress(c) -> None:
-                bar.update(
-                    task, completed=c.done + c.failed + c.skipped,
+        def started() -> None:  # the directory is claimed and the scheduler reached: say what runs
+            err.print(f"{len(cells)} cells x {len(definition.methods)} method(s) on {where}", markup=False)
+            bar = Progress(
+                TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                TimeElapsedColumn(), console=err,
+            )  # fmt: skip
+            bar.start()
+            shown.update(bar=bar, task=bar.add_task("", total=len(cells)))
+
+        def progress(c) -> None:
+            if "bar" in shown:
+                shown["bar"].update(
+                    shown["task"], completed=c.done + c.failed + c.skipped,
                     description=f"done {c.done} failed {c.failed} running {c.running} skipped {c.skipped}",
                 )  # fmt: skip
 
+        try:
             result = run_sweep(
                 definition, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
-                command_line=sys.argv, progress=progress, cells=cells,
+                command_line=sys.argv, progress=progress, cells=cells, started=started,
             )  # fmt: skip
+        finally:
+            if "bar" in shown:
+                shown["bar"].stop()
     table = Table(title="vmcdp sweep: performance index over complete cells", box=box.SIMPLE_HEAD)
     for col in ("method", "rows", "complete", "failed", "mean", "min", "max"):
         table.add_column(col)

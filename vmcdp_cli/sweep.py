@@ -396,6 +396,7 @@ def run_sweep(
     command_line: list[str] | None = None,
     progress: Callable[[SweepCounts], None] | None = None,
     cells: list[Cell] | None = None,
+    started: Callable[[], None] | None = None,
 ) -> SweepResult:
     """Validate every cell, then run the cells not yet complete on Dask.
 
@@ -414,6 +415,8 @@ def run_sweep(
         Called with the counts whenever they change.
     cells : list of Cell, optional
         Already validated cells (from :func:`prepare_cells`).
+    started : callable, optional
+        Called once the directory is claimed and the scheduler reached, before anything is written.
 
     Returns
     -------
@@ -453,6 +456,8 @@ def run_sweep(
             client.close()
         raise
     try:
+        if started is not None:
+            started()
         return _run_claimed(definition, out, cells, overwrite, scheduler, workers, command_line, progress,
                             client, cluster, __version__, dask.__version__, distributed.__version__, MARKER)  # fmt: skip
     finally:
@@ -481,11 +486,11 @@ def _run_claimed(definition, out, cells, overwrite, scheduler, workers, command_
         if progress is not None:
             progress(counts)
 
-    report()
     futures: dict = {}
     status = "complete"
     stop_signal = None
     try:
+        report()
         if todo:
             if client is None:
                 client, cluster = _open_client(None, workers)
