@@ -11,6 +11,9 @@
 * Every results directory (a folder holding a CSV) has a ``manifest.json`` naming a
   commit of this repository's history, and all of them name the same commit.
 
+Only committed results are read (``git ls-files results/``): a user's own runs under
+``results/runs/`` (git-ignored) never make these tests fail.
+
 Directories made before manifests existed, or at another commit, are listed by name
 in ``PREDATES_MANIFESTS`` / ``OTHER_COMMIT``; a listed directory that has since been
 regenerated fails the test until its entry is removed, so the lists can only shrink.
@@ -122,9 +125,37 @@ def assert_printed(text: str, value: float, where: str) -> None:
     assert abs(shown - value) <= half * (1 + 1e-9) + 1e-12 * abs(value), f"{where}: shows {text!r}, CSV has {value!r}"
 
 
+def committed_files(root: Path = ROOT) -> list[Path] | None:
+    """The files under ``root/results`` that git tracks (``git ls-files``); None outside a git checkout.
+
+    Only committed results are checked: a user's own runs (``results/runs/``, git-ignored) or any
+    other file not in git never reach these tests.
+    """
+    try:
+        out = subprocess.run(["git", "ls-files", "-z", "--", "results/"], cwd=root, capture_output=True, timeout=30,
+                             check=False)  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    return sorted(root / name for name in out.stdout.decode("utf-8", "surrogateescape").split("\0") if name)
+
+
+def results_files(pattern: str, root: Path = ROOT) -> list[Path]:
+    """Committed files under results/ whose name matches ``pattern`` (a glob such as ``*.csv``).
+
+    In a git checkout, the tracked files; in a copy without git (an unpacked source archive), every
+    file outside the git-ignored ``results/runs/``.
+    """
+    files = committed_files(root)
+    if files is None:
+        files = [p for p in (root / "results").rglob("*") if p.is_file() and "runs" not in p.relative_to(root / "results").parts[:1]]
+    return sorted(p for p in files if p.match(pattern) and p.is_file())
+
+
 def results_dirs() -> list[Path]:
-    """Every folder under results/ that holds a CSV."""
-    return sorted({p.parent for p in RESULTS.rglob("*.csv")})
+    """Every committed folder under results/ that holds a CSV."""
+    return sorted({p.parent for p in results_files("*.csv")})
 
 
 def rel(path: Path) -> str:
@@ -163,7 +194,7 @@ def test_results_paths_named_in_the_readme_exist():
 
 # ---------------------------------------------------------- compare tables
 def compare_dirs() -> list[Path]:
-    return sorted(p.parent for p in RESULTS.rglob("table.md"))
+    return sorted(p.parent for p in results_files("table.md"))
 
 
 def test_there_are_committed_compare_tables():
@@ -248,18 +279,18 @@ def check_scaling_markdown(md: Path) -> None:
 
 def test_bench_and_scaling_markdown_shows_the_numbers_of_their_csvs():
     checked = 0
-    for md in sorted(RESULTS.rglob("bench.md")):
+    for md in results_files("bench.md"):
         rows = markdown_rows(md.read_text(encoding="utf-8").splitlines())
         _check_md_against_csv(rows, pd.read_csv(md.parent / "bench.csv"), BENCH_MD_COLUMNS, rel(md))
         checked += 1
-    for md in sorted(RESULTS.rglob("scaling.md")):
+    for md in results_files("scaling.md"):
         check_scaling_markdown(md)
         checked += 1
-    for md in sorted(RESULTS.rglob("startup.md")):
+    for md in results_files("startup.md"):
         rows = markdown_rows(md.read_text(encoding="utf-8").splitlines())
         _check_md_against_csv(rows, pd.read_csv(md.parent / "startup.csv"), STARTUP_MD_COLUMNS, rel(md))
         checked += 1
-    bench_dirs = {p.parent for p in RESULTS.rglob("bench.csv")} | {p.parent for p in RESULTS.rglob("scaling.csv")}
+    bench_dirs = {p.parent for p in results_files("bench.csv")} | {p.parent for p in results_files("scaling.csv")}
     without = sorted(rel(d) for d in bench_dirs if not any((d / n).exists() for n in ("bench.md", "scaling.md")))
     assert set(without) <= PREDATES_MANIFESTS, f"bench results without their markdown table: {without}"
     if checked == 0:
@@ -331,3 +362,24 @@ def test_all_results_come_from_one_commit_of_this_history():
         if known is None:
             pytest.skip("not a git checkout: cannot check that the commits are in this history")
         assert known, f"results name commit {c}, which is not an ancestor of HEAD"
+
+
+def test_only_committed_results_are_checked(tmp_path):
+    """A user's run under results/runs (git-ignored, another commit) is not among the checked files."""
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True, timeout=30)
+
+    git("init", "-q")
+    (tmp_path / ".gitignore").write_text("results/runs/\n")
+    (tmp_path / "results" / "table1").mkdir(parents=True)
+    (tmp_path / "results" / "table1" / "summary.csv").write_text("method\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "results")
+    (tmp_path / "results" / "runs" / "uav-1").mkdir(parents=True)
+    (tmp_path / "results" / "runs" / "uav-1" / "summary.csv").write_text("method\n")  # the user's own run
+    (tmp_path / "results" / "scratch").mkdir()
+    (tmp_path / "results" / "scratch" / "summary.csv").write_text("method\n")  # untracked, not ignored
+    assert results_files("*.csv", tmp_path) == [tmp_path / "results" / "table1" / "summary.csv"]
+    (tmp_path / ".git").rename(tmp_path / "not-git")  # an unpacked source archive: everything but results/runs
+    found = results_files("*.csv", tmp_path)
+    assert tmp_path / "results" / "runs" / "uav-1" / "summary.csv" not in found and len(found) == 2
