@@ -548,6 +548,61 @@ def test_compare_checks_each_source_file(name, finished_run, tmp_path):
     _check(result, expected, out)
 
 
+def _manifest_status(d, status):
+    manifest = json.loads((d / "manifest.json").read_text())
+    manifest["status"] = status
+    (d / "manifest.json").write_text(json.dumps(manifest))
+
+
+# issue 26 item 9: what compare --from and plot both refuse (one check, inputs.require_finite and
+# outdir.check_result_manifest); compare --from reads complete runs only, plot draws failed ones too
+READ_INPUTS = {
+    "NaN state": (lambda d: _set_cell(d / "trajectory.csv", "x1", "nan", 1), "column x1: line 3 holds nan, not a finite"),
+    "infinite state": (lambda d: _set_cell(d / "trajectory.csv", "x0", "inf", 0), "column x0: line 2 holds inf"),
+    "garbage manifest": (lambda d: (d / "manifest.json").write_text("{garbage"), "manifest.json is not a vmcdp manifest"),
+    "manifest of another program": (
+        lambda d: (d / "manifest.json").write_text('{"name": "my web app"}'), "manifest.json is not a vmcdp manifest"
+    ),
+    "running manifest": (lambda d: _manifest_status(d, "running"), "its manifest was still running or was killed"),
+}
+COMPARE_ONLY = {
+    "infinite performance index": (
+        lambda d: _set_cell(d / "summary.csv", "performance_index", "inf"), "column performance_index: line 2 holds inf"
+    ),
+    "missing manifest": (lambda d: (d / "manifest.json").unlink(), "holds no manifest.json"),
+    "failed manifest": (lambda d: _manifest_status(d, "failed"), "its manifest says status 'failed'"),
+    "interrupted manifest": (lambda d: _manifest_status(d, "interrupted"), "its manifest says status 'interrupted'"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(READ_INPUTS) + sorted(COMPARE_ONLY))
+def test_compare_from_refuses_non_finite_values_and_runs_not_complete(name, finished_run, tmp_path):
+    cfg, run_dir, _ = finished_run
+    damage, expected = {**READ_INPUTS, **COMPARE_ONLY}[name]
+    d = _copy(run_dir, tmp_path / "R")
+    damage(d)
+    out = tmp_path / "C"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(d), "--out", str(out)])
+    _check(result, expected, out)
+
+
+@pytest.mark.parametrize("name", sorted(READ_INPUTS))
+def test_plot_refuses_what_compare_from_refuses(name, finished_run, tmp_path):
+    damage, expected = READ_INPUTS[name]
+    d = _copy(finished_run[1], tmp_path / "R")
+    damage(d)
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 2 and expected in result.output and "Traceback" not in result.output, result.output
+    assert not (d / "plots").exists()
+
+
+def test_plot_draws_a_failed_run(finished_run, tmp_path):
+    d = _copy(finished_run[1], tmp_path / "R")
+    _manifest_status(d, "failed")
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 0, result.output
+
+
 def test_compare_refuses_a_run_of_another_config_unless_allowed(finished_run, tmp_path):
     cfg, run_dir, _ = finished_run
     out = tmp_path / "C"

@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from . import __version__
 from .config import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
 from .errors import ConfigError, ResultsNotWritten, SimulationError
-from .inputs import read_csv_file, read_yaml_file
+from .inputs import read_csv_file, read_yaml_file, require_finite
 from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
 from .solvers import BASELINES, PLANNERS
@@ -126,6 +126,9 @@ _SUMMARY_NUMERIC = ("steps", "performance_index", "plan_s_mean", "plan_s_median"
                     "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
                     "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps",
                     "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
+#: summary.csv columns that are finite in every complete row vmcdp writes (a NaN or inf there is refused).
+_SUMMARY_FINITE = ("steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first", "table_bytes",
+                   "peak_bytes", "search_space_nodes", "final_error")  # fmt: skip
 #: Config fields that change no computed number (a --from run may differ in them).
 _NOT_COMPUTED = ("methods", "name", "paper_reference")
 
@@ -187,6 +190,10 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
     for name in ("trajectory.csv", "summary.csv", "config.yaml"):
         if not (run_dir / name).exists():
             raise ConfigError.single("--from", f"{run_dir} holds no {name}")
+    from .outdir import check_result_manifest
+
+    if scenario is not None:  # a --from source (a run made here was just written): a complete result only
+        check_result_manifest(run_dir, "--from", ("complete",), required=True)
     cfg_path = run_dir / "config.yaml"
     cfg = read_yaml_file(cfg_path)
     if not isinstance(cfg, dict):
@@ -223,6 +230,9 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
                             filled=["method", "steps"])  # fmt: skip
     if summary.empty:
         raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
+    require_finite(trajectory, traj_numeric, str(run_dir / "trajectory.csv"))  # the checks plot makes too
+    complete = summary[summary["status"].astype(str) == "complete"] if "status" in summary.columns else summary
+    require_finite(complete, _SUMMARY_FINITE, str(run_dir / "summary.csv"))
     return trajectory, summary, cfg, differences
 
 

@@ -170,6 +170,28 @@ def require_numeric(frame, columns: Sequence[str], name: str) -> None:
         frame[column] = converted
 
 
+def require_finite(frame, columns: Sequence[str], name: str) -> None:
+    """Refuse a NaN or infinite cell in ``columns`` of ``frame`` (those present, already numeric).
+
+    vmcdp writes finite numbers there (a run stops at the first non-finite state), so such a
+    cell means the file was damaged or edited.
+
+    Raises
+    ------
+    ConfigError
+        ``FILE: column C: line L holds inf, not a finite number``.
+    """
+    import numpy as np
+
+    for column in dict.fromkeys(c for c in columns if c in frame.columns):
+        values = np.asarray(frame[column], dtype=float)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            raise ConfigError.single(
+                name, f"column {column}: line {_line(frame, bad)} holds {values[bad.argmax()]}, not a finite number"
+            )
+
+
 def is_regular_file(path: Path) -> bool:
     """True for an existing regular file (not a directory, device or FIFO); follows symlinks."""
     try:

@@ -93,6 +93,37 @@ def read_manifest(directory: Path) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
+def check_result_manifest(directory: Path, label: str, statuses: tuple[str, ...] | None, required: bool) -> dict | None:
+    """The manifest of a result read as input (``compare --from``, ``plot``), refused unless it is sound.
+
+    Parameters
+    ----------
+    label : the option or argument named in the error (``--from``, ``RUN_DIR``)
+    statuses : the ``status`` values accepted (None: any finished one, i.e. not ``running``)
+    required : refuse a directory without ``manifest.json`` (otherwise None is returned)
+
+    Raises
+    ------
+    ConfigError
+        ``LABEL: DIR/manifest.json is not a vmcdp manifest`` (garbage, not a JSON object, no marker),
+        or names the status that is not accepted.
+    """
+    path = Path(directory) / "manifest.json"
+    if not os.path.lexists(path):
+        if required:
+            raise ConfigError.single(label, f"{directory} holds no manifest.json (is it a vmcdp result?)")
+        return None
+    manifest = read_manifest(directory)
+    if manifest is None or not (MARKER in manifest or "vmcdp_version" in manifest):
+        raise ConfigError.single(label, f"{path} is not a vmcdp manifest (unreadable, or no {MARKER!r} field)")
+    status = manifest.get("status")
+    accepted = statuses if statuses is not None else ("complete", "failed", "interrupted")
+    if status not in accepted:
+        what = "was still running or was killed" if status == "running" else f"says status {status!r}"
+        raise ConfigError.single(label, f"{directory}: its manifest {what}; only {' or '.join(accepted)} results are read")
+    return manifest
+
+
 #: What ``vmcdp bench`` wrote before bench directories had a manifest: exactly these files, CSVs headed "method,".
 _LEGACY_BENCH = ({"bench.csv"}, {"scaling.csv", "slopes.csv", "scaling.png"})
 

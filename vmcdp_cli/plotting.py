@@ -55,7 +55,8 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
 
     from .config import build_scenario, parse_config
     from .errors import ConfigWarning
-    from .inputs import read_csv_file, read_yaml_file, require_numeric
+    from .inputs import read_csv_file, read_yaml_file, require_finite, require_numeric
+    from .outdir import check_result_manifest
     from .solvers import METHODS
 
     traj = run_dir / "trajectory.csv"
@@ -64,6 +65,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
         raise ConfigError.single(str(run_dir), "holds no trajectory.csv (is it a run or compare directory?)")
     if not cfg.exists():
         raise ConfigError.single(str(run_dir), "holds no config.yaml")
+    check_result_manifest(run_dir, str(run_dir), None, required=False)  # a failed run is drawn; a running one not
     config = read_yaml_file(cfg)
     if not isinstance(config, dict):
         raise ConfigError.single(str(cfg), "is not a vmcdp config (not a mapping)")
@@ -92,6 +94,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
             "the two files come from different runs"
         )  # fmt: skip
     require_numeric(data, drawn, str(traj))
+    require_finite(data, ["step", "t", *drawn], str(traj))  # vmcdp never writes a non-finite one
     beyond = [f"x{system.n}", f"xd{len(system.plan_dims)}", f"u{system.m}", f"theta_err{system.p}"]
     extra = [c for c in beyond if c in data.columns]
     if extra:
