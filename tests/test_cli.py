@@ -305,3 +305,21 @@ def test_validate_checks_the_methods_named(write_config):
 
     result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi"])
     assert result.exit_code == 2 and "vi needs the grid to cover the whole state" in result.output
+
+
+def test_manifests_record_the_command_as_typed(write_config, tmp_path, monkeypatch):
+    """issue 26 item 11: `vmcdp ...` and paths relative to the working directory, not the machine's layout."""
+    from vmcdp_cli.results import command_as_typed
+
+    cfg = write_config(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"]))
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "runs" / "typed"
+    argv = ["/some/where/.venv/bin/vmcdp", "run", str(cfg), "--out", str(out), "--set", "simulation.horizon=0.3"]
+    monkeypatch.setattr("sys.argv", argv)
+    result = runner.invoke(app, argv[1:])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["command_line"] == ["vmcdp", "run", "cfg.yaml", "--out", "runs/typed", "--set",
+                                        "simulation.horizon=0.3"]  # fmt: skip
+    assert command_as_typed(["python3 -m vmcdp_cli", "sweep", f"--out={out}", "/elsewhere/x"], tmp_path) == [
+        "vmcdp", "sweep", "--out=runs/typed", "/elsewhere/x"]  # fmt: skip

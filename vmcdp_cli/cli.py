@@ -30,6 +30,7 @@ from .config import ConfigSpec, build_scenario, config_dict, dump_config, load_c
 from .errors import ConfigError, ConfigWarning, ResultsNotWritten, SimulationError, VmcdpError
 from .estimate import check_memory, estimate_method
 from .formatting import format_bytes, format_seconds
+from .results import command_as_typed
 from .signals import exit_code, ignore_signals, interruptible, interruption_of, signal_name
 from .solvers import BASELINES, METHODS
 
@@ -220,7 +221,7 @@ def run(
 
         with _bar() as bar:
             rows = run_experiment(
-                scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
+                scenario, methods, target, overwrite=overwrite, command_line=command_as_typed(), config_path=str(config),
                 progress=_progress_factory(bar, scenario.steps), manifest_extra={"overrides": list(overrides or [])},
             )  # fmt: skip
     _print_summary(rows)
@@ -265,7 +266,7 @@ def compare(
         target = out_dir or _default_out("compare", config)
         with _bar() as bar:
             result = run_compare(
-                scenario, Path(config), chosen, target, list(sources or []), overwrite, sys.argv,
+                scenario, Path(config), chosen, target, list(sources or []), overwrite, command_as_typed(),
                 progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
@@ -340,7 +341,7 @@ def bench(
         claim = OutputDirectory(target, overwrite)
         stage = claim.open()
         try:
-            manifest = bench_manifest(stage, sys.argv, config, spec, chosen, kind)
+            manifest = bench_manifest(stage, command_as_typed(), config, spec, chosen, kind)
             if startup:
                 rows = startup_rows(config, requested or [], overrides or [], repeat)
                 pd.DataFrame(rows).to_csv(stage / "startup.csv", index=False)
@@ -465,7 +466,7 @@ def sweep(
         try:
             result = run_sweep(
                 definition, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
-                command_line=sys.argv, progress=progress, cells=cells, started=started,
+                command_line=command_as_typed(), progress=progress, cells=cells, started=started,
             )  # fmt: skip
         finally:
             if "bar" in shown:

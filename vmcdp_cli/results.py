@@ -59,6 +59,37 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def command_as_typed(argv: list[str] | None = None, cwd: str | Path | None = None) -> list[str]:
+    """The command line as a user types it, for manifests: ``["vmcdp", "run", "configs/uav.yaml", ...]``.
+
+    The program is ``vmcdp`` whatever path or interpreter started it (``/venv/bin/vmcdp``,
+    ``python -m vmcdp_cli``); an absolute path inside the working directory, alone or as the value
+    of ``--opt=PATH``, is written relative to it. Other arguments are kept as given, so a result
+    names no directory of the machine that made it unless the user typed one.
+    """
+    import os
+
+    argv = list(sys.argv if argv is None else argv)
+    base = Path(os.getcwd() if cwd is None else cwd)
+
+    def relative(text: str) -> str:
+        if not os.path.isabs(text):
+            return text
+        try:
+            return Path(text).relative_to(base).as_posix() or "."
+        except ValueError:
+            return text
+
+    out = ["vmcdp"]
+    for arg in argv[1:]:
+        if arg.startswith("--") and "=" in arg:
+            key, value = arg.split("=", 1)
+            out.append(f"{key}={relative(value)}")
+        else:
+            out.append(relative(arg))
+    return out
+
+
 def prepare_directory(out: Path, overwrite: bool) -> None:
     """Create ``out`` in place; refuse to touch existing results unless ``overwrite`` (and a vmcdp result).
 
