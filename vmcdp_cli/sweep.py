@@ -235,11 +235,11 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
         cell_dir = out / "cells" / cell.id
         status, reason, executor = cell_state(cell, cell_dir, definition.methods, outcome.get(cell.id, {}))
         summary = {}
-        if (cell_dir / "summary.csv").is_file():
+        if _own_manifest(cell, cell_dir) is not None and (cell_dir / "summary.csv").is_file():
             try:
                 frame = pd.read_csv(cell_dir / "summary.csv")
                 summary = {r["method"]: r for r in frame.to_dict("records")}
-            except (pd.errors.EmptyDataError, KeyError):
+            except (OSError, ValueError, KeyError, pd.errors.ParserError, pd.errors.EmptyDataError):
                 summary = {}
         for method in definition.methods:
             row = {"cell": cell.id, "sample": cell.sample} if definition.random else {"cell": cell.id}
@@ -262,23 +262,27 @@ def collect_table(out: Path, definition: SweepDefinition, cells: list[Cell], out
     return frame.reindex(columns=columns + extra)
 
 
+def _own_manifest(cell: Cell, cell_dir: Path) -> dict | None:
+    """The cell directory's manifest when it is this cell's (it names this cell, or no cell: hand-made)."""
+    manifest = _read_json(cell_dir / "manifest.json")
+    if manifest is None or (manifest.get("sweep_cell") or {}).get("id", cell.id) != cell.id:
+        return None
+    return manifest
+
+
 def cell_state(cell: Cell, cell_dir: Path, methods: list[str], result: dict) -> tuple[str, str, str]:
     """A cell's ``(status, reason, executor)`` for sweep.csv: what its directory on disk says.
 
-    The files decide: a cell is ``complete`` only when :func:`cell_is_complete` says so (whatever
-    its task returned), and the executor is the one its manifest names (the worker that wrote the
-    files). The task's result (``result``) gives the status and reason only when the directory does
-    not hold this cell's finished run: the task died (a worker lost) or never started.
+    The files decide: a finished run on disk (its manifest ``complete``, ``failed`` or
+    ``interrupted``) gives the status, the reason and the executor (the worker that wrote the
+    files), whatever its task returned. The task's result (``result``) is used only when the
+    directory holds no finished run of this cell: the task died (a worker lost) or never started.
     """
-    manifest = _read_json(cell_dir / "manifest.json") or {}
-    mine = (manifest.get("sweep_cell") or {}).get("id") == cell.id
-    if mine and cell_is_complete(cell, cell_dir, methods):
-        return "complete", "", str(manifest.get("executor") or "")
-    on_disk = manifest.get("status") if mine else None
-    if result.get("status") == "complete" or (on_disk == "complete" and not result):  # files disagree with it
-        return "failed", "the cell's files do not match its manifest (damaged or of another run)", ""
-    if on_disk in ("failed", "interrupted") and result.get("status") in (None, on_disk):
-        return on_disk, str(result.get("reason") or manifest.get("error") or ""), str(manifest.get("executor") or "")
+    manifest = _own_manifest(cell, cell_dir)
+    on_disk = manifest.get("status") if manifest else None
+    if on_disk in ("complete", "failed", "interrupted"):
+        reason = "" if on_disk == "complete" else str(manifest.get("error") or result.get("reason") or "")
+        return on_disk, reason, str(manifest.get("executor") or "")
     if result:
         return str(result["status"]), str(result.get("reason") or ""), str(result.get("executor") or "")
     return ("interrupted" if on_disk == "running" else "not run"), "", ""
