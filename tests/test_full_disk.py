@@ -143,3 +143,66 @@ def test_on_a_real_full_disk_overwrite_never_loses_the_complete_result(tiny, sma
             assert result.exit_code in (1, 2), result.output
             assert _files(out) == before, f"{pages} free pages: the previous result changed"
     assert 1 in outcomes  # at least one amount of free space ran out in the middle of the run
+
+
+# ------------------------------------------------------------------ item 10: plot, reads, unwritable parents
+def test_plot_on_a_full_disk_leaves_no_empty_figure(tiny, tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    out = tmp_path / "P"
+    assert _run(tiny, out).exit_code == 0
+    assert runner.invoke(app, ["plot", str(out)]).exit_code == 0
+    before = _files(out / "plots")
+    real = matplotlib.figure.Figure.savefig
+
+    def half_then_full(self, fname, *args, **kwargs):  # the disk fills while the second figure is written
+        if "controls" in str(Path(fname).name):
+            Path(fname).write_bytes(b"")
+            _enospc()
+        return real(self, fname, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", half_then_full)
+    result = runner.invoke(app, ["plot", str(out)])
+    assert result.exit_code == 1 and "No space left on device" in result.output and "Traceback" not in result.output
+    after = _files(out / "plots")
+    assert after.keys() == before.keys() and all(after.values())  # no 0-byte figure, no temporary file left
+    assert after["fig2_controls.png"] == before["fig2_controls.png"]
+
+
+def test_a_sparse_input_file_is_refused_without_reading_it_into_memory(tiny, tmp_path):
+    import resource
+
+    out = tmp_path / "S"
+    assert _run(tiny, out).exit_code == 0
+    header = (out / "trajectory.csv").read_text().splitlines()[0] + "\n"
+    with (out / "trajectory.csv").open("w") as fh:
+        fh.write(header)
+        fh.truncate(2**30)  # 1 GiB, all holes: reads as NUL bytes
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB
+    result = runner.invoke(app, ["plot", str(out)])
+    assert result.exit_code == 2 and "trajectory.csv: is not a text file (a NUL byte at offset" in result.output
+    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak
+    assert grown < 200 * 1024, f"the peak memory grew by {grown} KiB reading a refused file"
+
+
+def test_an_unwritable_parent_is_exit_2_for_run_and_sweep(tiny, tmp_path, monkeypatch):
+    """A parent where nothing can be created: `run` and `sweep` both exit 2 naming --out (the lock is the first write)."""
+    import os as _os
+
+    import vmcdp_cli.outdir as outdir
+
+    parent = tmp_path / "ro"
+    parent.mkdir()
+    real_open = _os.open
+
+    def refuse(path, *args, **kwargs):
+        if str(path).startswith(str(parent)):
+            raise PermissionError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(outdir.os, "open", refuse)
+    for args in (["run", str(tiny)], ["sweep", str(tiny), "--grid", "pcp.nodes=[5]", "--workers", "1"]):
+        result = runner.invoke(app, [*args, "--out", str(parent / "x")])
+        assert result.exit_code == 2, result.output
+        assert "--out: cannot write" in result.output and "Read-only file system" in result.output
+        assert not list(parent.iterdir())

@@ -4,7 +4,9 @@ Each reader refuses, with a :class:`~vmcdp_cli.errors.ConfigError` naming the
 file, what is not a regular file (directories, character devices such as
 ``/dev/zero``, FIFOs), what is larger than its limit (read with a bounded
 ``read`` so that files whose ``st_size`` lies, as in ``/proc``, are bounded
-too), what is empty, not UTF-8, not valid YAML/CSV, nested too deeply, or
+too) or would need more memory than is available to read and parse, what
+holds a NUL byte (a binary or sparse file, refused at the first chunk that has
+one, so reading it costs one chunk of memory), what is empty, not UTF-8, not valid YAML/CSV, nested too deeply, or
 missing required columns.
 """
 
@@ -27,6 +29,24 @@ from .safe_yaml import describe_yaml_error, load_yaml_text
 MAX_YAML_BYTES = 1_000_000
 #: Largest result CSV (trajectory.csv of a long run) vmcdp reads.
 MAX_CSV_BYTES = 2 * 2**30
+
+
+#: Bytes read at a time; a file is checked chunk by chunk (a NUL byte ends the read).
+READ_CHUNK_BYTES = 1 << 24
+#: Memory a file may need while read and parsed, per byte of file (the bytes, the text, pandas' columns).
+READ_MEMORY_FACTOR = 4
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new allocations (``MemAvailable`` of ``/proc/meminfo``), None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 def read_text_file(path: str | Path, max_bytes: int, label: str | None = None) -> str:
@@ -54,11 +74,29 @@ def read_text_file(path: str | Path, max_bytes: int, label: str | None = None) -
         raise ConfigError.single(name, "is not a regular file (a device, FIFO or socket)")
     if st.st_size > max_bytes:
         raise ConfigError.single(name, f"file is {st.st_size} bytes; files read here are limited to {max_bytes}")
+    available = available_memory()
+    if available is not None and st.st_size * READ_MEMORY_FACTOR > available:
+        raise ConfigError.single(
+            name, f"file is {st.st_size} bytes; reading it needs about {READ_MEMORY_FACTOR} times that in memory "
+            f"and {available} bytes are available"
+        )  # fmt: skip
+    chunks: list[bytes] = []
+    total = 0
     try:
         with p.open("rb") as fh:
-            raw = fh.read(max_bytes + 1)
+            while total <= max_bytes:  # in chunks: a sparse or binary file is refused at its first NUL byte
+                chunk = fh.read(min(READ_CHUNK_BYTES, max_bytes + 1 - total))
+                if not chunk:
+                    break
+                nul = chunk.find(b"\0")
+                if nul >= 0:
+                    raise ConfigError.single(name, f"is not a text file (a NUL byte at offset {total + nul})")
+                chunks.append(chunk)
+                total += len(chunk)
     except OSError as exc:
         raise ConfigError.single(name, f"cannot be read: {exc.strerror or exc}") from None
+    raw = b"".join(chunks)
+    del chunks
     if len(raw) > max_bytes:
         raise ConfigError.single(name, f"file is longer than {max_bytes} bytes; files read here are limited to that")
     try:

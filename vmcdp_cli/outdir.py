@@ -80,6 +80,22 @@ def atomic_write_text(path: Path, text: str) -> None:
             tmp.unlink()
 
 
+def atomic_write_with(path: Path, write) -> None:
+    """Let ``write(tmp)`` write a temporary file beside ``path``, then rename it over ``path``.
+
+    A write that fails (a full disk) leaves ``path`` as it was, never empty or half-written,
+    and removes the temporary file. Used for figures, which matplotlib writes itself.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def read_manifest(directory: Path) -> dict | None:
     """The manifest of ``directory`` as a dict, or None when it has none that parses."""
     path = Path(directory) / "manifest.json"

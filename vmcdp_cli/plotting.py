@@ -127,8 +127,12 @@ def _methods(data: pd.DataFrame) -> list[str]:
 
 def _save(fig, out: Path, name: str, fmt: str) -> Path:
     path = out / f"{name}.{fmt}"
-    fig.savefig(path, dpi=130, bbox_inches="tight")
-    plt.close(fig)
+    from .outdir import atomic_write_with
+
+    try:  # a full disk leaves the previous figure, never an empty file
+        atomic_write_with(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight"))
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -99,8 +99,12 @@ def _axis_positions(values: pd.Series) -> tuple[np.ndarray, list[str] | None, bo
 
 def _save(fig, out: Path, name: str, fmt: str) -> Path:
     path = out / f"{_safe(name)}.{fmt}"
-    fig.savefig(path, dpi=130, bbox_inches="tight")
-    plt.close(fig)
+    from .outdir import atomic_write_with
+
+    try:  # a full disk leaves the previous figure, never an empty file
+        atomic_write_with(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight"))
+    finally:
+        plt.close(fig)
     return path
 
 
