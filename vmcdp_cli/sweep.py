@@ -328,13 +328,13 @@ def methods_side_by_side(table: pd.DataFrame, metric: str = "performance_index")
 
 
 def _write_table(out: Path, table: pd.DataFrame) -> None:
-    tmp = out / "sweep.csv.tmp"
-    table.to_csv(tmp, index=False)
-    tmp.replace(out / "sweep.csv")
+    """sweep.csv (and methods.csv) replaced atomically: a full disk leaves the previous file and no temporary one."""
+    from .outdir import atomic_write_with
+
+    atomic_write_with(out / "sweep.csv", lambda tmp: table.to_csv(tmp, index=False))
     if table["method"].nunique() >= 2:
-        tmp = out / "methods.csv.tmp"
-        methods_side_by_side(table).to_csv(tmp, index=False)
-        tmp.replace(out / "methods.csv")
+        wide = methods_side_by_side(table)
+        atomic_write_with(out / "methods.csv", lambda tmp: wide.to_csv(tmp, index=False))
 
 
 #: Address schemes ``--scheduler`` accepts: what a ``dask scheduler`` listens on by default, and TLS.
