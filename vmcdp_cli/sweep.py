@@ -443,7 +443,6 @@ def run_sweep(
     out = Path(out_dir)
     cells = cells if cells is not None else prepare_cells(definition)
     prepare_sweep_directory(out, definition, cells, overwrite)  # reads only: exit 2 here writes nothing
-    pending = cells if overwrite else [c for c in cells if not cell_is_complete(c, out / "cells" / c.id, definition.methods)]
     client = cluster = None
     if scheduler:  # connect before anything is written: an unreachable scheduler is exit 2 with nothing on disk
         client, cluster = _open_client(scheduler, workers)
