@@ -23,8 +23,13 @@ A sweep directory holds
 * ``cells/<id>/``: the run directories.
 
 Running the same sweep into the same directory skips the cells whose run
-directory is complete and has the same config; failed and interrupted cells run
-again.
+directory is complete and has the same config (:func:`cell_is_complete`); failed,
+interrupted and damaged cells run again. One driver writes a sweep directory at a
+time (its lock, :meth:`vmcdp_cli.outdir.OutputDirectory.claim`); each cell task
+claims its cell first (:func:`run_cell`), so a task of an earlier, killed driver
+finishes before the cell is looked at again, and a cell already written is
+reported, not recomputed. ``sweep.csv`` and the manifest's counts say what the
+cells' files say (:func:`cell_state`).
 """
 
 from __future__ import annotations
