@@ -38,11 +38,13 @@ from .errors import ConfigError, SimulationError
 from .inputs import read_csv_file, read_yaml_file
 from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
-from .solvers import BASELINES, PLANNERS
+from .methods import METHOD_LABELS, METHOD_NAMES
+from .solvers import BASELINES, planner_class
 
-LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI", "lqr": "LQR", "nmpc": "NMPC"}
-#: Table order: the paper's methods, then the baselines outside the paper (no paper column).
-ORDER = ("vi", "id-vi", "id-vmc-vi", *BASELINES)
+#: Labels and table order from the registry (vmcdp_cli.methods): the paper's methods, then the
+#: baselines outside the paper (no paper column).
+LABEL = METHOD_LABELS
+ORDER = METHOD_NAMES
 _UNITS = {"B": 1, "KiB": 2**10, "MiB": 2**20, "GiB": 2**30}
 
 
@@ -412,7 +414,7 @@ def _label(method: str) -> str:
 def _space(scenario: Scenario, method: str) -> str:
     p = scenario.problem
     if method in BASELINES:
-        return PLANNERS[method].estimate(p)["search_space"]
+        return planner_class(method, p).estimate(p)["search_space"]
     if method == "id-vmc-vi":
         return f"{p.pcp_nodes} PCP nodes"
     g = " x ".join(str(n) for n in p.state_grid.nodes)

@@ -32,6 +32,7 @@ from .safe_yaml import describe_yaml_error, load_yaml_text
 from .tracking import cost_tracked_dims, plan_angles
 from .systems import LinearSystem, SkidSteer, UAVRates
 from .systems.base import ControlAffineSystem
+from .methods import BASELINE_NAMES, NMPC_SOLVERS, QP_SOLVERS, method_row, nmpc_solver_of
 from .solvers import METHODS, method_unavailable
 from .systems.expression import ExpressionSystem
 
@@ -280,20 +281,35 @@ class AdaptationSpec(Strict):
 
 
 class NMPCSpec(Strict):
-    """The nmpc baseline: direct multiple shooting on CasADi + IPOPT (see vmcdp_cli.solvers.nmpc)."""
+    """The nmpc baselines: direct multiple shooting on CasADi (see vmcdp_cli.solvers.nmpc, nmpc_fatrop, nmpc_rti)."""
 
     horizon: int = Field(NMPCSettings.horizon, ge=1, le=1000, description="Prediction steps N")
     terminal_weight: float = Field(
         NMPCSettings.terminal_weight, ge=0, description="Terminal cost = terminal_weight * T * l_x(x_N)"
     )
-    max_iter: int = Field(NMPCSettings.max_iter, ge=1, description="IPOPT iteration limit per planning step")
-    tol: float = Field(NMPCSettings.tol, gt=0, description="IPOPT convergence tolerance")
+    max_iter: int = Field(
+        NMPCSettings.max_iter, ge=1,
+        description="IPOPT / FATROP iteration limit per planning step; SQP iterations of sqp_rti's first step",
+    )  # fmt: skip
+    tol: float = Field(
+        NMPCSettings.tol, gt=0,
+        description="IPOPT / FATROP convergence tolerance; largest SQP step that ends sqp_rti's first step",
+    )  # fmt: skip
     constraint_tol: float = Field(
         NMPCSettings.constraint_tol, gt=0,
-        description="An uncertified IPOPT point is still used when its constraint violation is below this",
+        description="An uncertified IPOPT / FATROP point is still used when its constraint violation is below this",
     )  # fmt: skip
     obstacle_margin: float = Field(
         NMPCSettings.obstacle_margin, ge=0, description="Clearance added to every obstacle radius in the predictions"
+    )
+    solver: Literal[NMPC_SOLVERS] = Field(
+        NMPCSettings.solver,
+        description="How method nmpc solves its program: ipopt or fatrop to convergence, or sqp_rti (one "
+        "Gauss-Newton SQP step per planning step); nmpc-fatrop and nmpc-rti pin fatrop and sqp_rti",
+    )
+    qp_solver: Literal[QP_SOLVERS] | None = Field(
+        None,
+        description="CasADi QP plugin of sqp_rti (default hpipm); only with a method that runs sqp_rti",
     )
 
 
@@ -823,15 +839,53 @@ def _check_id_law(spec: ConfigSpec, system: ControlAffineSystem, methods: list[s
 
 
 def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]) -> list[tuple[str, str]]:
-    """The baselines that will run (lqr, nmpc) apply to this problem and their packages are installed."""
-    out: list[tuple[str, str]] = []
-    if not any(m in ("lqr", "nmpc") for m in methods):
+    """The baselines that will run (lqr, nmpc, ...) apply to this problem and their packages are installed."""
+    out: list[tuple[str, str]] = _check_nmpc_solvers(spec, methods)
+    if out or not any(m in BASELINE_NAMES for m in methods):
         return out
     cost = _make_cost(spec, system)
     for i, method in enumerate(methods):
         why = method_unavailable(method, system, cost, None)
         if why:
             out.append((f"methods.{i}", why))
+        elif nmpc_solver_of(method, spec.nmpc.solver):
+            out += _nmpc_plugin_problems(spec, method, i)
+    return out
+
+
+def _check_nmpc_solvers(spec: ConfigSpec, methods: list[str]) -> list[tuple[str, str]]:
+    """``nmpc.qp_solver`` only where the real-time iteration runs; no NMPC solver twice in one run."""
+    nm = spec.nmpc
+    every = list(dict.fromkeys([*spec.methods, *methods]))  # the config's own list and what this command runs
+    used = {nmpc_solver_of(m, nm.solver) for m in every} - {None}
+    out: list[tuple[str, str]] = []
+    if nm.qp_solver is not None and "sqp_rti" not in used:
+        out.append(("nmpc.qp_solver", f"only the real-time iteration solves QPs, and no method here runs it "
+                    f"(nmpc.solver is {nm.solver}); set nmpc.solver: sqp_rti or run nmpc-rti, or drop qp_solver"))
+    seen: dict[str, str] = {}
+    for i, m in enumerate(methods):
+        solver = nmpc_solver_of(m, nm.solver)
+        if solver is None:
+            continue
+        if solver in seen:
+            out.append((f"methods.{i}", f"{m} runs {solver}, as {seen[solver]} already does (nmpc.solver is "
+                        f"{nm.solver}): the same planner twice; keep one of them"))
+        seen.setdefault(solver, m)
+    return out
+
+
+def _nmpc_plugin_problems(spec: ConfigSpec, method: str, index: int) -> list[tuple[str, str]]:
+    """The CasADi plugins the NMPC ``method`` needs are in this CasADi build (field paths of what to change)."""
+    from .solvers.nmpc import missing_casadi_plugins
+
+    solver = nmpc_solver_of(method, spec.nmpc.solver)
+    qp = spec.nmpc.qp_solver or QP_SOLVERS[0]
+    out = []
+    for kind, why in missing_casadi_plugins(solver, qp):
+        if kind == "qp":
+            out.append(("nmpc.qp_solver", f"{method}: {why}"))
+        else:
+            out.append(("nmpc.solver" if method_row(method).nmpc_solver == "config" else f"methods.{index}", why))
     return out
 
 
@@ -1133,7 +1187,8 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         backend=sv.backend,
     )
     nm = spec.nmpc
-    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol, nm.obstacle_margin)
+    nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol, nm.obstacle_margin,
+                        nm.solver, nm.qp_solver or QP_SOLVERS[0])  # fmt: skip
     problem = Problem(
         system, cost, constraints, grid, action_grid, spec.pcp.nodes, spec.pcp.v_max, rule, settings, nmpc
     )  # fmt: skip

@@ -15,7 +15,7 @@ from pathlib import Path
 from .config import Scenario
 from .errors import ConfigError
 from .problem import Problem
-from .solvers import BASELINES, PLANNERS, method_unavailable
+from .solvers import BASELINES, method_unavailable, planner_class
 from .solvers.vi_branch_bound import range_min_levels
 
 
@@ -27,7 +27,7 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
         why = method_unavailable(method, system, prob.cost, prob.constraints)
         if why:
             raise ConfigError.single("methods", why)
-        return PLANNERS[method].estimate(prob)
+        return planner_class(method, prob).estimate(prob)
     n, m, k = system.n, system.m, len(system.plan_dims)
     if method == "vi":
         states = math.prod(int(c) for c in prob.state_grid.nodes)

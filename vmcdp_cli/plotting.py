@@ -30,16 +30,12 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .errors import ConfigError  # noqa: E402
+from .methods import METHOD_LABELS, METHOD_NAMES, METHOD_TABLE  # noqa: E402
 
-METHOD_STYLE = {
-    "id-vi": {"linestyle": "-", "color": "tab:blue"},
-    "id-vmc-vi": {"linestyle": "--", "color": "tab:orange"},
-    "vi": {"linestyle": ":", "color": "tab:green"},
-    "lqr": {"linestyle": (0, (3, 1, 1, 1)), "color": "tab:red"},
-    "nmpc": {"linestyle": (0, (6, 2)), "color": "tab:purple"},
-}
-METHOD_LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI", "lqr": "LQR", "nmpc": "NMPC"}
-METHOD_ORDER = ("vi", "id-vi", "id-vmc-vi", "lqr", "nmpc")
+#: Line styles, labels and order from the registry (vmcdp_cli.methods).
+METHOD_STYLE = {row.name: dict(row.style) for row in METHOD_TABLE}
+METHOD_LABEL = METHOD_LABELS
+METHOD_ORDER = METHOD_NAMES
 COMMAND_STYLE = {"linestyle": "-.", "color": "0.3", "linewidth": 1.0}
 
 

@@ -65,14 +65,22 @@ class NMPCSettings:
     terminal_weight : float
         Terminal cost ``terminal_weight * T * l_x(x_N)`` (the stage state cost, weighted).
     max_iter : int
-        IPOPT iteration limit per planning step.
+        Iteration limit per planning step of IPOPT and FATROP; of the real-time iteration's first
+        step, which iterates its SQP steps to convergence (every later step takes one).
     tol : float
-        IPOPT convergence tolerance.
+        Convergence tolerance of IPOPT and FATROP; of the real-time iteration's first step, the
+        largest SQP step (max norm) that counts as converged.
     constraint_tol : float
-        A solution IPOPT did not certify is still used when its largest constraint
+        A solution IPOPT or FATROP did not certify is still used when its largest constraint
         violation is below this.
     obstacle_margin : float
         Clearance added to every obstacle radius in the predictions (room for model error).
+    solver : {"ipopt", "fatrop", "sqp_rti"}
+        How method ``nmpc`` solves its program: IPOPT or FATROP to convergence, or the real-time
+        iteration (one Gauss-Newton SQP step per planning step). ``nmpc-fatrop`` and ``nmpc-rti``
+        pin FATROP and the real-time iteration whatever this says.
+    qp_solver : {"hpipm", "qpoases", "osqp"}
+        CasADi QP plugin of the real-time iteration.
     """
 
     horizon: int = 10
@@ -81,6 +89,8 @@ class NMPCSettings:
     tol: float = 1e-8
     constraint_tol: float = 1e-6
     obstacle_margin: float = 0.0
+    solver: str = "ipopt"
+    qp_solver: str = "hpipm"
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ def trajectory_columns(scenario: Scenario) -> list[str]:
     cols += ["error_norm", "param_error", "adapt_rejected"]
     cols += [f"reference{i}" for i in range(k)]
     cols += ["waypoint", "fallback", "violated"]
+    cols += ["plan_violation"]  # NMPC: largest constraint violation of the solver's point (NaN elsewhere)
     cols += [f"clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
     return cols
 
@@ -250,6 +251,7 @@ def simulate(
             waypoint=next_waypoint if next_waypoint < len(waypoints) else -1,
             fallback=info.extra.get("fallback", ""),
             violated=";".join(violated),
+            plan_violation=info.extra.get("plan_violation", float("nan")),
         )
         for o in obstacles:
             c = float(o.segment_clearance(x[None], x_next[None])[0])

@@ -38,7 +38,15 @@ When IPOPT does not report success: a returned point whose constraint violation 
 below ``nmpc.constraint_tol`` is used (``converged = False``); otherwise the next
 control of the previous plan is applied (``feasible = False``), for at most N steps
 in a row, after which (or on the first step) the run fails with a SimulationError.
-IPOPT's banner and iteration output are switched off.
+IPOPT's banner and iteration output are switched off. Every step reports the largest
+constraint violation of the point the solver returned (``PlanInfo.extra["plan_violation"]``, the
+``plan_violation`` column of trajectory.csv).
+
+:class:`NMPCPlanner` is also the base of the other NMPC solvers (``nmpc.solver``):
+:mod:`.nmpc_fatrop` (the same NLP in FATROP's stage-wise form) and :mod:`.nmpc_rti`
+(the real-time iteration). They share the model, the cost terms, the bounds, the warm
+start, the shift and the fallback above; each builds its own program (``_build_solver``)
+and solves it (``_solve``), in its own variable layout (``_split`` / ``_join``).
 """
 
 from __future__ import annotations
@@ -57,8 +65,32 @@ INSTALL_HINT = "pip install -e '.[nmpc]' (or pip install casadi)"
 PROXY_EPS = 1e-2
 
 
+def missing_casadi_plugins(solver: str, qp_solver: str) -> list[tuple[str, str]]:
+    """The CasADi plugins ``nmpc.solver = solver`` needs that this CasADi build lacks.
+
+    Returns ``[(kind, sentence)]`` with ``kind`` ``"nlp"`` (the NLP solver) or ``"qp"`` (the QP
+    plugin of the real-time iteration); empty when everything is there (or CasADi itself is
+    missing, which :meth:`NMPCPlanner.unavailable` reports).
+    """
+    try:
+        import casadi as ca
+    except ImportError:
+        return []
+    out = []
+    if solver in ("ipopt", "fatrop") and not ca.has_nlpsol(solver):
+        out.append(("nlp", f"the NLP solver {solver} is not in this CasADi build (casadi.has_nlpsol('{solver}') "
+                    f"is False); install a CasADi wheel that ships it or choose another nmpc solver"))
+    if solver == "sqp_rti" and not ca.has_conic(qp_solver):
+        out.append(("qp", f"the QP solver {qp_solver} is not in this CasADi build (casadi.has_conic('{qp_solver}') "
+                    "is False); choose another nmpc.qp_solver (hpipm, qpoases, osqp) or install a CasADi that ships it"))
+    return out
+
+
 class NMPCPlanner(Planner):
     name = "nmpc"
+    #: ``nmpc.solver`` value and the solver's name in messages.
+    solver_name = "ipopt"
+    solver_label = "IPOPT"
 
     @staticmethod
     def unavailable(system, cost, constraints) -> str | None:
@@ -84,7 +116,7 @@ class NMPCPlanner(Planner):
             "search_space_nodes": 0,
             "table_bytes": table,
             "peak_bytes": 2**20 + 100 * table,
-            "time_note": "not estimated: it depends on the IPOPT iterations per step (vmcdp bench measures it)",
+            "time_note": "not estimated: it depends on the solver's iterations per step (vmcdp bench measures it)",
         }
 
     def __init__(self, problem: Problem):
@@ -93,6 +125,8 @@ class NMPCPlanner(Planner):
         why = self.unavailable(system, cost, cons)
         if why:
             raise ConfigError.single("methods", why)
+        for kind, why in missing_casadi_plugins(self.solver_name, problem.nmpc.qp_solver):
+            raise ConfigError.single("nmpc.qp_solver" if kind == "qp" else "nmpc.solver", why)
         import casadi as ca
 
         st = problem.nmpc
@@ -109,7 +143,24 @@ class NMPCPlanner(Planner):
         lx, lu = self._cost_terms(ca, xs, us, zs)
         state_cost = ca.Function("l_x", [xs, zs], [lx])
         control_cost = ca.Function("l_u", [us], [lu])
+        #: (x, u, theta) -> next state, (x, z_d) -> l_x, u -> l_u: the pieces every NMPC solver builds on.
+        self.step_function, self.state_cost, self.control_cost = step, state_cost, control_cost
+        lbx_x, ubx_x = np.full((horizon + 1, n), -np.inf), np.full((horizon + 1, n), np.inf)
+        for box in (c for c in cons.items if isinstance(c, StateBox)):
+            lbx_x[1:, list(box.dims)] = np.maximum(lbx_x[1:, list(box.dims)], box.lower)
+            ubx_x[1:, list(box.dims)] = np.minimum(ubx_x[1:, list(box.dims)], box.upper)
+        self.lbx = self._join(lbx_x, np.tile(system.u_lower, (horizon, 1)))
+        self.ubx = self._join(ubx_x, np.tile(system.u_upper, (horizon, 1)))
+        self._build_solver(ca)
+        self._guess: np.ndarray | None = None
+        self._fallbacks = 0
 
+    def _build_solver(self, ca) -> None:
+        """IPOPT on the NLP of the module docstring: sets ``self.solver``, ``self.lbg``, ``self.ubg``."""
+        system, cons, st = self.problem.system, self.problem.constraints, self.problem.nmpc
+        n, m, horizon = system.n, system.m, self.horizon
+        step, state_cost, control_cost = self.step_function, self.state_cost, self.control_cost
+        ts, zs = ca.SX.sym("theta", system.p), ca.SX.sym("z_d", len(system.plan_dims))
         big_x, big_u = ca.SX.sym("X", n, horizon + 1), ca.SX.sym("U", m, horizon)
         x0 = ca.SX.sym("x0", n)
         dt = system.dt
@@ -142,14 +193,6 @@ class NMPCPlanner(Planner):
         }
         self.solver = ca.nlpsol("nmpc", "ipopt", {"x": w, "p": params, "f": objective, "g": ca.vertcat(*g)}, opts)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
-        lbx_x, ubx_x = np.full((horizon + 1, n), -np.inf), np.full((horizon + 1, n), np.inf)
-        for box in (c for c in cons.items if isinstance(c, StateBox)):
-            lbx_x[1:, list(box.dims)] = np.maximum(lbx_x[1:, list(box.dims)], box.lower)
-            ubx_x[1:, list(box.dims)] = np.minimum(ubx_x[1:, list(box.dims)], box.upper)
-        self.lbx = np.concatenate([lbx_x.ravel(), np.tile(system.u_lower, horizon)])
-        self.ubx = np.concatenate([ubx_x.ravel(), np.tile(system.u_upper, horizon)])
-        self._guess: np.ndarray | None = None
-        self._fallbacks = 0
 
     def _cost_terms(self, ca, xs, us, zs):
         """CasADi ``l_x(x, z_d)`` and ``l_u(u)`` of the problem's cost (the proxy for minimum time)."""
@@ -180,9 +223,13 @@ class NMPCPlanner(Planner):
         self._fallbacks = 0
 
     def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X (N+1, n), U (N, m)) from the decision vector."""
+        """(X (N+1, n), U (N, m)) from the decision vector ``[vec X; vec U]``."""
         n, m, horizon = self.problem.system.n, self.problem.system.m, self.horizon
         return w[: n * (horizon + 1)].reshape(horizon + 1, n), w[n * (horizon + 1) :].reshape(horizon, m)
+
+    def _join(self, big_x: np.ndarray, big_u: np.ndarray) -> np.ndarray:
+        """The decision vector of X (N+1, n) and U (N, m): the inverse of :meth:`_split`."""
+        return np.concatenate([np.ravel(big_x), np.ravel(big_u)])
 
     def _initial_guess(self, x: np.ndarray, z_d: np.ndarray, theta_hat: np.ndarray) -> np.ndarray:
         """Rollout of the saturated ID law toward the command on the nominal model."""
@@ -192,17 +239,32 @@ class NMPCPlanner(Planner):
             u, _ = system.id_control(xs[-1][None], z_d, theta_hat)
             us.append(u[0])
             xs.append(system.step(xs[-1][None], u, theta_hat)[0])
-        return np.concatenate([np.ravel(xs), np.ravel(us)])
+        return self._join(np.array(xs), np.array(us))
 
     def _shifted(self, w: np.ndarray) -> np.ndarray:
+        """The plan ``w`` one step later: every state and control moved up one, the last repeated."""
         big_x, big_u = self._split(w)
         big_x = np.vstack([big_x[1:], big_x[-1:]])
         big_u = np.vstack([big_u[1:], big_u[-1:]])
-        return np.concatenate([big_x.ravel(), big_u.ravel()])
+        return self._join(big_x, big_u)
 
     def _violation(self, w: np.ndarray, g: np.ndarray) -> float:
         over = np.concatenate([self.lbg - g, g - self.ubg, self.lbx - w, w - self.ubx])
         return float(np.max(over, initial=0.0))
+
+    def _solve(self, guess: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, str, int]:
+        """Solve the program from ``guess``: (w, g(w), success, status, iterations)."""
+        try:
+            sol = self.solver(x0=guess, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        except RuntimeError as exc:
+            raise SimulationError(f"{self.name}: {self.solver_label} stopped with an error: {exc}") from None
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        status = str(stats.get("return_status", "unknown"))
+        success = bool(stats.get("success", False))
+        iterations = int(stats.get("iter_count", 0))
+        return w, g, success, status, iterations
 
     def plan(self, x, z_d, theta_hat):
         system = self.problem.system
@@ -212,17 +274,10 @@ class NMPCPlanner(Planner):
         guess = self._initial_guess(x, z_d, theta_hat) if self._guess is None else self._guess.copy()
         guess[: system.n] = x
         params = np.concatenate([x, theta_hat, z_d])
-        try:
-            sol = self.solver(x0=guess, p=params, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        except RuntimeError as exc:
-            raise SimulationError(f"nmpc: IPOPT stopped with an error: {exc}") from None
-        stats = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        g = np.asarray(sol["g"]).ravel()
-        status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False))
-        iterations = int(stats.get("iter_count", 0))
-        usable = np.all(np.isfinite(w)) and (success or self._violation(w, g) <= self.problem.nmpc.constraint_tol)
+        w, g, success, status, iterations = self._solve(guess, params)
+        finite = bool(np.all(np.isfinite(w)) and np.all(np.isfinite(g)))
+        violation = self._violation(w, g) if finite else float("inf")
+        usable = np.all(np.isfinite(w)) and (success or violation <= self.problem.nmpc.constraint_tol)
         if usable:
             self._fallbacks = 0
             self._guess = self._shifted(w)
@@ -231,7 +286,8 @@ class NMPCPlanner(Planner):
         else:
             if self._guess is None or self._fallbacks >= self.horizon:
                 raise SimulationError(
-                    f"nmpc: IPOPT found no feasible plan ({status}) from state {np.round(x, 6).tolist()} "
+                    f"{self.name}: {self.solver_label} found no feasible plan ({status}) from state "
+                    f"{np.round(x, 6).tolist()} "
                     + ("with no previous plan to fall back on" if self._guess is None else
                        f"for {self._fallbacks + 1} steps in a row")
                 )  # fmt: skip
@@ -242,5 +298,8 @@ class NMPCPlanner(Planner):
         self._table_bytes = w.nbytes + g.nbytes + guess.nbytes + self.lbx.nbytes * 2 + self.lbg.nbytes * 2
         nxt = system.step(x[None], u[None], theta_hat)[0]
         info = PlanInfo(iterations, success, self.horizon, system.project(nxt), feasible=feasible)
-        info.extra["ipopt_status"] = status
+        info.extra[f"{self.solver_name}_status"] = status
+        info.extra["plan_violation"] = violation
+        if not feasible:
+            info.extra["fallback"] = "previous_plan"
         return u, info
