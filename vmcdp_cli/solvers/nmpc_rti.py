@@ -47,9 +47,10 @@ iterate is not a converged solution: its dynamics gaps are second order in ``d``
 from __future__ import annotations
 
 import ctypes
+import io
 import os
 import sys
-from contextlib import contextmanager
+from contextlib import contextmanager, redirect_stdout
 
 import numpy as np
 
@@ -63,10 +64,11 @@ HPIPM_INF = 1e4
 
 @contextmanager
 def quiet_c_stdout():
-    """Send what C code prints to file descriptor 1 to /dev/null while the block runs.
+    """Discard what is printed to standard output while the block runs, from Python or from C.
 
     qpOASES prints its copyright banner from C++ whenever a solver is constructed, whatever its
-    ``printLevel``; the CLI's output (and tables printed to a pipe) must not carry it.
+    ``printLevel``; CasADi passes C++ output to Python's ``sys.stdout``, plain C output goes to file
+    descriptor 1. The CLI's output (and tables printed to a pipe) must not carry it.
     """
     try:
         sys.stdout.flush()
@@ -77,7 +79,8 @@ def quiet_c_stdout():
     saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
-        yield
+        with redirect_stdout(io.StringIO()):
+            yield
     finally:
         libc.fflush(None)
         os.dup2(saved, 1)
