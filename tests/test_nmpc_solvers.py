@@ -263,3 +263,16 @@ def test_psd_projection_of_the_stage_blocks(rng):
     for _ in range(200):
         m = rng.normal(size=(3, 3))
         assert np.linalg.norm(m @ m.T - h[:3, :3]) >= best - 1e-12
+
+
+def test_rti_with_an_expression_cost_takes_the_projected_hessian_and_matches_the_quadratic_cost():
+    # the same cost written as an expression: its Hessian goes through the PSD projection (already PSD
+    # here, so unchanged) and the closed loop equals the quadratic cost's
+    data = rti(linear_config([0.3, -0.2], horizon=1.0, q=(2.0, 0.5), r=(0.1,)), "hpipm")
+    _, u_quadratic, *_ = closed_loop(data, "nmpc-rti")
+    data["cost"] = {"kind": "expression", "state": "2 * (x0_d - x0)**2 + 0.5 * (x1 - x1_d)**2",
+                    "control": "0.1 * u0**2"}  # fmt: skip
+    scenario = build_scenario(parse_config(data))
+    assert make_planner("nmpc-rti", scenario.problem)._convexify
+    _, u_expression, *_ = closed_loop(data, "nmpc-rti")
+    np.testing.assert_allclose(u_expression, u_quadratic, atol=1e-9)

@@ -166,11 +166,16 @@ class RTINMPCPlanner(StagewiseNMPCPlanner):
         if self._convexify:
             hess = psd_blocks(np.asarray(hess.full()), self.block_sizes)
         lbx, ubx = self.lbx - guess, self.ubx - guess
-        sol = self.qp(h=hess, g=grad, a=jac, lba=self.lbg - g, uba=self.ubg - g, lbx=lbx, ubx=ubx)
+        plugin = self.problem.nmpc.qp_solver
+        try:
+            sol = self.qp(h=hess, g=grad, a=jac, lba=self.lbg - g, uba=self.ubg - g, lbx=lbx, ubx=ubx)
+        except RuntimeError as exc:  # OSQP, for one, raises on a QP it cannot set up (a non-convex one)
+            reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+            return np.full_like(guess, np.nan), np.full_like(self.lbg, np.nan), False, f"{plugin}: error: {reason}", 1
         stats = self.qp.stats()
         w = guess + np.asarray(sol["x"]).ravel()
         solved = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
-        status = f"{self.problem.nmpc.qp_solver}: {stats.get('return_status', 'unknown')}"
+        status = f"{plugin}: {stats.get('return_status', 'unknown')}"
         return w, np.asarray(self._constraints(w, params)).ravel(), solved, status, 1
 
     def _solve_to_convergence(self, guess: np.ndarray, params: np.ndarray):
