@@ -213,6 +213,7 @@ def test_wrong_solver_settings_name_the_field(nmpc, methods, field):
         ({"solver": "fatrop"}, "nmpc", ("nlpsol", "fatrop"), "nmpc.solver", "casadi.has_nlpsol('fatrop') is False"),
         ({}, "nmpc-rti", ("conic", "hpipm"), "nmpc.qp_solver", "casadi.has_conic('hpipm') is False"),
         ({"qp_solver": "qpoases"}, "nmpc-rti", ("conic", "qpoases"), "nmpc.qp_solver", "has_conic('qpoases')"),
+        ({}, "nmpc-rti", ("nlpsol", "ipopt"), "methods.0", "solves its first step with it"),  # IPOPT starts the RTI
     ],
 )
 def test_a_solver_missing_from_casadi_exits_2_with_a_sentence(

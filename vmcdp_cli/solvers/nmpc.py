@@ -77,9 +77,11 @@ def missing_casadi_plugins(solver: str, qp_solver: str) -> list[tuple[str, str]]
     except ImportError:
         return []
     out = []
-    if solver in ("ipopt", "fatrop") and not ca.has_nlpsol(solver):
-        out.append(("nlp", f"the NLP solver {solver} is not in this CasADi build (casadi.has_nlpsol('{solver}') "
-                    f"is False); install a CasADi wheel that ships it or choose another nmpc solver"))
+    nlp = {"ipopt": "ipopt", "fatrop": "fatrop", "sqp_rti": "ipopt"}[solver]  # the RTI's first step is IPOPT's
+    if not ca.has_nlpsol(nlp):
+        out.append(("nlp", f"the NLP solver {nlp} is not in this CasADi build (casadi.has_nlpsol('{nlp}') is False)"
+                    + (", and the real-time iteration solves its first step with it" if solver == "sqp_rti" else "")
+                    + "; install a CasADi wheel that ships it or choose another nmpc solver"))
     if solver == "sqp_rti" and not ca.has_conic(qp_solver):
         out.append(("qp", f"the QP solver {qp_solver} is not in this CasADi build (casadi.has_conic('{qp_solver}') "
                     "is False); choose another nmpc.qp_solver (hpipm, qpoases, osqp) or install a CasADi that ships it"))
