@@ -125,6 +125,7 @@ def simulate(
     method: str,
     write_row: Callable[[dict], None],
     on_step: Callable[[int, int], None] | None = None,
+    planner=None,
 ) -> MethodSummary:
     """Run the closed loop for one method, writing each step's row as it is produced.
 
@@ -136,6 +137,9 @@ def simulate(
         Receives one dict per step (keys of :func:`trajectory_columns`).
     on_step : callable, optional
         ``on_step(step, total)`` after each step, for progress display.
+    planner : Planner, optional
+        Plan with this one instead of ``make_planner(method, problem)`` (the exported C
+        controller of ``--backend c``, :class:`vmcdp_cli.export.library.CPlanner`).
 
     Returns
     -------
@@ -151,7 +155,7 @@ def simulate(
     """
     problem = scenario.problem
     system, cost = problem.system, problem.cost
-    planner = make_planner(method, problem)
+    planner = make_planner(method, problem) if planner is None else planner
     spec = scenario.spec.simulation
     constraints = problem.constraints
     obstacles = constraints.obstacles

@@ -1,0 +1,224 @@
+"""The exported C controller (issue 29) equals the compiled Python controller step for step.
+
+Each case exports a config, compiles it with ``-std=c99 -Wall -Wextra -Werror -pedantic``, loads it
+through ctypes and runs the closed loop of :func:`vmcdp_cli.simulate.simulate` with the C planner
+(:class:`vmcdp_cli.export.library.CPlanner`) beside the compiled Python one (agreement between
+implementations): the states agree within 1e-9, the chosen PCP node, the state-to-reach, the
+feasibility and the fallback's kind are the same at every step, and so is the performance index.
+A missing C compiler is an error here (CI has one), never a skip.
+"""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+
+import numpy as np
+import pytest
+
+from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.export import ExportError, controller_sources, write_controller
+from vmcdp_cli.export.c_printer import check_c_tokens
+from vmcdp_cli.export.library import (
+    SANITIZE_FLAGS,
+    CompilerNotFoundError,
+    CPlanner,
+    build_library,
+    compile_sources,
+    find_c_compiler,
+)
+from vmcdp_cli.simulate import simulate
+
+from .conftest import coarse_uav, load_yaml
+
+TOL = 1e-9
+
+
+def _uav():
+    data = coarse_uav(horizon=2.0)
+    return data
+
+
+def _skid():
+    data = load_yaml("skid_steer.yaml")
+    data["pcp"]["nodes"] = 40
+    data["simulation"]["horizon"] = 8.0
+    return data
+
+
+def _short(name: str, horizon: float):
+    data = load_yaml(f"{name}.yaml")
+    data["simulation"]["horizon"] = horizon
+    return data
+
+
+def _no_keep_clear():
+    """Example point_obstacle with the VMC line left blocked: the safe fallback runs on several steps."""
+    data = load_yaml("point_obstacle.yaml")
+    data["reference"]["keep_clear"] = False
+    return data
+
+
+def _state_box():
+    data = load_yaml("point_obstacle.yaml")
+    data["constraints"]["state_bounds"] = {"lower": [-0.01, -0.01], "upper": [5.0, 4.6], "dims": [0, 1]}
+    data["simulation"]["horizon"] = 4.0
+    return data
+
+
+CASES = {
+    "uav": _uav,
+    "skid_steer": _skid,
+    "drag_velocity": lambda: _short("drag_velocity", 6.0),  # the command switches at t = 5 s
+    "unicycle": lambda: _short("unicycle", 2.0),
+    "double_integrator": lambda: _short("double_integrator", 2.0),  # the r-step law (solver.id_steps: 10)
+    "point_obstacle": lambda: _short("point_obstacle", 3.0),
+    "point_obstacle_no_keep_clear": _no_keep_clear,
+    "point_obstacle_state_box": _state_box,
+}
+
+
+def _scenario(data):
+    return build_scenario(parse_config(copy.deepcopy(data)))
+
+
+def _python_loop(data):
+    rows = []
+    summary = simulate(_scenario(data), "id-vmc-vi", rows.append)
+    return rows, summary
+
+
+def _c_loop(data, tmp_path):
+    scenario = _scenario(data)
+    planner = CPlanner.from_scenario(scenario, tmp_path)
+    rows = []
+    summary = simulate(scenario, "id-vmc-vi", rows.append, planner=planner)
+    return rows, summary, scenario
+
+
+def _assert_same_loop(py_rows, c_rows, scenario):
+    system = scenario.problem.system
+    k = len(system.plan_dims)
+    assert len(py_rows) == len(c_rows) > 0
+    for a, b in zip(py_rows, c_rows):
+        step = a["step"]
+        for i in range(system.n):
+            assert abs(a[f"x{i}"] - b[f"x{i}"]) <= TOL, (step, i)
+        for j in range(system.m):
+            assert abs(a[f"u{j}"] - b[f"u{j}"]) <= TOL, (step, j)
+        for i in range(k):
+            ta, tb = a[f"target{i}"], b[f"target{i}"]
+            assert (np.isnan(ta) and np.isnan(tb)) or abs(ta - tb) <= TOL, (step, "target", i)
+            assert abs(a[f"reference{i}"] - b[f"reference{i}"]) <= TOL, (step, "reference", i)
+        assert (a["pcp"] == b["pcp"]) or (np.isnan(a["pcp"]) and np.isnan(b["pcp"])), step  # same PCP node
+        assert a["feasible"] == b["feasible"] and a["fallback"] == b["fallback"], step
+        assert a["lookahead_steps"] == b["lookahead_steps"] and a["sweeps"] == b["sweeps"], step
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_closed_loop_through_c_equals_the_compiled_python_loop(case, tmp_path):
+    data = CASES[case]()
+    py_rows, py_summary = _python_loop(data)
+    c_rows, c_summary, scenario = _c_loop(data, tmp_path)
+    _assert_same_loop(py_rows, c_rows, scenario)
+    assert abs(py_summary.performance_index - c_summary.performance_index) <= TOL * max(1.0, abs(py_summary.performance_index))
+    assert py_summary.status == c_summary.status
+    if case == "point_obstacle_no_keep_clear":  # the safe fallback was exercised, and agreed
+        assert c_summary.infeasible_steps > 0
+    if case == "skid_steer":  # the minimum-time pruning bound is live in this case
+        assert "VMCDP_PRUNE 1" in (tmp_path / "vmcdp_controller.c").read_text()
+
+
+@pytest.mark.parametrize("case", ["uav", "skid_steer", "drag_velocity"])
+def test_eq40_in_c_equals_the_python_adaptation_along_the_loop(case, tmp_path):
+    """Closing the loop entirely in C (vmcdp_observe updates the estimate) gives the Python loop's estimates."""
+    data = CASES[case]()
+    py_rows, _ = _python_loop(data)
+    scenario = _scenario(data)
+    controller = build_library(scenario, "id-vmc-vi", tmp_path)
+    assert controller.adaptive
+    system = scenario.problem.system
+    x = scenario.initial_state.copy()
+    for row in py_rows:
+        for i in range(system.n):
+            assert abs(x[i] - row[f"x{i}"]) <= TOL, (row["step"], i)
+        theta_c = controller.theta
+        for i in range(system.p):
+            assert abs(theta_c[i] - row[f"theta{i}"]) <= TOL, (row["step"], i)
+        z_d = np.array([row[f"xd{i}"] for i in range(len(system.plan_dims))])
+        u, status = controller.step(x, z_d)
+        assert status >= 0
+        for j in range(system.m):
+            assert abs(u[j] - row[f"u{j}"]) <= TOL, (row["step"], j)
+        x_next = system.step(x[None], u[None], scenario.theta_true)[0]
+        assert controller.observe(x, u, x_next) == row["adapt_rejected"]
+        x = x_next
+
+
+def test_sanitized_example_driver_reproduces_the_loop(tmp_path):
+    """main.c + the controller under -fsanitize=address,undefined, fed the Python loop's states, prints its controls."""
+    data = CASES["point_obstacle_no_keep_clear"]()
+    rows, _ = _python_loop(data)
+    scenario = _scenario(data)
+    write_controller(scenario, "id-vmc-vi", tmp_path)
+    exe = compile_sources(tmp_path, tmp_path / "driver", ["main.c", "vmcdp_controller.c"], SANITIZE_FLAGS, shared=False)
+    system = scenario.problem.system
+    lines = []
+    for r in rows:
+        lines.append(" ".join(repr(float(r[f"x{i}"])) for i in range(system.n)) + " "
+                     + " ".join(repr(float(r[f"xd{i}"])) for i in range(len(system.plan_dims))))  # fmt: skip
+    proc = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+    out = [list(map(float, line.split())) for line in proc.stdout.strip().splitlines()]
+    assert len(out) == len(rows)
+    for r, o in zip(rows, out):
+        assert all(abs(o[j] - r[f"u{j}"]) <= TOL for j in range(system.m)), r["step"]
+        assert int(o[-1]) == (0 if r["feasible"] else 1)
+
+
+def test_the_example_compiles_with_one_make(tmp_path):
+    write_controller(_scenario(CASES["uav"]()), "id-vmc-vi", tmp_path)
+    proc = subprocess.run(["make", "-s"], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    run = subprocess.run([str(tmp_path / "vmcdp_controller")], input="0 0 0 2 2 1\n", capture_output=True, text=True)
+    assert run.returncode == 0 and len(run.stdout.split()) == 4
+
+
+@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc", "id-vi"])
+def test_methods_without_an_export_are_refused_with_a_sentence(method):
+    with pytest.raises(ExportError) as info:
+        controller_sources(_scenario(CASES["uav"]()), method)
+    path, message = info.value.problems[0]
+    assert path == "method" and method in message and "export" in message
+
+
+def test_adaptation_with_the_r_step_law_is_refused_naming_the_feature():
+    data = load_yaml("drag_velocity.yaml")
+    data["solver"]["id_steps"] = 2
+    with pytest.raises(ExportError) as info:
+        controller_sources(_scenario(data), "id-vmc-vi")
+    assert info.value.problems[0][0] == "adaptation.enabled" and "r-step" in info.value.problems[0][1]
+
+
+def test_a_missing_compiler_names_what_to_install(monkeypatch):
+    import vmcdp_cli.export.library as library
+
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(library.shutil, "which", lambda name: None)
+    with pytest.raises(CompilerNotFoundError) as info:
+        find_c_compiler()
+    assert "install" in str(info.value) and "gcc" in str(info.value)
+
+
+def test_the_machine_running_the_tests_has_a_c_compiler():
+    assert find_c_compiler()  # an error, not a skip, where CI lost its compiler
+
+
+@pytest.mark.parametrize("code", ["x[0]; system(1)", "x[0] + y", "x[0] ? 1 : 2", "getenv(x[0])", "x[0] /* c */"])
+def test_the_c_token_check_rejects_anything_off_the_whitelist(code):
+    from vmcdp_cli.codegen import CodegenError
+
+    with pytest.raises(CodegenError):
+        check_c_tokens(code)
+    assert check_c_tokens("(vmcdp_sq(x[0]) + (3.0 * sin(aux[1])))")
