@@ -66,6 +66,13 @@ def _state_box():
     return data
 
 
+def _at_command(name: str, state: list[float]):
+    """A run that starts at its command: the command itself is the only candidate at distance 0 that counts."""
+    data = _short(name, 1.0)
+    data["simulation"]["initial_state"] = state
+    return data
+
+
 CASES = {
     "uav": _uav,
     "skid_steer": _skid,
@@ -75,6 +82,8 @@ CASES = {
     "point_obstacle": lambda: _short("point_obstacle", 3.0),
     "point_obstacle_no_keep_clear": _no_keep_clear,
     "point_obstacle_state_box": _state_box,
+    "double_integrator_at_command": lambda: _at_command("double_integrator", [0.0, 0.0]),
+    "uav_at_command": lambda: _at_command("uav", [2.0, 2.0, 1.0]),  # the degenerate VMC line
 }
 
 
