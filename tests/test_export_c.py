@@ -231,3 +231,79 @@ def test_the_c_token_check_rejects_anything_off_the_whitelist(code):
     with pytest.raises(CodegenError):
         check_c_tokens(code)
     assert check_c_tokens("(vmcdp_sq(x[0]) + (3.0 * sin(aux[1])))")
+
+
+# ------------------------------------------------------------------------------------------- CLI
+def _cli():
+    from typer.testing import CliRunner
+
+    from vmcdp_cli.cli import app
+
+    return CliRunner(), app
+
+
+@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc", "id-vi"])
+def test_cli_export_of_a_method_without_an_export_exits_2_with_a_sentence(method, write_config, tmp_path):
+    runner, app = _cli()
+    cfg = write_config(CASES["uav"]())
+    result = runner.invoke(app, ["export", str(cfg), "--method", method, "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2
+    assert f"method: {method}" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "c").exists()
+
+
+def test_cli_export_writes_the_four_files_and_refuses_to_overwrite(write_config, tmp_path):
+    runner, app = _cli()
+    cfg = write_config(CASES["skid_steer"]())
+    out = tmp_path / "c"
+    result = runner.invoke(app, ["export", str(cfg), "--method", "id-vmc-vi", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == sorted(["vmcdp_controller.h", "vmcdp_controller.c", "main.c", "Makefile"])
+    header = (out / "vmcdp_controller.h").read_text()
+    assert "vmcdp_observe" in header and "crossed[0]: O1" in header
+    again = runner.invoke(app, ["export", str(cfg), "--method", "id-vmc-vi", "--out", str(out)])
+    assert again.exit_code == 2 and "--overwrite" in again.output
+
+
+def test_cli_run_with_backend_c_equals_the_python_run(write_config, tmp_path):
+    import pandas as pd
+
+    runner, app = _cli()
+    cfg = write_config(CASES["point_obstacle"]())
+    py, c = tmp_path / "py", tmp_path / "c"
+    assert runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--out", str(py)]).exit_code == 0
+    result = runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--backend", "c", "--out", str(c)])
+    assert result.exit_code == 0, result.output
+    a, b = pd.read_csv(py / "summary.csv"), pd.read_csv(c / "summary.csv")
+    assert abs(a["performance_index"][0] - b["performance_index"][0]) <= TOL * abs(a["performance_index"][0])
+    ta, tb = pd.read_csv(py / "trajectory.csv"), pd.read_csv(c / "trajectory.csv")
+    assert np.allclose(ta[["x0", "x1"]].to_numpy(), tb[["x0", "x1"]].to_numpy(), rtol=0.0, atol=TOL)
+    refused = runner.invoke(app, ["run", str(cfg), "-m", "id-vi", "--backend", "c", "--out", str(tmp_path / "d")])
+    assert refused.exit_code == 2 and "--backend: id-vi is not exported" in refused.output
+
+
+def test_cli_run_with_backend_c_and_no_compiler_exits_2_naming_what_to_install(write_config, tmp_path, monkeypatch):
+    import vmcdp_cli.export.library as library
+
+    runner, app = _cli()
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(library.shutil, "which", lambda name: None)
+    cfg = write_config(CASES["point_obstacle"]())
+    result = runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--backend", "c", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2 and "install" in result.output and "Traceback" not in result.output
+
+
+def test_cli_bench_with_backend_c_adds_the_c_rows_with_their_sizes(write_config, tmp_path):
+    """Functional only (3 steps, 1 repeat): the C rows are there, beside the Python ones; no timing is asserted."""
+    import pandas as pd
+
+    runner, app = _cli()
+    cfg = write_config(CASES["uav"]())
+    out = tmp_path / "b"
+    result = runner.invoke(app, ["bench", str(cfg), "-m", "id-vmc-vi", "--backend", "c", "--steps", "3", "--repeat", "1",
+                                 "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    rows = pd.read_csv(out / "bench.csv")
+    assert list(rows["method"]) == ["id-vmc-vi", "id-vmc-vi (c)"] and list(rows["backend"]) == ["python", "c"]
+    c_row = rows.iloc[1]
+    assert c_row["object_bytes"] > 0 and c_row["state_bytes"] > 0

@@ -91,7 +91,7 @@ def thread_count() -> int:
         return os.cpu_count() or 1
 
 
-def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> dict:
+def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, planner_factory=None) -> dict:
     """Time ``method``'s planning steps; returns one bench.csv row.
 
     Every step is timed, step 0 included: compilation is done (and cached) by the planner's warm-up
@@ -99,6 +99,7 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
     reported on its own (``plan_s_first``, the mean over repeats): for VI it is the one solve that
     starts from V = 0. Where the planner counts its work (VI), the median pairs visited per step and
     the exhaustive scan's count for the same sweeps (states x actions x (sweeps + 1)) are reported.
+    ``planner_factory(method)``, when given, makes each repeat's fresh planner (``--backend c``).
     """
     limited = dataclasses.replace(scenario, steps=max(2, steps))
     times: list[float] = []
@@ -111,7 +112,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
     pairs_per_sweep = prob.state_grid.size * prob.action_grid.size if method == "vi" and prob.action_grid else 0
     for _ in range(max(1, repeat)):
         rows: list[dict] = []
-        summary = simulate(limited, method, rows.append)
+        planner = planner_factory(method) if planner_factory is not None else None
+        summary = simulate(limited, method, rows.append, planner=planner)
         times.extend(summary.plan_times)
         first.extend(summary.plan_times[:1])
         for r in rows:

@@ -193,6 +193,8 @@ def run(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
+    backend: str = typer.Option("python", "--backend", help="python, or c: plan through the exported C controller "
+                                "(id-vmc-vi; needs a C compiler)"),
 ) -> None:
     """Run the closed loop for each method and write CSV results."""
     target: Path | None = None
@@ -214,16 +216,51 @@ def run(
                 )
             return
         check_memory(estimates)
+        factory = _c_backend(backend, scenario, methods)
         target = out_dir or _default_out("runs", config)
         from .runner import run_experiment
 
+        extra = {"overrides": list(overrides or [])} | ({"backend": "c"} if factory else {})
         with _bar() as bar:
             rows = run_experiment(
                 scenario, methods, target, overwrite=overwrite, command_line=sys.argv, config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps), manifest_extra={"overrides": list(overrides or [])},
+                progress=_progress_factory(bar, scenario.steps), manifest_extra=extra, planner_factory=factory,
             )  # fmt: skip
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
+
+
+def _c_backend(backend: str, scenario, methods: list[str]):
+    """None for ``--backend python``; for ``c``, the factory of planners through the exported C controller."""
+    if backend not in ("python", "c"):
+        raise ConfigError.single("--backend", f"unknown backend {backend!r}; choose python or c")
+    if backend == "python":
+        return None
+    from .export.library import c_planner_factory
+
+    return c_planner_factory(scenario, methods)
+
+
+@app.command("export")
+def export_controller(
+    config: str = typer.Argument(..., help="YAML problem spec"),
+    method: str = typer.Option("id-vmc-vi", "--method", "-m", help="id-vmc-vi (id-vi, vi, lqr, nmpc are refused)"),
+    out_dir: Path = typer.Option(..., "--out", help="Directory for vmcdp_controller.h/.c, main.c and the Makefile"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace exported files already in --out"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+) -> None:
+    """Write a dependency-free C99 controller (one planning step per call) for the config."""
+    from .export.writer import ExportError, export_refusal, write_controller
+
+    with _exit_codes():
+        if method in ("vi", "lqr", "nmpc", "id-vi"):  # refused whatever the config holds
+            raise ExportError.single(*export_refusal(None, method))
+        spec = load_config(config, overrides or [], methods=[method])
+        scenario = build_scenario(spec)
+        paths = write_controller(scenario, method, out_dir, overwrite=overwrite)
+    for path in paths:
+        out.print(f"wrote {path}", markup=False)
+    out.print(f"build the example driver with: make -C {out_dir}", markup=False)
 
 
 def _progress_factory(bar, total):
@@ -306,6 +343,8 @@ def bench(
         False, "--startup", help="Time whole `vmcdp run` commands instead, in fresh processes: one with an "
         "empty private JIT cache (cold), then --repeat with the cache it left (warm), and `vmcdp --help`; "
         "writes startup.csv"),
+    backend: str = typer.Option("python", "--backend", help="python, or c: also time the exported C controller "
+                                "(id-vmc-vi) next to the compiled Python step, with its object-file and state sizes"),
 ) -> None:
     """Time planning steps along the closed loop (or run the scaling study, or time whole runs cold and warm)."""
     import pandas as pd
@@ -355,6 +394,18 @@ def bench(
                     manifest.data["also"] = [{"config_path": p, "resolved_config": config_dict(o)} for p, o, _ in others]
                     manifest.save()
                 rows = [{"config": config, **bench_method(scenario, m, steps, repeat)} for m in chosen]
+                factory = _c_backend(backend, scenario, chosen)
+                if factory is not None:
+                    from .export.library import object_bytes
+
+                    size = object_bytes(factory.directory)
+                    state = factory(chosen[0]).table_bytes
+                    for r in rows:
+                        r["backend"] = "python"
+                    for m in chosen:  # the exported controller, timed in the same run right after the Python step
+                        timed = bench_method(scenario, m, steps, repeat, factory)
+                        rows.append({"config": config, **timed, "method": f"{m} (c)", "backend": "c",
+                                     "object_bytes": size, "state_bytes": state})  # fmt: skip
                 for path, _, other_scenario in others:
                     rows += [{"config": path, **bench_method(other_scenario, m, steps, repeat)} for m in chosen]
                 rows = relative_to_first_config(rows)

@@ -97,6 +97,7 @@ def run_experiment(
     progress: Callable[[str], Callable[[int, int], None]] | None = None,
     manifest_extra: dict | None = None,
     keep_going: bool = True,
+    planner_factory: Callable[[str], object] | None = None,
 ) -> list[dict]:
     """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
 
@@ -109,6 +110,9 @@ def run_experiment(
     keep_going : bool
         Run the remaining methods after one fails (the default), then raise one
         :class:`RunIncomplete` naming every failure; ``False`` stops at the first failed method.
+    planner_factory : callable, optional
+        ``planner_factory(method)`` gives the planner of each method (``--backend c``: the exported
+        C controller); the solvers' own planner otherwise.
 
     Returns
     -------
@@ -151,7 +155,8 @@ def run_experiment(
                     _written.append(row)
 
             try:
-                summary: MethodSummary = simulate(scenario, method, write, on_step)
+                planner = planner_factory(method) if planner_factory is not None else None
+                summary: MethodSummary = simulate(scenario, method, write, on_step, planner=planner)
                 row = summary.row()
             except SimulationError as exc:
                 row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)

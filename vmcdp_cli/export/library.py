@@ -216,3 +216,42 @@ class CPlanner(Planner):
         if status < 0:
             raise NoSafeControlError(self.controller.crossed() or ["a finite next state"])
         return u, self.controller.info(status, z_d)
+
+
+def c_planner_factory(scenario, methods, directory: str | Path | None = None):
+    """``factory(method) -> CPlanner`` for ``--backend c``: the controller is exported and compiled once,
+    and each call gives a planner with a fresh C state.
+
+    Raises
+    ------
+    ExportError
+        A method in ``methods`` is not exported (the message says why).
+    CompilerNotFoundError
+        No C compiler.
+    """
+    from .writer import ExportError, export_refusal
+
+    for method in methods:
+        refusal = export_refusal(scenario, method)
+        if refusal is not None:
+            path, message = refusal
+            raise ExportError.single("--backend" if path == "method" else path, message)
+    first = build_library(scenario, "id-vmc-vi", directory)
+
+    def factory(method: str) -> CPlanner:
+        return CPlanner(scenario.problem, CController(scenario, first.path))
+
+    factory.directory = first.path.parent
+    return factory
+
+
+def object_bytes(directory: str | Path) -> int:
+    """Bytes of ``vmcdp_controller.o`` compiled (``-O2``, strict flags) from the exported files in ``directory``."""
+    directory = Path(directory)
+    cc = find_c_compiler()
+    obj = directory / "vmcdp_controller.o"
+    cmd = [cc, *STRICT_FLAGS, "-O2", "-c", "-o", str(obj), "vmcdp_controller.c"]
+    proc = subprocess.run(cmd, cwd=directory, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SimulationError(f"compiling the exported controller failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+    return obj.stat().st_size
