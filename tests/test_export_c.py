@@ -91,18 +91,22 @@ def _scenario(data):
     return build_scenario(parse_config(copy.deepcopy(data)))
 
 
-def _python_loop(data):
+def _python_loop(data, method="id-vmc-vi"):
     rows = []
-    summary = simulate(_scenario(data), "id-vmc-vi", rows.append)
+    summary = simulate(_scenario(data), method, rows.append)
     return rows, summary
 
 
-def _c_loop(data, tmp_path):
+def _c_loop(data, tmp_path, method="id-vmc-vi"):
     scenario = _scenario(data)
-    planner = CPlanner.from_scenario(scenario, tmp_path)
+    planner = CPlanner.from_scenario(scenario, tmp_path, method)
     rows = []
-    summary = simulate(scenario, "id-vmc-vi", rows.append, planner=planner)
+    summary = simulate(scenario, method, rows.append, planner=planner)
     return rows, summary, scenario
+
+
+def _same(a, b) -> bool:
+    return (np.isnan(a) and np.isnan(b)) or abs(a - b) <= TOL
 
 
 def _assert_same_loop(py_rows, c_rows, scenario):
@@ -116,9 +120,8 @@ def _assert_same_loop(py_rows, c_rows, scenario):
         for j in range(system.m):
             assert abs(a[f"u{j}"] - b[f"u{j}"]) <= TOL, (step, j)
         for i in range(k):
-            ta, tb = a[f"target{i}"], b[f"target{i}"]
-            assert (np.isnan(ta) and np.isnan(tb)) or abs(ta - tb) <= TOL, (step, "target", i)
-            assert abs(a[f"reference{i}"] - b[f"reference{i}"]) <= TOL, (step, "reference", i)
+            assert _same(a[f"target{i}"], b[f"target{i}"]), (step, "target", i)
+            assert _same(a[f"reference{i}"], b[f"reference{i}"]), (step, "reference", i)
         assert (a["pcp"] == b["pcp"]) or (np.isnan(a["pcp"]) and np.isnan(b["pcp"])), step  # same PCP node
         assert a["feasible"] == b["feasible"] and a["fallback"] == b["fallback"], step
         assert a["lookahead_steps"] == b["lookahead_steps"] and a["sweeps"] == b["sweeps"], step
@@ -129,10 +132,28 @@ def test_closed_loop_through_c_equals_the_compiled_python_loop(case, tmp_path):
     data = CASES[case]()
     py_rows, py_summary = _python_loop(data)
     c_rows, c_summary, scenario = _c_loop(data, tmp_path)
+    _check_loops(case, py_rows, py_summary, c_rows, c_summary, scenario, tmp_path)
+
+
+#: ID-VI on the same cases; Example 2's grid coarsened to 51 x 51 ((10, 10) stays a node), the UAV's is 9^3.
+ID_VI_CASES = [c for c in CASES if c not in ("uav_at_command",)]
+
+
+@pytest.mark.parametrize("case", ID_VI_CASES)
+def test_id_vi_closed_loop_through_c_equals_the_compiled_python_loop(case, tmp_path):
+    data = CASES[case]()
+    if case == "skid_steer":
+        data["grid"]["nodes"] = 51
+    py_rows, py_summary = _python_loop(data, "id-vi")
+    c_rows, c_summary, scenario = _c_loop(data, tmp_path, "id-vi")
+    _check_loops(case, py_rows, py_summary, c_rows, c_summary, scenario, tmp_path)
+
+
+def _check_loops(case, py_rows, py_summary, c_rows, c_summary, scenario, tmp_path):
     _assert_same_loop(py_rows, c_rows, scenario)
     assert abs(py_summary.performance_index - c_summary.performance_index) <= TOL * max(1.0, abs(py_summary.performance_index))
     assert py_summary.status == c_summary.status
-    if case == "point_obstacle_no_keep_clear":  # the safe fallback was exercised, and agreed
+    if case == "point_obstacle_no_keep_clear" and c_summary.method == "id-vmc-vi":  # the safe fallback ran, and agreed
         assert c_summary.infeasible_steps > 0
     if case == "skid_steer":  # the minimum-time pruning bound is live in this case
         assert "VMCDP_PRUNE 1" in (tmp_path / "vmcdp_controller.c").read_text()
@@ -194,7 +215,7 @@ def test_the_example_compiles_with_one_make(tmp_path):
     assert run.returncode == 0 and len(run.stdout.split()) == 4
 
 
-@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc", "id-vi"])
+@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc"])
 def test_methods_without_an_export_are_refused_with_a_sentence(method):
     with pytest.raises(ExportError) as info:
         controller_sources(_scenario(CASES["uav"]()), method)
@@ -242,7 +263,7 @@ def _cli():
     return CliRunner(), app
 
 
-@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc", "id-vi"])
+@pytest.mark.parametrize("method", ["vi", "lqr", "nmpc"])
 def test_cli_export_of_a_method_without_an_export_exits_2_with_a_sentence(method, write_config, tmp_path):
     runner, app = _cli()
     cfg = write_config(CASES["uav"]())
@@ -278,8 +299,8 @@ def test_cli_run_with_backend_c_equals_the_python_run(write_config, tmp_path):
     assert abs(a["performance_index"][0] - b["performance_index"][0]) <= TOL * abs(a["performance_index"][0])
     ta, tb = pd.read_csv(py / "trajectory.csv"), pd.read_csv(c / "trajectory.csv")
     assert np.allclose(ta[["x0", "x1"]].to_numpy(), tb[["x0", "x1"]].to_numpy(), rtol=0.0, atol=TOL)
-    refused = runner.invoke(app, ["run", str(cfg), "-m", "id-vi", "--backend", "c", "--out", str(tmp_path / "d")])
-    assert refused.exit_code == 2 and "--backend: id-vi is not exported" in refused.output
+    refused = runner.invoke(app, ["run", str(cfg), "-m", "vi", "--backend", "c", "--out", str(tmp_path / "d")])
+    assert refused.exit_code == 2 and "--backend: vi cannot be exported" in refused.output
 
 
 def test_cli_run_with_backend_c_and_no_compiler_exits_2_naming_what_to_install(write_config, tmp_path, monkeypatch):

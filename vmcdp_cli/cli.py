@@ -194,7 +194,7 @@ def run(
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
     dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
     backend: str = typer.Option("python", "--backend", help="python, or c: plan through the exported C controller "
-                                "(id-vmc-vi; needs a C compiler)"),
+                                "(id-vmc-vi, id-vi; needs a C compiler)"),
 ) -> None:
     """Run the closed loop for each method and write CSV results."""
     target: Path | None = None
@@ -244,7 +244,7 @@ def _c_backend(backend: str, scenario, methods: list[str]):
 @app.command("export")
 def export_controller(
     config: str = typer.Argument(..., help="YAML problem spec"),
-    method: str = typer.Option("id-vmc-vi", "--method", "-m", help="id-vmc-vi (id-vi, vi, lqr, nmpc are refused)"),
+    method: str = typer.Option("id-vmc-vi", "--method", "-m", help="id-vmc-vi or id-vi (vi, lqr, nmpc are refused)"),
     out_dir: Path = typer.Option(..., "--out", help="Directory for vmcdp_controller.h/.c, main.c and the Makefile"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace exported files already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
@@ -253,7 +253,7 @@ def export_controller(
     from .export.writer import ExportError, export_refusal, write_controller
 
     with _exit_codes():
-        if method in ("vi", "lqr", "nmpc", "id-vi"):  # refused whatever the config holds
+        if method in ("vi", "lqr", "nmpc"):  # refused whatever the config holds
             raise ExportError.single(*export_refusal(None, method))
         spec = load_config(config, overrides or [], methods=[method])
         scenario = build_scenario(spec)
@@ -344,7 +344,7 @@ def bench(
         "empty private JIT cache (cold), then --repeat with the cache it left (warm), and `vmcdp --help`; "
         "writes startup.csv"),
     backend: str = typer.Option("python", "--backend", help="python, or c: also time the exported C controller "
-                                "(id-vmc-vi) next to the compiled Python step, with its object-file and state sizes"),
+                                "(id-vmc-vi, id-vi) next to the compiled Python step, with its object-file and state sizes"),
 ) -> None:
     """Time planning steps along the closed loop (or run the scaling study, or time whole runs cold and warm)."""
     import pandas as pd
@@ -398,14 +398,13 @@ def bench(
                 if factory is not None:
                     from .export.library import object_bytes
 
-                    size = object_bytes(factory.directory)
-                    state = factory(chosen[0]).table_bytes
                     for r in rows:
                         r["backend"] = "python"
                     for m in chosen:  # the exported controller, timed in the same run right after the Python step
                         timed = bench_method(scenario, m, steps, repeat, factory)
                         rows.append({"config": config, **timed, "method": f"{m} (c)", "backend": "c",
-                                     "object_bytes": size, "state_bytes": state})  # fmt: skip
+                                     "object_bytes": object_bytes(factory.directories[m]),
+                                     "state_bytes": factory(m).table_bytes})  # fmt: skip
                 for path, _, other_scenario in others:
                     rows += [{"config": path, **bench_method(other_scenario, m, steps, repeat)} for m in chosen]
                 rows = relative_to_first_config(rows)

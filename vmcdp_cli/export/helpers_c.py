@@ -12,7 +12,6 @@ ALWAYS = r'''
    strictly smaller / larger (a NaN first argument is kept) */
 static double vmcdp_fmin(double a, double b) { return b < a ? b : a; }
 static double vmcdp_fmax(double a, double b) { return b > a ? b : a; }
-static double vmcdp_maxabs(double delta, double d) { return fabs(d) > delta ? fabs(d) : delta; }
 
 /* np.mod(a, b) for b > 0 (numpy's divmod rule) */
 static double vmcdp_np_mod(double a, double b)

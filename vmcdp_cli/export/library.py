@@ -81,14 +81,14 @@ def build_library(scenario, method: str = "id-vmc-vi", directory: str | Path | N
     for name, text in files.items():
         (out / name).write_text(text, encoding="utf-8")
     lib = compile_sources(out, out / "libvmcdp_controller.so", ["vmcdp_controller.c"])
-    return CController(scenario, lib)
+    return CController(scenario, lib, method)
 
 
-def _state_struct(scenario) -> type[ctypes.Structure]:
-    values = macro_values(scenario)
+def _state_struct(scenario, method: str) -> type[ctypes.Structure]:
+    values = macro_values(scenario, method)
     fields = []
-    for ctype, name, dims in state_layout(scenario):
-        t = ctypes.c_double if ctype == "double" else ctypes.c_int
+    for ctype, name, dims in state_layout(scenario, method):
+        t = {"double": ctypes.c_double, "int": ctypes.c_int, "char": ctypes.c_byte}[ctype]
         for d in reversed(dims):
             t = t * values[d]
         fields.append((name, t))
@@ -106,14 +106,15 @@ class CController:
         The compiled shared library.
     """
 
-    def __init__(self, scenario, library: str | Path):
+    def __init__(self, scenario, library: str | Path, method: str = "id-vmc-vi"):
         system = scenario.problem.system
+        self.method = method
         self.n, self.m, self.p, self.k = system.n, system.m, system.p, len(system.plan_dims)
         self.names = [c.name for c in scenario.problem.constraints.items]
         self.v_nodes = scenario.problem.pcp_values()
         self.path = Path(library)
         self.lib = ctypes.CDLL(str(self.path))
-        self.State = _state_struct(scenario)
+        self.State = _state_struct(scenario, method)
         dp = ctypes.POINTER(ctypes.c_double)
         sp_ = ctypes.POINTER(self.State)
         self.lib.vmcdp_state_size.restype = ctypes.c_ulong
@@ -167,43 +168,43 @@ class CController:
     def info(self, status: int, command) -> PlanInfo:
         """The :class:`PlanInfo` of the last step, as the Python planner reports it."""
         s = self.state
-        reference = np.array(s.reference[: self.k], dtype=float)
+        reference = np.array(s.reference[: self.k], dtype=float) if self.method == "id-vmc-vi" else None
         if status == 2:
             return PlanInfo(0, True, 1, np.asarray(command, float).copy(), pcp=1.0, degenerate=True, reference=reference)
         target = np.array(s.target[: self.k], dtype=float)
         if status == 1:
             return PlanInfo(int(s.sweeps), bool(s.converged), 1, target, feasible=False, reference=reference,
                             extra={"fallback": FALLBACK_LABELS[int(s.fallback)], "progress": float(s.progress)})  # fmt: skip
-        return PlanInfo(int(s.sweeps), bool(s.converged), int(s.lookahead_steps), target,
-                        pcp=float(self.v_nodes[int(s.best)]), reference=reference)  # fmt: skip
+        pcp = float(self.v_nodes[int(s.best)]) if self.method == "id-vmc-vi" else float("nan")
+        return PlanInfo(int(s.sweeps), bool(s.converged), int(s.lookahead_steps), target, pcp=pcp, reference=reference)
 
     def crossed(self) -> list[str]:
         return [name for i, name in enumerate(self.names) if self.state.crossed[i]]
 
 
 class CPlanner(Planner):
-    """ID-VMC-VI planning through the exported C controller (``--backend c``).
+    """ID-VMC-VI or ID-VI planning through the exported C controller (``--backend c``).
 
     The estimate ``theta_hat`` the closed loop passes in is copied into the C state before each
     step, so the loop's own eq. 40 updates (Python) drive the C planner exactly as they drive the
     compiled Python one.
     """
 
-    name = "id-vmc-vi"
     path = "c"
 
     def __init__(self, problem, controller: CController):
         super().__init__(problem)
         self.controller = controller
+        self.name = controller.method
         self._table_bytes = ctypes.sizeof(controller.State)
 
     @classmethod
-    def from_scenario(cls, scenario, directory=None) -> "CPlanner":
-        return cls(scenario.problem, build_library(scenario, "id-vmc-vi", directory))
+    def from_scenario(cls, scenario, directory=None, method: str = "id-vmc-vi") -> "CPlanner":
+        return cls(scenario.problem, build_library(scenario, method, directory))
 
     @property
     def search_space_nodes(self) -> int:
-        return self.problem.pcp_nodes
+        return self.problem.state_grid.size if self.name == "id-vi" else self.problem.pcp_nodes
 
     def reset(self) -> None:
         self.controller.reset()
@@ -236,12 +237,13 @@ def c_planner_factory(scenario, methods, directory: str | Path | None = None):
         if refusal is not None:
             path, message = refusal
             raise ExportError.single("--backend" if path == "method" else path, message)
-    first = build_library(scenario, "id-vmc-vi", directory)
+    root = Path(tempfile.mkdtemp(prefix="vmcdp_c_")) if directory is None else Path(directory)
+    built = {m: build_library(scenario, m, root / m) for m in dict.fromkeys(methods)}
 
     def factory(method: str) -> CPlanner:
-        return CPlanner(scenario.problem, CController(scenario, first.path))
+        return CPlanner(scenario.problem, CController(scenario, built[method].path, method))
 
-    factory.directory = first.path.parent
+    factory.directories = {m: c.path.parent for m, c in built.items()}
     return factory
 
 

@@ -18,9 +18,12 @@ from . import helpers_c, model_c
 from .c_printer import c_number
 
 TEMPLATE_PATH = Path(__file__).with_name("controller_template.c")
+#: The method-specific part of the template: the planning step around the shared pieces.
+METHOD_TEMPLATES = {"id-vmc-vi": Path(__file__).with_name("template_id_vmc_vi.c"),
+                    "id-vi": Path(__file__).with_name("template_id_vi.c")}
 FILES = ("vmcdp_controller.h", "vmcdp_controller.c", "main.c", "Makefile")
-#: Methods that have a compiled planning step to export (ID-VMC-VI so far).
-EXPORTABLE = ("id-vmc-vi",)
+#: Methods whose compiled planning step is exported.
+EXPORTABLE = ("id-vmc-vi", "id-vi")
 #: Labels of the fallback's candidate kinds, in vmcdp_cli.solvers.fallback's words, by C code 1..4.
 FALLBACK_LABELS = {1: "id-law to command", 2: "id-law to node", 3: "action set", 4: "hold"}
 #: Why an eq. 40 update was refused, by C code 1..4 (vmcdp_cli.adaptation's words).
@@ -47,9 +50,6 @@ def export_refusal(scenario, method: str) -> tuple[str, str] | None:
             "nmpc": "the NMPC baseline solves a nonlinear program with CasADi and IPOPT at every step",
         }[method]
         return "method", f"{method} cannot be exported to C: {why}; export id-vmc-vi instead"
-    if method == "id-vi":
-        return "method", ("id-vi is not exported yet (the C template covers the ID-VMC-VI planning step only); "
-                          "export id-vmc-vi instead")  # fmt: skip
     if method not in EXPORTABLE:
         return "method", f"unknown method {method!r}; the export covers {', '.join(EXPORTABLE)}"
     prob = scenario.problem
@@ -135,7 +135,7 @@ def _header(scenario, method: str, s: dict, state_fields: str, adaptation: bool)
     prob = scenario.problem
     system = prob.system
     n, m, p, k = system.n, system.m, system.p, s["k"]
-    kn = prob.pcp_nodes
+    kn = _node_count(scenario, method)
     ncons = len(prob.constraints.items)
     names = [c.name for c in prob.constraints.items]
     cons_doc = "\n".join(f" *   crossed[{i}]: {name}" for i, name in enumerate(names)) or " *   (no state constraints)"
@@ -153,7 +153,7 @@ def _header(scenario, method: str, s: dict, state_fields: str, adaptation: bool)
  * all that changes between calls lives in the caller-owned vmcdp_state.
  *
  * Sizes: n = {n} states, m = {m} controls, p = {p} parameters, k = {k} planning coordinates
- * (state components {list(system.plan_dims)}), {kn} PCP nodes.
+ * (state components {list(system.plan_dims)}), {kn} {'grid' if method == 'id-vi' else 'PCP'} nodes.
  *
  * Calls
  * -----
@@ -185,6 +185,7 @@ def _header(scenario, method: str, s: dict, state_fields: str, adaptation: bool)
 #define VMCDP_P_ARR {max(p, 1)}
 #define VMCDP_K {k}
 #define VMCDP_KN {kn}
+#define VMCDP_CORNERS {1 << k}
 #define VMCDP_NCONS {ncons}
 #define VMCDP_NCONS_ARR {max(ncons, 1)}
 #define VMCDP_ADAPTATION {int(adaptation)}
@@ -219,32 +220,48 @@ unsigned long vmcdp_state_size(void);
 '''
 
 
-#: The fields of vmcdp_state, in order: (C type, name, dims). The ctypes mirror is built from the same list.
-def state_layout(scenario) -> list[tuple[str, str, tuple[str, ...]]]:
-    """Fields of ``vmcdp_state`` as ``(type, name, dims)`` (dims as header macro names)."""
-    return [
+def state_layout(scenario, method: str = "id-vmc-vi") -> list[tuple[str, str, tuple[str, ...]]]:
+    """Fields of ``vmcdp_state`` as ``(type, name, dims)`` (dims as header macro names); the ctypes mirror uses it too."""
+    common = [
         ("double", "theta", ("VMCDP_P_ARR",)), ("double", "value", ("VMCDP_KN",)), ("int", "has_value", ()),
         ("int", "best", ()), ("int", "sweeps", ()), ("int", "converged", ()), ("int", "lookahead_steps", ()),
         ("int", "fallback", ()), ("int", "rejected", ()), ("double", "progress", ()),
         ("double", "target", ("VMCDP_K",)), ("double", "reference", ("VMCDP_K",)),
         ("int", "crossed", ("VMCDP_NCONS_ARR",)),
-        ("double", "points", ("VMCDP_KN", "VMCDP_K")), ("double", "cost", ("VMCDP_KN",)),
-        ("double", "w1", ("VMCDP_KN",)), ("double", "next_value", ("VMCDP_KN",)), ("double", "score", ("VMCDP_KN",)),
-        ("double", "bound", ("VMCDP_KN",)), ("int", "j0", ("VMCDP_KN",)), ("int", "status", ("VMCDP_KN",)),
-        ("int", "steps", ("VMCDP_KN",)), ("int", "order", ("VMCDP_KN",)), ("int", "order_tmp", ("VMCDP_KN",)),
+        ("double", "points", ("VMCDP_KN", "VMCDP_K")), ("double", "next_value", ("VMCDP_KN",)),
+        ("double", "score", ("VMCDP_KN",)), ("double", "bound", ("VMCDP_KN",)), ("int", "steps", ("VMCDP_KN",)),
+        ("int", "order", ("VMCDP_KN",)), ("int", "order_tmp", ("VMCDP_KN",)),
+    ]  # fmt: skip
+    if method == "id-vi":
+        return common + [
+            ("double", "base", ("VMCDP_KN",)), ("double", "frac", ("VMCDP_KN", "VMCDP_K")),
+            ("double", "weight", ("VMCDP_KN", "VMCDP_CORNERS")), ("int", "corner", ("VMCDP_KN", "VMCDP_CORNERS")),
+            ("int", "cell0", ("VMCDP_KN",)), ("int", "row_of", ("VMCDP_KN",)), ("char", "live", ("VMCDP_KN",)),
+            ("char", "pin_zero", ("VMCDP_KN",)), ("char", "pin_pen", ("VMCDP_KN",)),
+        ]  # fmt: skip
+    return common + [
+        ("double", "cost", ("VMCDP_KN",)), ("double", "w1", ("VMCDP_KN",)), ("int", "j0", ("VMCDP_KN",)),
+        ("int", "status", ("VMCDP_KN",)),
     ]  # fmt: skip
 
 
-def macro_values(scenario) -> dict[str, int]:
+def _node_count(scenario, method: str) -> int:
+    """KN: the PCP nodes (ID-VMC-VI) or the state grid's nodes (ID-VI)."""
+    prob = scenario.problem
+    return int(prob.state_grid.size) if method == "id-vi" else int(prob.pcp_nodes)
+
+
+def macro_values(scenario, method: str = "id-vmc-vi") -> dict[str, int]:
     """The header's size macros as numbers (for the ctypes mirror)."""
     prob = scenario.problem
     system = prob.system
     ncons = len(prob.constraints.items)
-    return {"VMCDP_P_ARR": max(system.p, 1), "VMCDP_KN": prob.pcp_nodes, "VMCDP_K": len(system.plan_dims),
-            "VMCDP_NCONS_ARR": max(ncons, 1)}  # fmt: skip
+    k = len(system.plan_dims)
+    return {"VMCDP_P_ARR": max(system.p, 1), "VMCDP_KN": _node_count(scenario, method), "VMCDP_K": k,
+            "VMCDP_NCONS_ARR": max(ncons, 1), "VMCDP_CORNERS": 1 << k}  # fmt: skip
 
 
-def _constants(scenario, s: dict, adaptation: bool) -> str:
+def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -> str:
     from ..systems.expression import ExpressionSystem
     from ..systems.linear import LinearSystem
     from ..systems.skid_steer import SkidSteer
@@ -276,7 +293,6 @@ def _constants(scenario, s: dict, adaptation: bool) -> str:
         "",
         f"static const int vmcdp_plan_dims[VMCDP_K] = {_iarr(system.plan_dims)};",
         f"static const int vmcdp_angle_plan[VMCDP_K] = {_iarr([int(a in s['angles']) for a in range(k)])};",
-        f"static const double vmcdp_v_nodes[VMCDP_KN] = {_arr(prob.pcp_values())};",
         f"static const double vmcdp_centers[{max(len(s['circles']), 1)}][2] = "
         f"{_arr([c.center for c in s['circles']], (1, 2))};",
         f"static const double vmcdp_radii[{max(len(s['circles']), 1)}] = {_arr([c.radius for c in s['circles']])};",
@@ -290,8 +306,6 @@ def _constants(scenario, s: dict, adaptation: bool) -> str:
         f"static const double vmcdp_ref_centers[VMCDP_NREF_ARR][2] = {_arr([o.center for o in rule.obstacles], (1, 2))};",
         f"static const double vmcdp_ref_radii[VMCDP_NREF_ARR] = {_arr([o.radius for o in rule.obstacles])};",
         f"static const int vmcdp_ref_dims[VMCDP_NREF_ARR][2] = {_iarr([o.dims for o in rule.obstacles], (1, 2))};",
-        f"static const double vmcdp_ref_point[VMCDP_K] = "
-        f"{_arr(rule.point if rule.point is not None else np.zeros(k))};",
         f"static const double vmcdp_grid_lower[VMCDP_K] = {_arr(sg.lower)};",
         f"static const double vmcdp_grid_spacing[VMCDP_K] = {_arr(sg.spacing)};",
         f"static const int vmcdp_grid_nodes[VMCDP_K] = {_iarr(sg.nodes)};",
@@ -299,6 +313,17 @@ def _constants(scenario, s: dict, adaptation: bool) -> str:
         f"static const int vmcdp_tracked[{max(len(s['tracked']), 1)}] = {_iarr(s['tracked'])};",
         f"static const double vmcdp_theta_initial[VMCDP_P_ARR] = {_arr(scenario.theta_initial)};",
     ]
+    if method == "id-vi":
+        width = max(sg.nodes)
+        axes = [np.concatenate([ax, np.zeros(width - len(ax))]) for ax in sg.axes]
+        lines.append(f"static const double vmcdp_grid_axes[VMCDP_K][{width}] = {_arr(np.array(axes))};")
+        lines.append(f"static const double vmcdp_grid_upper[VMCDP_K] = {_arr(sg.upper)};")
+        lines.append(f"static const int vmcdp_grid_strides[VMCDP_K] = {_iarr(sg.strides)};")
+        lines.append(f"static const int vmcdp_grid_periodic[VMCDP_K] = {_iarr([int(a in sg.periodic) for a in range(k)])};")
+    else:
+        lines.append(f"static const double vmcdp_v_nodes[VMCDP_KN] = {_arr(prob.pcp_values())};")
+        point = rule.point if rule.point is not None else np.zeros(k)
+        lines.append(f"static const double vmcdp_ref_point[VMCDP_K] = {_arr(point)};")
     if isinstance(system, (ExpressionSystem, LinearSystem)):
         lines.append(f"static const double vmcdp_u_lower[VMCDP_M] = {_arr(system.u_lower)};")
         lines.append(f"static const double vmcdp_u_upper[VMCDP_M] = {_arr(system.u_upper)};")
@@ -379,9 +404,8 @@ def controller_sources(scenario, method: str = "id-vmc-vi") -> dict[str, str]:
     system = scenario.problem.system
     adaptation = bool(scenario.adaptation.enabled and system.p > 0)
     s = _settings(scenario)
-    values = macro_values(scenario)
     fields = []
-    for ctype, name, dims in state_layout(scenario):
+    for ctype, name, dims in state_layout(scenario, method):
         fields.append(f"    {ctype} {name}{''.join(f'[{d}]' for d in dims)};")
     header = _header(scenario, method, s, "\n".join(fields), adaptation)
     model = _model(scenario, adaptation)
@@ -390,15 +414,15 @@ def controller_sources(scenario, method: str = "id-vmc-vi") -> dict[str, str]:
         f'/* vmcdp_controller.c: generated by vmcdp (vmcdp_cli.export); do not edit. */\n'
         f'#include <math.h>\n#include "vmcdp_controller.h"\n\n'
         "#ifndef INFINITY\n#define INFINITY HUGE_VAL\n#endif\n#ifndef NAN\n#define NAN (0.0 / 0.0)\n#endif\n\n"
-        + _constants(scenario, s, adaptation)
+        + _constants(scenario, s, adaptation, method)
         + "\nstatic int vmcdp_finite(double a);\n"
         + _helpers(model, builtin, not builtin)
         + model
         + TEMPLATE_PATH.read_text(encoding="utf-8")
+        + METHOD_TEMPLATES[method].read_text(encoding="utf-8")
         + (helpers_c.OBSERVE if adaptation else "")
         + "\nunsigned long vmcdp_state_size(void) { return (unsigned long)sizeof(vmcdp_state); }\n"
     )
-    del values
     return {
         "vmcdp_controller.h": header,
         "vmcdp_controller.c": source,
@@ -423,7 +447,7 @@ def _main_c(scenario, adaptation: bool) -> str:
 
 int main(void)
 {{
-    vmcdp_state s;
+    static vmcdp_state s; /* the example's one controller state (large for id-vi: not on the stack) */
     double x[VMCDP_N], command[VMCDP_K], u[VMCDP_M], x_prev[VMCDP_N], u_prev[VMCDP_M];
     char line[8192];
     int have_prev = 0, i;
