@@ -73,6 +73,13 @@ def _at_command(name: str, state: list[float]):
     return data
 
 
+def _off_grid_command():
+    data = _short("point_obstacle", 8.0)
+    data["command"]["steps"] = [{"t": 0.0, "value": [4.93, 4.87]}]
+    data["methods"] = ["id-vmc-vi", "id-vi"]  # vi needs the command on a node
+    return data
+
+
 CASES = {
     "uav": _uav,
     "skid_steer": _skid,
@@ -84,6 +91,7 @@ CASES = {
     "point_obstacle_state_box": _state_box,
     "double_integrator_at_command": lambda: _at_command("double_integrator", [0.0, 0.0]),
     "uav_at_command": lambda: _at_command("uav", [2.0, 2.0, 1.0]),  # the degenerate VMC line
+    "point_obstacle_off_grid_command": lambda: _off_grid_command(),  # ID-VI: the command is a candidate itself
 }
 
 
