@@ -163,7 +163,8 @@ def _header(scenario, method: str, s: dict, state_fields: str, adaptation: bool)
  * int vmcdp_step(vmcdp_state *s, const double x[VMCDP_N], const double command[VMCDP_K], double u[VMCDP_M]);
  *     One planning step (eq. 11-18) from the measured state x toward the command (planning coordinates):
  *     writes the control u and returns
- *       VMCDP_OK (0)          u steers toward the chosen PCP node s->best, state-to-reach s->target;
+ *       VMCDP_OK (0)          u steers toward the chosen node s->best (a PCP node; for id-vi a grid node, or
+ *                             VMCDP_KN for the command itself), state-to-reach s->target;
  *       VMCDP_FALLBACK (1)    no PCP node was feasible: u is the constraint-safe fallback's control
  *                             (s->fallback says which kind, 1..4 = id-law to command, id-law to node,
  *                             action set, hold);
