@@ -193,12 +193,17 @@ def test_eq40_in_c_equals_the_python_adaptation_along_the_loop(case, tmp_path):
         x = x_next
 
 
-def test_sanitized_example_driver_reproduces_the_loop(tmp_path):
-    """main.c + the controller under -fsanitize=address,undefined, fed the Python loop's states, prints its controls."""
-    data = CASES["point_obstacle_no_keep_clear"]()
-    rows, _ = _python_loop(data)
+@pytest.mark.parametrize(("case", "method"), [("point_obstacle_no_keep_clear", "id-vmc-vi"), ("skid_steer", "id-vmc-vi"),
+                                             ("point_obstacle_state_box", "id-vi")])  # fmt: skip
+def test_sanitized_example_driver_reproduces_the_loop(case, method, tmp_path):
+    """main.c + the controller under -fsanitize=address,undefined, fed the Python loop's states, prints its controls.
+
+    With adaptation (Example 2) the driver's vmcdp_observe calls update the estimate as the Python loop does.
+    """
+    data = CASES[case]()
+    rows, _ = _python_loop(data, method)
     scenario = _scenario(data)
-    write_controller(scenario, "id-vmc-vi", tmp_path)
+    write_controller(scenario, method, tmp_path)
     exe = compile_sources(tmp_path, tmp_path / "driver", ["main.c", "vmcdp_controller.c"], SANITIZE_FLAGS, shared=False)
     system = scenario.problem.system
     lines = []

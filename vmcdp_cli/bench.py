@@ -112,8 +112,10 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, plann
     pairs_per_sweep = prob.state_grid.size * prob.action_grid.size if method == "vi" and prob.action_grid else 0
     for _ in range(max(1, repeat)):
         rows: list[dict] = []
-        planner = planner_factory(method) if planner_factory is not None else None
-        summary = simulate(limited, method, rows.append, planner=planner)
+        if planner_factory is None:
+            summary = simulate(limited, method, rows.append)
+        else:
+            summary = simulate(limited, method, rows.append, planner=planner_factory(method))
         times.extend(summary.plan_times)
         first.extend(summary.plan_times[:1])
         for r in rows:

@@ -155,8 +155,10 @@ def run_experiment(
                     _written.append(row)
 
             try:
-                planner = planner_factory(method) if planner_factory is not None else None
-                summary: MethodSummary = simulate(scenario, method, write, on_step, planner=planner)
+                if planner_factory is None:
+                    summary: MethodSummary = simulate(scenario, method, write, on_step)
+                else:
+                    summary = simulate(scenario, method, write, on_step, planner=planner_factory(method))
                 row = summary.row()
             except SimulationError as exc:
                 row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)

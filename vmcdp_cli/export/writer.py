@@ -46,10 +46,10 @@ def export_refusal(scenario, method: str) -> tuple[str, str] | None:
     if method in ("vi", "lqr", "nmpc"):
         why = {
             "vi": "classical VI plans over the full state x action grid, a table far too large for a controller",
-            "lqr": "the LQR baseline solves a Riccati equation in Python (scipy) at every step",
+            "lqr": "the LQR baseline's Riccati solve (scipy) has no C form in the export",
             "nmpc": "the NMPC baseline solves a nonlinear program with CasADi and IPOPT at every step",
         }[method]
-        return "method", f"{method} cannot be exported to C: {why}; export id-vmc-vi instead"
+        return "method", f"{method} cannot be exported to C: {why}; export id-vmc-vi or id-vi instead"
     if method not in EXPORTABLE:
         return "method", f"unknown method {method!r}; the export covers {', '.join(EXPORTABLE)}"
     prob = scenario.problem
