@@ -239,6 +239,22 @@ class LookaheadSpec(Strict):
     prune: bool = Field(True, description="Drop rollouts an admissible lower bound shows cannot win")
 
 
+class VISpec(Strict):
+    """Classical VI's iteration scheme (issue 30): the same fixed point and stopping rule either way."""
+
+    scheme: Literal["modified_policy_iteration", "value_iteration"] = Field(
+        "modified_policy_iteration",
+        description="modified_policy_iteration: each full Bellman sweep (the greedy improvement, with the action "
+        "search) is followed by cheap sweeps that evaluate its greedy policy; value_iteration: full Bellman sweeps "
+        "only (the reference). Both stop when a full sweep changes V by less than tol",
+    )
+    evaluation_sweeps: int = Field(
+        20, ge=0, le=1_000_000_000,
+        description="Most policy-evaluation sweeps after each improvement sweep (modified_policy_iteration; they "
+        "stop earlier once a sweep changes V by less than tol); 0 is value iteration",
+    )
+
+
 class SolverSpec(Strict):
     tol: float = Field(1e-6, gt=0)
     max_sweeps: int = Field(1000, ge=1, le=1_000_000_000)
@@ -247,6 +263,7 @@ class SolverSpec(Strict):
     chunk_mib: float = Field(32.0, gt=0, le=2**20)
     backend: Literal["numba", "numpy"] = "numba"
     lookahead: LookaheadSpec = LookaheadSpec()
+    vi: VISpec = VISpec()
     id_steps: Union[Literal["auto"], Annotated[int, Field(ge=1, le=MAX_ID_STEPS)]] = Field(
         "auto",
         description="Steps r of the inverse-dynamics law: 1 is the paper's eq. 7; r > 1 takes the first of r controls "
@@ -1131,6 +1148,8 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         lookahead_prune=sv.lookahead.prune,
         chunk_bytes=int(sv.chunk_mib * 2**20),
         backend=sv.backend,
+        vi_scheme=sv.vi.scheme,
+        vi_evaluation_sweeps=sv.vi.evaluation_sweeps,
     )
     nm = spec.nmpc
     nmpc = NMPCSettings(nm.horizon, nm.terminal_weight, nm.max_iter, nm.tol, nm.constraint_tol, nm.obstacle_margin)

@@ -41,6 +41,11 @@ class SolverSettings:
         Drop lookahead rollouts that an admissible bound shows cannot win.
     backend : {"numba", "numpy"}
         Compiled kernels where a solver has them, or the plain numpy reference.
+    vi_scheme : {"modified_policy_iteration", "value_iteration"}
+        Classical VI's iteration (config ``solver.vi.scheme``): greedy improvement sweeps each followed by
+        evaluation sweeps of the greedy policy, or full Bellman sweeps only (the reference).
+    vi_evaluation_sweeps : int
+        Most evaluation sweeps after an improvement sweep (``solver.vi.evaluation_sweeps``).
     """
 
     tol: float = 1e-6
@@ -52,6 +57,8 @@ class SolverSettings:
     chunk_bytes: int = 32 * 2**20
     backend: str = "numba"
     lookahead_prune: bool = True
+    vi_scheme: str = "modified_policy_iteration"
+    vi_evaluation_sweeps: int = 20
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,7 @@ from .tracking import tracking_error
 
 
 #: PlanInfo.extra entries passed on with each step's row (not written to trajectory.csv).
-WORK_COUNTERS = ("pairs_visited", "blocks_bounded")
+WORK_COUNTERS = ("pairs_visited", "blocks_bounded", "evaluation_sweeps")
 
 
 def trajectory_columns(scenario: Scenario) -> list[str]:

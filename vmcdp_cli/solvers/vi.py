@@ -34,11 +34,13 @@ import warnings
 import numpy as np
 from numba.core.errors import NumbaPerformanceWarning
 
+from ..constraints import CircleObstacle, StateBox
 from ..errors import ConfigError, SimulationError
 from ..problem import Problem
 from ..systems.base import wrap_angle
 from ..tracking import plan_distance
 from .common import PlanInfo, Planner
+from .vi_policy_evaluation import evaluate_greedy_policy
 from .kernels import vi_min_over_actions, vi_min_over_actions_const_g
 from .vi_branch_bound import (
     NO_PARALLEL_LOOP_WARNING,
@@ -82,6 +84,7 @@ class VIPlanner(Planner):
 
     name = "vi"
     SEARCHES = ("branch_and_bound", "exhaustive")
+    SCHEMES = ("modified_policy_iteration", "value_iteration")
 
     def __init__(self, problem: Problem):
         super().__init__(problem)
@@ -102,12 +105,16 @@ class VIPlanner(Planner):
         self._value: np.ndarray | None = None
         self._hint: np.ndarray | None = None
         self._table: np.ndarray | None = None
+        self._greedy: np.ndarray | None = None
+        self.scheme = problem.settings.vi_scheme
         self.pairs_visited = 0
         self.blocks_bounded = 0
+        self.evaluation_sweeps = 0
         # periodic angle axes (issue 19): the compiled kernels interpolate on the grid unrolled over three
         # turns, with drift rows and command in the branch nearest the command (see _kernel_grid)
         self._unrolled = problem.state_grid.unrolled() if problem.state_grid.periodic else None
         self._levels = range_min_levels(self._kernel_grid().nodes)
+        self._constraint_arrays = self._constraint_data()
 
     @property
     def search_space_nodes(self) -> int:
@@ -128,12 +135,41 @@ class VIPlanner(Planner):
         self._value = None
         self._hint = None
         self._table = None
+        self._greedy = None
 
     def _uses_branch_and_bound(self) -> bool:
         if self.search not in self.SEARCHES:
             raise ValueError(f"search must be one of {self.SEARCHES}, not {self.search!r}")
         prob = self.problem
-        return prob.settings.backend == "numba" and not prob.constraints and self.search == "branch_and_bound"
+        fits = not prob.constraints or self._constraint_arrays is not None
+        return prob.settings.backend == "numba" and fits and self.search == "branch_and_bound"
+
+    def _compiled_rows(self) -> bool:
+        """Whether a compiled kernel takes every node in one call (else the numpy path streams chunks)."""
+        return self.problem.settings.backend == "numba" and (not self.problem.constraints or self._uses_branch_and_bound())
+
+    def _constraint_data(self):
+        """State constraints as the branch-and-bound kernel's arrays, or None where it cannot take them.
+
+        ``(centers (R, 2), radii (R,), cdims (R, 2) int64, bdim (B,) int64, blo (B,), bhi (B,))``, one
+        box row per bounded coordinate (:mod:`.kernel_template`'s layout); empty arrays without
+        constraints. None (the numpy path) for a constraint of another kind, or on a grid with a
+        periodic axis (the kernels read it unrolled, where a segment test would need the shift too).
+        """
+        cons = self.problem.constraints
+        circles = [c for c in cons.items if isinstance(c, CircleObstacle)]
+        boxes = [c for c in cons.items if isinstance(c, StateBox)]
+        if cons and (len(circles) + len(boxes) != len(cons.items) or self.problem.state_grid.periodic):
+            return None
+        rows = [(d, lo, hi) for b in boxes for d, lo, hi in zip(b.dims, b.lower, b.upper)]
+        return (
+            np.array([o.center for o in circles], dtype=float).reshape(-1, 2),
+            np.array([o.radius for o in circles], dtype=float),
+            np.array([o.dims for o in circles], dtype=np.int64).reshape(-1, 2),
+            np.array([r[0] for r in rows], dtype=np.int64),
+            np.array([r[1] for r in rows], dtype=float),
+            np.array([r[2] for r in rows], dtype=float),
+        )
 
     def _kernel_grid(self):
         """The grid the compiled kernels interpolate on: the state grid, or it unrolled (periodic axes).
@@ -205,9 +241,9 @@ class VIPlanner(Planner):
         tiny = build_action_tree(tuple(np.array([-1.0, 1.0]) for _ in range(m)), np.zeros(2**m), leaf_actions=1)
         table = build_range_min(args[0], grid[2], grid[3], 2)
         self._bnb(args[0], table, one, np.zeros((1, n, m)), args[2], np.zeros((2**m, m)), np.zeros(2**m), tiny,
-                  grid, np.zeros(n), np.full(1, -1, dtype=np.int64))  # fmt: skip
+                  grid, np.zeros(n), np.full(1, -1, dtype=np.int64), one)  # fmt: skip
 
-    def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint):
+    def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint, x_rows):
         st = self.problem.settings
         value, table, drift, g, state_cost, actions, control_cost, z_d = (
             kernel_array(a) for a in (value, table, drift, g, state_cost, actions, control_cost, z_d)
@@ -215,6 +251,7 @@ class VIPlanner(Planner):
         lower, spacing, nodes, strides = grid_args
         grid_args = (kernel_array(lower), kernel_array(spacing), kernel_array(nodes, np.int64),
                      kernel_array(strides, np.int64))  # fmt: skip
+        cons = tuple(kernel_array(a, a.dtype) for a in self._constraint_arrays)
         if g.shape[0] == 1:
             boxes = shared_displacements(tree, actions, g[0], drift)
         else:
@@ -225,7 +262,7 @@ class VIPlanner(Planner):
                 value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
                 tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *boxes,
                 *grid_args, z_d, float(st.reach_tol), float(st.penalty), float(self.problem.system.dt),
-                kernel_array(hint, np.int64),
+                kernel_array(hint, np.int64), kernel_array(x_rows), *cons,
             )  # fmt: skip
 
     def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d, table=None, hint=None):
@@ -270,7 +307,7 @@ class VIPlanner(Planner):
             g_kernel = np.ascontiguousarray(g_rows[:1] if shared_g else g_rows)
             best, arg, pairs, bounds = self._bnb(
                 value, table, np.ascontiguousarray(drift_rows), g_kernel, np.ascontiguousarray(state_cost_rows),
-                self.actions, self.control_cost, self.tree, grid_args, z_d, hint,
+                self.actions, self.control_cost, self.tree, grid_args, z_d, hint, x_rows,
             )  # fmt: skip
             self.blocks_bounded += int(bounds.sum())
             return best, arg, int(pairs.sum())
@@ -332,13 +369,23 @@ class VIPlanner(Planner):
         value = self._value.copy() if warm else np.zeros(len(nodes))
         value[at_target] = 0.0
         value[infeasible] = st.penalty
-        compiled = st.backend == "numba" and not prob.constraints
+        compiled = self._compiled_rows()
         bnb = self._uses_branch_and_bound()
         hint = self._hint if (bnb and warm and self._hint is not None) else np.full(len(nodes), -1, dtype=np.int64)
+        scheme = self.scheme
+        if scheme not in self.SCHEMES:
+            raise ValueError(f"scheme must be one of {self.SCHEMES}, not {scheme!r}")
+        mpi = scheme == "modified_policy_iteration" and st.vi_evaluation_sweeps > 0
+        live = ~(at_target | infeasible)
+        # the greedy policy the first improvement sweep is compared with: the previous plan's (warm start)
+        previous = self._greedy.copy() if (mpi and warm and self._greedy is not None) else None
+        greedy = np.zeros(len(nodes), dtype=np.int64)
         rows = len(nodes) if compiled else max(1, self.pairs_per_chunk // len(self.actions))
         sweeps, converged = 0, False
+        eval_bytes = 0
         table = None
         for sweeps in range(1, st.max_sweeps + 1):
+            # improvement sweep: the full Bellman operator of eq. 4 with its exact minimum over the actions
             new = np.empty_like(value)
             table = self.range_min_table(value) if bnb else None
             for r0 in range(0, len(nodes), rows):
@@ -348,6 +395,7 @@ class VIPlanner(Planner):
                     value, nodes[sl], drift[sl], g_sl, state_cost[sl], z_d, table, hint[sl] if bnb else None
                 )
                 new[sl] = best
+                greedy[sl] = arg
                 self.pairs_visited += pairs
                 if bnb:
                     hint[sl] = arg
@@ -356,15 +404,27 @@ class VIPlanner(Planner):
             new[infeasible] = st.penalty
             delta = float(np.max(np.abs(new - value)))
             value = new
-            if delta < st.tol:
+            # the reference's stopping rule; modified policy iteration also needs the greedy policy unchanged
+            stable = not mpi or (previous is not None and bool(np.array_equal(greedy[live], previous[live])))
+            if delta < st.tol and stable:
                 converged = True
                 break
+            if mpi and sweeps < st.max_sweeps:
+                value, k, eval_bytes = evaluate_greedy_policy(
+                    prob, nodes, drift, g, state_cost, self.actions, self.control_cost, greedy, z_d, at_target,
+                    infeasible, value, st.vi_evaluation_sweeps,
+                )  # fmt: skip
+                self.evaluation_sweeps += k
+                previous = greedy.copy()
         self._value = value
         self._hint = hint if bnb else None
+        self._greedy = greedy if mpi else None
         self._table = self.range_min_table(value) if bnb else None
         extra = (self._table.nbytes + self.tree.nbytes + hint.nbytes) if bnb else 0
         if self._unrolled is not None and compiled:  # the unrolled copy of V and its source index
             extra += 2 * self._unrolled[1].nbytes
+        if mpi:  # the greedy policy, the previous one, and the evaluation stencil
+            extra += 2 * greedy.nbytes + eval_bytes
         self._table_bytes = 2 * value.nbytes + drift.nbytes + g.nbytes + state_cost.nbytes + nodes.nbytes + extra
         return value, sweeps, converged
 
@@ -373,6 +433,7 @@ class VIPlanner(Planner):
         z_d = np.asarray(z_d, dtype=float)
         self.pairs_visited = 0
         self.blocks_bounded = 0
+        self.evaluation_sweeps = 0
         value, sweeps, converged = self.value_function(z_d, theta_hat)
         system = self.problem.system
         row = x[None]
@@ -391,4 +452,5 @@ class VIPlanner(Planner):
         info = PlanInfo(sweeps, converged, 1, system.project(nxt), feasible=bool(np.isfinite(best[0])))
         info.extra["pairs_visited"] = self.pairs_visited
         info.extra["blocks_bounded"] = self.blocks_bounded
+        info.extra["evaluation_sweeps"] = self.evaluation_sweeps
         return u, info

@@ -333,6 +333,68 @@ def _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lo
 
 
 @njit(cache=True, inline="always")
+def _segment_crosses(x_rows, i, y, centers, radii, cdims, bdim, blo, bhi):
+    """Whether the step from ``x_rows[i]`` to ``y`` crosses a state constraint.
+
+    The arithmetic of :meth:`vmcdp_cli.constraints.CircleObstacle.segment_clearance` (closest point of
+    the segment to each centre, ``hypot`` minus the radius, negative inside) and of
+    :meth:`~vmcdp_cli.constraints.StateBox.segment_violated` (a box is convex: a segment leaves it iff
+    an end does), so the compiled search excludes exactly the successors the numpy path penalises.
+    """
+    for c in range(radii.shape[0]):
+        ax = x_rows[i, cdims[c, 0]]
+        ay = x_rows[i, cdims[c, 1]]
+        dx = y[cdims[c, 0]] - ax
+        dy = y[cdims[c, 1]] - ay
+        cx = centers[c, 0]
+        cy = centers[c, 1]
+        den = dx * dx + dy * dy
+        t = 0.0
+        if den > 0:
+            t = ((cx - ax) * dx + (cy - ay) * dy) / den
+            t = min(max(t, 0.0), 1.0)
+        if np.hypot(ax + t * dx - cx, ay + t * dy - cy) - radii[c] < 0.0:
+            return True
+    for b in range(bdim.shape[0]):
+        va = x_rows[i, bdim[b]]
+        vb = y[bdim[b]]
+        if va < blo[b] or va > bhi[b] or vb < blo[b] or vb > bhi[b]:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _total_constrained(value, drift, g, gi, i, actions, a, shared, displacement, state_cost, control_cost, lower,
+                       spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac, x_rows, centers, radii, cdims,
+                       bdim, blo, bhi):  # fmt: skip
+    """:func:`_total` with state constraints: a step that crosses one contributes ``penalty``.
+
+    The order of the rules is the numpy path's: interpolation (``penalty`` off the grid), then the
+    target rule (0 within ``reach_tol``), then the constraint (``penalty``, whatever the other two gave).
+    """
+    n = drift.shape[1]
+    m = actions.shape[1]
+    dist2 = 0.0
+    for r in range(n):
+        if shared:
+            acc = drift[i, r] + displacement[a, r]
+        else:
+            acc = drift[i, r]
+            for c in range(m):
+                acc += g[gi, r, c] * actions[a, c]
+        y[r] = acc
+        diff = acc - z_d[r]
+        dist2 += diff * diff
+    if _segment_crosses(x_rows, i, y, centers, radii, cdims, bdim, blo, bhi):
+        future = penalty
+    elif dist2 <= tol2:
+        future = 0.0
+    else:
+        future = _interp(value, y, lower, spacing, nodes, strides, penalty, base, frac)
+    return dt * (state_cost[i] + control_cost[a]) + future
+
+
+@njit(cache=True, inline="always")
 def _future_bound(table, drift, g, gi, i, u_center, u_half, shared, block_centre, block_half, b, lower, spacing,
                   nodes, strides, z_d, tol2, penalty, lo, hi, count, digit):  # fmt: skip
     """Lower bound of V over the next states of action block ``b`` from state ``i``.
@@ -454,7 +516,7 @@ NO_PARALLEL_LOOP_WARNING = "\nThe keyword argument 'parallel=True' was specified
 def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi, u_center,
               u_half, cost_min, child_start, child_count, action_strides, displacement, block_centre, block_half,
               lower, spacing, inv_spacing, nodes, strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs,
-              bounds):  # fmt: skip
+              bounds, x_rows, centers, radii, cdims, bdim, blo, bhi):  # fmt: skip
     """Rows ``start .. stop - 1`` of :func:`vi_min_over_actions_bnb`, serially, into its output arrays.
 
     The parallel kernel is a thin loop over chunks of rows that calls this worker: parfor lowering
@@ -466,7 +528,8 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
     m = actions.shape[1]
     n_blocks = cost_min.shape[0]
     shared_g = g.shape[0] == 1
-    fast3 = shared_g and n == 3 and m == 3
+    constrained = radii.shape[0] + bdim.shape[0] > 0
+    fast3 = shared_g and n == 3 and m == 3 and not constrained
     heap_key = np.empty(n_blocks)
     heap_block = np.empty(n_blocks, np.int64)
     y = np.empty(n)
@@ -487,7 +550,11 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
         visited = 0
         bounded = 0
         h = hint[i]
-        if h >= 0 and shared_g:
+        if h >= 0 and constrained:
+            top = _total_constrained(value, drift, g, gi, i, actions, h, shared_g, displacement, state_cost,
+                                     control_cost, lower, spacing, nodes, strides, z_d, tol2, penalty, dt, y, base,
+                                     frac, x_rows, centers, radii, cdims, bdim, blo, bhi)  # fmt: skip
+        elif h >= 0 and shared_g:
             top = _total_shared(value, drift, i, displacement, h, state_cost, control_cost, lower, spacing,
                                 nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
         elif h >= 0:
@@ -552,7 +619,12 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
                     a = 0
                     for c in range(m):
                         a += a_idx[c] * action_strides[c]
-                    if shared_g:
+                    if constrained:
+                        total = _total_constrained(value, drift, g, gi, i, actions, a, shared_g, displacement,
+                                                   state_cost, control_cost, lower, spacing, nodes, strides, z_d,
+                                                   tol2, penalty, dt, y, base, frac, x_rows, centers, radii, cdims,
+                                                   bdim, blo, bhi)  # fmt: skip
+                    elif shared_g:
                         total = _total_shared(value, drift, i, displacement, a, state_cost, control_cost, lower,
                                               spacing, nodes, strides, z_d, tol2, penalty, dt, y, base, frac)  # fmt: skip
                     else:
@@ -585,6 +657,8 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
                     bound = fixed_kid + _future_bound(table, drift, g, gi, i, u_center, u_half, shared_g,
                                                       block_centre, block_half, kid, lower, spacing, nodes,
                                                       strides, z_d, tol2, penalty, lo, hi, count, digit)  # fmt: skip
+                if constrained and fixed_kid + penalty < bound:
+                    bound = fixed_kid + penalty  # a successor that crosses a constraint contributes penalty
                 bounded += 1
                 if bound > margin:
                     continue
@@ -610,7 +684,7 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
 def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
                             u_center, u_half, cost_min, child_start, child_count, action_strides, displacement,
                             block_centre, block_half, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt,
-                            hint):  # fmt: skip
+                            hint, x_rows, centers, radii, cdims, bdim, blo, bhi):  # fmt: skip
     """Exact ``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i, by branch and bound.
 
     Parameters
@@ -624,6 +698,10 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     lower, spacing : (n,) float; nodes, strides : (n,) int64
     z_d : (n,) target; next states within reach_tol of it have V = 0
     hint : (C,) int64 action evaluated first per row (-1: none)
+    x_rows : (C, n) the states the steps start from (read only with constraints)
+    centers, radii, cdims : (R, 2), (R,), (R, 2) int64 circular obstacles; bdim, blo, bhi : (B,) int64, (B,), (B,)
+        one row per bounded coordinate of every state box: a step whose segment crosses one contributes
+        ``penalty`` (:func:`_segment_crosses`); all empty for an unconstrained problem
 
     Returns
     -------
@@ -642,5 +720,6 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
         _bnb_rows(ch * rows // n_chunks, (ch + 1) * rows // n_chunks, value, table, drift, g, state_cost, actions,
                   control_cost, tree_lo, tree_hi, u_center, u_half, cost_min, child_start, child_count,
                   action_strides, displacement, block_centre, block_half, lower, spacing, inv_spacing, nodes,
-                  strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs, bounds)  # fmt: skip
+                  strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs, bounds, x_rows, centers, radii,
+                  cdims, bdim, blo, bhi)  # fmt: skip
     return best, best_action, pairs, bounds
