@@ -293,6 +293,8 @@ class VIPlanner(Planner):
         c = x_rows.shape[0]
         shared_g = g_rows.shape[0] == 1 or (g_rows.shape[0] > 0 and bool(np.all(g_rows == g_rows[:1])))
         kg = grid
+        if table is None and self._uses_branch_and_bound():  # of V on the state grid: it unrolls V itself
+            table = self.range_min_table(value)
         if st.backend == "numba" and not cons:  # compiled kernels: periodic axes unrolled (_kernel_grid)
             kg = self._kernel_grid()
             value = self._kernel_value(value)
@@ -300,8 +302,6 @@ class VIPlanner(Planner):
         grid_args = (kernel_array(kg.lower), kernel_array(kg.spacing), kernel_array(kg.nodes, np.int64),
                      kernel_array(kg.strides, np.int64))  # fmt: skip
         if self._uses_branch_and_bound():
-            if table is None:
-                table = self.range_min_table(value)
             if hint is None:
                 hint = np.full(c, -1, dtype=np.int64)
             g_kernel = np.ascontiguousarray(g_rows[:1] if shared_g else g_rows)
