@@ -48,7 +48,8 @@ def vi_config(system: dict, backend: str, command, sweeps: int, obstacles=(), ch
         "pcp": {"nodes": 5},
         "command": {"steps": [{"t": 0.0, "value": list(command)}]},
         "solver": {"tol": 1e-13, "max_sweeps": sweeps, "penalty": PENALTY, "warm_start": False,
-                   "backend": backend, "chunk_mib": chunk_mib},
+                   "backend": backend, "chunk_mib": chunk_mib,
+                   "vi": {"scheme": "value_iteration"}},  # the brute force below is Jacobi sweeps of eq. 4
         "simulation": {"dt": T, "horizon": 1.0, "initial_state": [-0.9, 0.9]},
         "methods": ["vi"],
     }  # fmt: skip

@@ -105,6 +105,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
     first: list[float] = []
     pairs: list[float] = []
     exhaustive: list[float] = []
+    sweeps: list[float] = []
+    evaluation: list[float] = []
     table = peak = 0
     nodes = 0
     prob = scenario.problem
@@ -118,6 +120,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
             if "pairs_visited" in r:
                 pairs.append(float(r["pairs_visited"]))
                 exhaustive.append(float(pairs_per_sweep * (int(r["sweeps"]) + 1)))
+                sweeps.append(float(r["sweeps"]))
+                evaluation.append(float(r.get("evaluation_sweeps", 0)))
         table = max(table, summary.table_bytes)
         peak = max(peak, summary.peak_bytes)
         nodes = summary.search_space_nodes
@@ -141,6 +145,9 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int) -> di
         "realtime_factor": float(np.median(t) / dt),
         "pairs_visited_median": float(np.median(pairs)) if pairs else float("nan"),
         "pairs_exhaustive_median": float(np.median(exhaustive)) if exhaustive else float("nan"),
+        # VI's full (improvement) sweeps and its evaluation sweeps per step (issue 30)
+        "sweeps_median": float(np.median(sweeps)) if sweeps else float("nan"),
+        "evaluation_sweeps_median": float(np.median(evaluation)) if evaluation else float("nan"),
         # every timed step's pairs over every timed step's time (one row per step, so the lists align)
         "pairs_per_s": float(np.sum(pairs) / np.sum(t)) if pairs and len(pairs) == len(t) else float("nan"),
         "table_bytes": table,

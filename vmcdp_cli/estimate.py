@@ -39,6 +39,10 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
             # a copy of V, its source index and, for branch and bound, the range-minimum table on it
             counts = [3 * (int(c) - 1) + 1 if a in grid.periodic else int(c) for a, c in enumerate(grid.nodes)]
             table += math.prod(counts) * 8 * (2 + range_min_levels(counts))
+        if prob.settings.vi_scheme == "modified_policy_iteration" and prob.settings.vi_evaluation_sweeps > 0:
+            # the greedy policy and its predecessor, and the evaluation sweeps' stencil: 2^n corner indices
+            # and weights, the next states, and the sparse matrix built from them (vi_policy_evaluation)
+            table += states * (51 + 8 * n + 28 * 2**n)
         peak = table + int(prob.settings.chunk_bytes) + actions * 8 * (m + 1)
         return {
             "time_note": _vi_time_note(prob, states * actions),
@@ -62,12 +66,12 @@ def estimate_method(scenario: Scenario, method: str) -> dict:
 def _vi_time_note(prob: Problem, pairs_per_sweep: int) -> str:
     """What the state-action count says about VI's time, for the search the planner will run.
 
-    The compiled path without state constraints finds each Bellman minimum by an exact branch and
-    bound over action blocks (:mod:`vmcdp_cli.solvers.vi_branch_bound`): it evaluates only the
+    The compiled path (with state constraints: on a grid without a periodic axis) finds each Bellman
+    minimum by an exact branch and bound over action blocks (:mod:`vmcdp_cli.solvers.vi_branch_bound`): it evaluates only the
     pairs of blocks whose lower bound can still beat the best total found, a number that depends on
     V and is known only once it runs. There the exhaustive count is an upper bound, and said so.
     """
-    if prob.settings.backend == "numba" and not prob.constraints:
+    if prob.settings.backend == "numba" and (not prob.constraints or not prob.state_grid.periodic):
         return (
             f"each sweep evaluates at most {pairs_per_sweep:.3g} state-action pairs, the exhaustive scan's "
             "count (an upper bound: the branch-and-bound search skips the action blocks its bound rules out, "

@@ -29,6 +29,8 @@ SUMMARY_COLUMNS = [
     "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
     "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps", "reached",
     "arrival_time", "param_error_initial", "param_error_final", "warm_start",
+    # classical VI's work per planning step (issue 30; NaN for the other methods)
+    "evaluation_sweeps_mean", "pairs_visited_mean",
 ]  # fmt: skip
 
 
@@ -75,6 +77,10 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
         param_error_initial=rows[0]["param_error"],
         param_error_final=last["param_error"],
     )
+    for key, column in (("evaluation_sweeps", "evaluation_sweeps_mean"), ("pairs_visited", "pairs_visited_mean")):
+        counted = [float(r[key]) for r in rows if key in r]
+        if counted and len(counted) == len(rows):
+            out[column] = float(np.mean(counted))
     for key in last:
         if key.startswith("clearance_"):
             out[f"min_{key}"] = min(float(r[key]) for r in rows)

@@ -74,6 +74,9 @@ class MethodSummary:
     all_converged: bool = True
     nonconverged_steps: int = 0
     sweeps_total: int = 0
+    #: sums of the WORK_COUNTERS the planner reported, and the steps that reported them
+    work_totals: dict[str, float] = field(default_factory=dict)
+    work_steps: int = 0
     rejected_updates: int = 0
     infeasible_steps: int = 0
     violating_steps: int = 0
@@ -85,6 +88,12 @@ class MethodSummary:
     min_clearance: dict[str, float] = field(default_factory=dict)
     warm_start: bool = True
     status: str = "complete"
+
+    def _work_mean(self, key: str) -> float:
+        """Mean per planning step of a work counter (NaN unless every step reported it)."""
+        if key not in self.work_totals or self.work_steps != self.steps or not self.steps:
+            return float("nan")
+        return self.work_totals[key] / self.steps
 
     def row(self) -> dict:
         times = np.asarray(self.plan_times)
@@ -106,6 +115,8 @@ class MethodSummary:
             "converged": self.all_converged,
             "nonconverged_steps": self.nonconverged_steps,
             "sweeps_mean": self.sweeps_total / max(self.steps, 1),
+            "evaluation_sweeps_mean": self._work_mean("evaluation_sweeps"),
+            "pairs_visited_mean": self._work_mean("pairs_visited"),
             "rejected_updates": self.rejected_updates,
             "infeasible_steps": self.infeasible_steps,
             "violating_steps": self.violating_steps,
@@ -258,6 +269,10 @@ def simulate(
         # work counters a planner reports (VI: pairs visited, blocks bounded) reach the row callback;
         # trajectory.csv keeps its fixed columns, the benchmark reads them
         row.update({k: v for k, v in info.extra.items() if k in WORK_COUNTERS})
+        for key in WORK_COUNTERS:
+            if key in info.extra:
+                summary.work_totals[key] = summary.work_totals.get(key, 0.0) + float(info.extra[key])
+        summary.work_steps += 1 if any(key in info.extra for key in WORK_COUNTERS) else 0
         write_row(row)
         summary.steps = step + 1
         summary.sweeps_total += info.sweeps

@@ -10,12 +10,23 @@ nodes that violate a constraint and for next states off the grid, V capped at
 Stopping rule: ``max |V_{j+1} - V_j| < tol`` or ``max_sweeps``. The control is
 the greedy action of eq. 6 at the current state.
 
+Iteration scheme (``settings.vi_scheme``, config ``solver.vi.scheme``, issue 30):
+``"value_iteration"`` runs full Bellman sweeps only (the reference);
+``"modified_policy_iteration"`` (the default) follows each full sweep, which also
+gives the greedy action of every node, with up to ``vi_evaluation_sweeps`` cheap
+sweeps that evaluate that fixed policy (:mod:`.vi_policy_evaluation`: one
+interpolation per node, no action search). Both stop on the same rule, a full
+sweep that changes V by less than ``tol``; the new scheme also requires the
+greedy policy unchanged. ``sweeps`` counts the full sweeps, ``evaluation_sweeps``
+the others (see docs/method.md on why the fixed point is the reference's).
+
 Memory: the (state, action) pairs of a sweep are streamed in chunks of at most
 ``settings.chunk_bytes`` of working memory, so nothing of size D^(n+m) is ever
 held; the tables are O(D^n) (V, its successor, F and G at the nodes). The
-compiled kernels (``backend="numba"``, problems without state constraints)
-visit the pairs one at a time and hold no chunk at all; the numpy path is
-the reference they are tested against.
+compiled kernels (``backend="numba"``; with state constraints the branch and
+bound only, on grids without a periodic axis) visit the pairs one at a time
+and hold no chunk at all; the numpy path is the reference they are tested
+against.
 
 Search over the actions: on the compiled path the minimum of eq. 4 is found
 by an exact branch and bound over blocks of the action lattice
