@@ -229,3 +229,27 @@ def test_dataclass_settings_default_to_the_new_scheme():
     s = SolverSettings()
     assert s.vi_scheme == "modified_policy_iteration" and s.vi_evaluation_sweeps == 20
     assert dataclasses.replace(s, vi_scheme="value_iteration").vi_scheme == "value_iteration"
+
+
+# ------------------------------------------------------------------ the work per step, reported
+def test_work_per_step_reaches_summary_csv_and_bench_csv(tmp_path):
+    """summary.csv: mean evaluation sweeps and pairs per step (NaN for ID-VI); bench.csv: median sweeps of both kinds."""
+    import pandas as pd
+
+    from vmcdp_cli.bench import bench_method
+    from vmcdp_cli.runner import run_experiment
+
+    data = scheme_config("obstacle", "modified_policy_iteration", tol=1e-6, warm=True)
+    data["simulation"]["horizon"] = 0.5
+    scenario = build_scenario(parse_config(data))
+    rows: list[dict] = []
+    simulate(scenario, "vi", rows.append)
+    run_experiment(scenario, ["vi", "id-vi"], tmp_path / "run")
+    summary = pd.read_csv(tmp_path / "run" / "summary.csv").set_index("method")
+    assert summary.loc["vi", "pairs_visited_mean"] == pytest.approx(np.mean([r["pairs_visited"] for r in rows]), rel=1e-12)
+    evaluation = np.mean([r["evaluation_sweeps"] for r in rows])
+    assert evaluation > 0 and summary.loc["vi", "evaluation_sweeps_mean"] == pytest.approx(evaluation, rel=1e-12)
+    assert np.isnan(summary.loc["id-vi", "pairs_visited_mean"]) and np.isnan(summary.loc["id-vi", "evaluation_sweeps_mean"])
+    bench = bench_method(scenario, "vi", steps=3, repeat=1)
+    assert bench["sweeps_median"] == np.median([r["sweeps"] for r in rows[:3]])
+    assert bench["evaluation_sweeps_median"] == np.median([r["evaluation_sweeps"] for r in rows[:3]])

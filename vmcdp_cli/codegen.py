@@ -327,6 +327,42 @@ def _lstsq(g, r, u):
 '''
 
 
+# Structure the expressions reveal (issue 30): a square G whose off-diagonal trees are identically zero
+# is solved by one division per row instead of the Householder QR of _lstsq (two copies and the
+# reflections per call). A zero, tiny (_lstsq's rank threshold) or non-finite diagonal entry hands the
+# call to _lstsq, so the rank-deficient and non-finite cases are the general path's.
+DIAGONAL_SOLVE = '''
+
+@njit(cache=_CACHE, error_model="numpy")
+def _diagonal_solve(g, r, u):
+    n = g.shape[0]
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(g[i, i]))
+    ok = scale > 0.0 and np.isfinite(scale)
+    for i in range(n):
+        if not (np.isfinite(g[i, i]) and abs(g[i, i]) > 1e-13 * scale * n):
+            ok = False
+    if not ok:
+        _lstsq(g, r, u)
+        return
+    for i in range(n):
+        u[i] = r[i] / g[i, i]
+'''
+
+
+def diagonal_input(g: list) -> bool:
+    """Whether G (n lists of m sympy trees) is square with every off-diagonal tree identically zero.
+
+    Only trees sympy itself reduces to the number 0 count (``is_zero is True``): a term that
+    vanishes only for some states or parameters does not.
+    """
+    n = len(g)
+    return n > 0 and all(len(row) == n for row in g) and all(
+        g[i][j].is_zero is True for i in range(n) for j in range(n) if i != j
+    )
+
+
 def _indent(lines: list[str], depth: int = 1) -> str:
     pad = "    " * depth
     return "\n".join(pad + line for line in lines)
@@ -378,6 +414,12 @@ def expression_system_source(
             + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
             + _multistep_text(f, g, x_syms, theta_syms, n, m, int(id_steps), angle_dims, sat_lines)
         )  # fmt: skip
+    if diagonal_input(g):  # one division per row (DIAGONAL_SOLVE), the QR solve as its fallback
+        return (
+            HEADER + LSTSQ + DIAGONAL_SOLVE + sat_header
+            + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
+            + _one_step_text(n, m, wrap, sat_lines, solve="_diagonal_solve")
+        )  # fmt: skip
     return (
         HEADER + LSTSQ + sat_header
         + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
@@ -385,8 +427,13 @@ def expression_system_source(
     )  # fmt: skip
 
 
-def _one_step_text(n: int, m: int, wrap: str, sat_lines: str) -> str:
-    """``id_step`` of the paper's one-step law (eq. 7): least squares toward z, saturation, eq. 1."""
+def _one_step_text(n: int, m: int, wrap: str, sat_lines: str, solve: str = "_lstsq") -> str:
+    """``id_step`` of the paper's one-step law (eq. 7): least squares toward z, saturation, eq. 1.
+
+    ``solve`` is the helper that solves ``G u = r``: ``_lstsq``, or ``_diagonal_solve`` for a diagonal G.
+    """
+    if solve not in ("_lstsq", "_diagonal_solve"):
+        raise CodegenError(f"unknown solve {solve!r}")
     return f'''
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -398,7 +445,7 @@ def id_step(x, z, aux, u, xn):
     r = np.empty({n})
     for i in range({n}):
         r[i] = z[i] - f[i]{wrap}
-    _lstsq(g, r, u)
+    {solve}(g, r, u)
 {sat_lines}
     for i in range({n}):
         acc = 0.0
