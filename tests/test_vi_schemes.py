@@ -188,6 +188,7 @@ def test_constrained_branch_and_bound_finds_the_exhaustive_minimum_for_any_table
     data = scheme_config("obstacle", "value_iteration")
     data["constraints"]["state_bounds"] = {"dims": [0], "lower": [0.3], "upper": [4.6]}
     data["solver"]["lookahead"]["reach_tol"] = 0.3
+    data["action_grid"]["nodes"] = 9  # 81 actions: more than one leaf block, so the block bounds are used
     scenario = build_scenario(parse_config(data))
     planner = make_planner("vi", scenario.problem)
     assert planner._uses_branch_and_bound()
@@ -211,6 +212,7 @@ def test_constrained_branch_and_bound_finds_the_exhaustive_minimum_for_any_table
         crossed_any |= bool(prob.constraints.segment_violated(x, prob.system.step(x, np.tile(planner.actions, (k, 1)),
                                                                                  theta)).any())  # fmt: skip
     assert crossed_any
+    assert planner.blocks_bounded > 0
 
 
 def test_constrained_vi_memory_stays_o_of_the_state_grid():
