@@ -17,18 +17,8 @@ from vmcdp_cli.simulate import simulate
 
 from .conftest import coarse_uav, load_yaml
 
-#: Eq. 47 with I = diag(Ixx, Iyy, Izz): (w x I w)_x = (Izz - Iyy) wy wz and cyclic; G = T diag(1 / I).
-DIAGONAL_UAV = {
-    "kind": "expression",
-    "states": ["wx", "wy", "wz"],
-    "controls": ["ux", "uy", "uz"],
-    "parameters": ["Ixx", "Iyy", "Izz"],
-    "drift": ["wx - T * (Izz - Iyy) * wy * wz / Ixx", "wy - T * (Ixx - Izz) * wz * wx / Iyy",
-              "wz - T * (Iyy - Ixx) * wx * wy / Izz"],
-    "input_matrix": [["T / Ixx", "0", "0"], ["0", "T / Iyy", "0"], ["0", "0", "T / Izz"]],
-    "u_lower": [-0.8, -0.8, -0.8],
-    "u_upper": [0.8, 0.8, 0.8],
-}  # fmt: skip
+#: Eq. 47 with I = diag(Ixx, Iyy, Izz), as the shipped config writes it: G = T diag(1 / I).
+DIAGONAL_UAV = load_yaml("uav_diagonal_expressions.yaml")["system"]
 INERTIA = [0.07, 0.07, 0.1]
 
 
