@@ -395,6 +395,14 @@ class VIPlanner(Planner):
         sweeps, converged = 0, False
         eval_bytes = 0
         table = None
+        if mpi and previous is not None:
+            # warm start: first evaluate the previous step's greedy policy under this step's model and command
+            # (cheap sweeps), so that the first improvement sweep starts from a V consistent with them
+            value, k, eval_bytes = evaluate_greedy_policy(
+                prob, nodes, drift, g, state_cost, self.actions, self.control_cost, previous, z_d, at_target,
+                infeasible, value, st.vi_evaluation_sweeps,
+            )  # fmt: skip
+            self.evaluation_sweeps += k
         for sweeps in range(1, st.max_sweeps + 1):
             # improvement sweep: the full Bellman operator of eq. 4 with its exact minimum over the actions
             new = np.empty_like(value)
