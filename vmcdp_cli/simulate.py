@@ -36,7 +36,7 @@ from .tracking import tracking_error
 
 
 #: PlanInfo.extra entries passed on with each step's row (not written to trajectory.csv).
-WORK_COUNTERS = ("pairs_visited", "blocks_bounded")
+WORK_COUNTERS = ("pairs_visited", "blocks_bounded", "evaluation_sweeps")
 
 
 def trajectory_columns(scenario: Scenario) -> list[str]:
@@ -75,6 +75,9 @@ class MethodSummary:
     all_converged: bool = True
     nonconverged_steps: int = 0
     sweeps_total: int = 0
+    #: sums of the WORK_COUNTERS the planner reported, and the steps that reported them
+    work_totals: dict[str, float] = field(default_factory=dict)
+    work_steps: int = 0
     rejected_updates: int = 0
     infeasible_steps: int = 0
     violating_steps: int = 0
@@ -86,6 +89,12 @@ class MethodSummary:
     min_clearance: dict[str, float] = field(default_factory=dict)
     warm_start: bool = True
     status: str = "complete"
+
+    def _work_mean(self, key: str) -> float:
+        """Mean per planning step of a work counter (NaN unless every step reported it)."""
+        if key not in self.work_totals or self.work_steps != self.steps or not self.steps:
+            return float("nan")
+        return self.work_totals[key] / self.steps
 
     def row(self) -> dict:
         times = np.asarray(self.plan_times)
@@ -107,6 +116,8 @@ class MethodSummary:
             "converged": self.all_converged,
             "nonconverged_steps": self.nonconverged_steps,
             "sweeps_mean": self.sweeps_total / max(self.steps, 1),
+            "evaluation_sweeps_mean": self._work_mean("evaluation_sweeps"),
+            "pairs_visited_mean": self._work_mean("pairs_visited"),
             "rejected_updates": self.rejected_updates,
             "infeasible_steps": self.infeasible_steps,
             "violating_steps": self.violating_steps,
@@ -264,6 +275,10 @@ def simulate(
         # work counters a planner reports (VI: pairs visited, blocks bounded) reach the row callback;
         # trajectory.csv keeps its fixed columns, the benchmark reads them
         row.update({k: v for k, v in info.extra.items() if k in WORK_COUNTERS})
+        for key in WORK_COUNTERS:
+            if key in info.extra:
+                summary.work_totals[key] = summary.work_totals.get(key, 0.0) + float(info.extra[key])
+        summary.work_steps += 1 if any(key in info.extra for key in WORK_COUNTERS) else 0
         write_row(row)
         summary.steps = step + 1
         summary.sweeps_total += info.sweeps
