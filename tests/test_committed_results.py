@@ -61,9 +61,12 @@ ROW_METRICS = {
     "Arrival time": "arrival_time",
     "Steps with no feasible candidate": "infeasible_steps",
     "Executed steps violating a constraint": "violating_steps",
+    "Reached the command": "reached",
+    "Final error": "final_error",
+    "Steps on the fallback": "fallback_steps",
 }
 CLEARANCE_ROW = "Minimum clearance to "  # + obstacle name -> min_clearance_<name>
-TEXT_ROWS = {"Search space"}
+TEXT_ROWS = {"Search space", "Status"}
 # table.csv vmcdp metric -> summary.csv column
 SUMMARY_COLUMNS = {
     "cpu_time_per_step": "plan_s_mean",
@@ -76,6 +79,9 @@ SUMMARY_COLUMNS = {
     "arrival_time": "arrival_time",
     "infeasible_steps": "infeasible_steps",
     "violating_steps": "violating_steps",
+    "reached": "reached",
+    "final_error": "final_error",
+    "fallback_steps": "fallback_steps",
 }
 RATIOS = {
     "time_ratio_to_id-vmc-vi": "plan_s_mean",
@@ -117,7 +123,10 @@ def markdown_rows(lines: list[str]) -> list[list[str]]:
 
 
 def assert_printed(text: str, value: float, where: str) -> None:
-    """The printed ``text`` is ``value`` rounded to the digits it shows."""
+    """The printed ``text`` is ``value`` rounded to the digits it shows (``yes`` / ``no``: 1 / 0)."""
+    if text in ("yes", "no"):
+        assert value == (1.0 if text == "yes" else 0.0), f"{where}: shows {text!r}, CSV has {value!r}"
+        return
     shown, half = parse_number(text)
     assert abs(shown - value) <= half * (1 + 1e-9) + 1e-12 * abs(value), f"{where}: shows {text!r}, CSV has {value!r}"
 

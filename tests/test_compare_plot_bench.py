@@ -213,7 +213,9 @@ def test_compare_shows_arrival_clearance_and_constraint_rows_for_a_constrained_c
     text = (out / "table.md").read_text(encoding="utf-8")
     assert f"| Steps with no feasible candidate | {int(summary['infeasible_steps'])} |" in text
     assert "| Minimum clearance to O1 |" in text
-    plain = tmp_path / "plain"  # a config without constraints gets none of these rows
+    plain = tmp_path / "plain"  # a config without constraints gets the outcome rows too (issue 24), no clearance
     cfg = write_config(coarse_uav(horizon=0.3, methods=["id-vmc-vi"]))
     assert runner.invoke(app, ["compare", str(cfg), "--out", str(plain)]).exit_code == 0
-    assert not set(pd.read_csv(plain / "table.csv")["metric"]) & {"arrival_time", "infeasible_steps"}
+    metrics = set(pd.read_csv(plain / "table.csv")["metric"])
+    assert {"reached", "final_error", "infeasible_steps", "fallback_steps", "violating_steps"} <= metrics
+    assert not any(m.startswith("min_clearance_") for m in metrics)

@@ -181,6 +181,67 @@ def test_du_dtheta_of_the_r_step_law_matches_central_differences(r, rng):
         np.testing.assert_allclose(analytic[:, 0], numeric, rtol=1e-5, atol=1e-6)
 
 
+def _gauss_newton_sequence(sys_, x, aim, theta, r, iterations=30):
+    """The r-step law written out here: Gauss-Newton from U = 0 on the r-step map with numpy's lstsq, (r, m)."""
+    useq = np.zeros((r, sys_.m))
+    for _ in range(iterations):
+        states = multistep.rollout(sys_, x[None], useq[None], theta)
+        res = sys_.state_difference(aim, states[0, -1])
+        jac = multistep.input_jacobian(sys_, states, useq[None], theta)[0]
+        useq += np.linalg.lstsq(jac, res, rcond=None)[0].reshape(r, sys_.m)
+    return useq
+
+
+@pytest.mark.parametrize("r", [2, 6])
+def test_the_r_step_adaptation_step_is_eq_34_35_at_the_applied_control(r):
+    """Eq. 40 with the r-step law, the paper's derivative form, on a saturated step (issue 24's planted bug).
+
+    Brute-force reference written here: the aim is the r-step nominal rollout of (applied u_0, the law's own
+    u_1 .. u_{r-1} toward the state-to-reach), with the applied (saturated) u_0 substituted as the text after
+    eq. 35 does; du_0/dtheta is a central difference of the law aimed there (aim held fixed); the step is
+    theta - alpha (du_0/dtheta)^T G^T (x_measured - x_predicted). Without the substitution the aim is the
+    state-to-reach itself and the step differs. For r m = n (r = 2) the law aimed there returns the applied
+    control exactly (the property that makes it the paper's derivative at the applied control).
+    """
+    from vmcdp_cli.adaptation import AdaptationRule
+
+    # the pendulum of configs/pendulum.yaml with its unknown parameter in G (the inverse inertia k = 1 / (m l^2)),
+    # so that du_0/dtheta depends on where the law aims (with b in the drift alone it would not)
+    data = load_yaml("pendulum.yaml")["system"]
+    sys_ = ExpressionSystem(data["states"], data["controls"], ["k"], {"g": 9.81, "l": 1.0, "b": 0.5},
+                            ["th + T * w + T**2 * (g / l * sin(th) - b * w)", "w + T * (g / l * sin(th) - b * w)"],
+                            [["T**2 * k"], ["T * k"]], data["u_lower"], data["u_upper"], 0.05, data["angles"],
+                            compiled=False, id_steps=r)  # fmt: skip
+    theta_hat, theta_true = np.array([0.8]), np.array([1.0])
+    x = np.array([0.6, -0.8])
+    z = np.array([0.0, 0.0])
+    useq = _gauss_newton_sequence(sys_, x, z, theta_hat, r)
+    applied = np.clip(useq[0], sys_.u_lower, sys_.u_upper)
+    assert np.all(np.abs(useq[0]) > sys_.u_upper)  # the premise: the law's first control saturates
+    x_pred = sys_.step(x[None], applied[None], theta_hat)[0]
+    x_meas = sys_.step(x[None], applied[None], theta_true)[0]
+    useq_applied = useq.copy()
+    useq_applied[0] = applied
+    aim = multistep.rollout(sys_, x[None], useq_applied[None], theta_hat)[0, -1]
+    assert np.max(np.abs(aim - z)) > 1e-3  # the saturated rollout does not end at the state-to-reach
+    if r * sys_.m == sys_.n:
+        np.testing.assert_allclose(_gauss_newton_sequence(sys_, x, aim, theta_hat, r)[0], applied, atol=1e-9)
+    h = 1e-6
+    du = (_gauss_newton_sequence(sys_, x, aim, theta_hat + h, r)[0]
+          - _gauss_newton_sequence(sys_, x, aim, theta_hat - h, r)[0]) / (2 * h)  # fmt: skip
+    g = sys_.input_matrix(x[None], theta_hat)[0]
+    alpha = 0.5
+    expected = -alpha * du[:, None].T @ g.T @ (x_meas - x_pred)  # the step of theta, (p,)
+    got, why = AdaptationRule(np.asarray(alpha)).update(sys_, theta_hat, x, z, x_meas, x_pred)
+    assert why == ""
+    np.testing.assert_allclose(got - theta_hat, expected, rtol=1e-4, atol=1e-12)
+    # the unsubstituted aim (the state-to-reach) gives a measurably different step: the test can tell them apart
+    du_target = (_gauss_newton_sequence(sys_, x, z, theta_hat + h, r)[0]
+                 - _gauss_newton_sequence(sys_, x, z, theta_hat - h, r)[0]) / (2 * h)  # fmt: skip
+    wrong = -alpha * du_target[:, None].T @ g.T @ (x_meas - x_pred)
+    assert abs(float(wrong[0] - expected[0])) > 0.05 * abs(float(expected[0]))
+
+
 # ------------------------------------------------------------------ closed loops
 def _run(data, method):
     sc = build_scenario(parse_config(data))

@@ -159,6 +159,7 @@ def _print_summary(rows: list[dict]) -> None:
         lines.append(("min clearance", clearance))
     lines += [
         ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("fallback steps", lambda r: str(r.get("fallback_steps", 0))),
         ("non-converged steps", lambda r: str(r.get("nonconverged_steps", 0))),
         ("violating steps", lambda r: str(r.get("violating_steps", 0))),
         ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
@@ -268,6 +269,8 @@ def compare(
                 progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
+    for m, status in result.get("not_complete", {}).items():
+        err.print(f"warning: {m} ended {status}: it did not do its task (see the table's status rows)", markup=False)
     out.print(f"compare results written to {result['out']}", markup=False)
 
 

@@ -13,7 +13,8 @@ config's ``paper_reference``), never from code; a config without
 ``paper_reference`` gets a table of vmcdp's columns only.
 
 Every ``--from`` run is checked before anything is written: its files exist,
-parse and have the expected columns, the method completed, and its resolved
+parse and have the expected columns, the method ran to its end (``complete``, ``not_reached`` or ``constraint_violated``: the table
+shows the status), and its resolved
 config equals this one in everything but ``methods``, ``name``,
 ``paper_reference`` and the fields the run's own ``--set`` overrides named
 (``--allow-mismatch`` accepts any other difference and records it). ``--out`` may not be, contain or lie
@@ -40,6 +41,9 @@ from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
 from .solvers import BASELINES, PLANNERS
 
+#: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
+#: status (a method that did not reach the command is compared, never used as the ratios' reference).
+RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
 LABEL = {"vi": "VI", "id-vi": "ID-VI", "id-vmc-vi": "ID-VMC-VI", "lqr": "LQR", "nmpc": "NMPC"}
 #: Table order: the paper's methods, then the baselines outside the paper (no paper column).
 ORDER = ("vi", "id-vi", "id-vmc-vi", *BASELINES)
@@ -124,8 +128,8 @@ _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_
 #: summary.csv columns that hold numbers (or nothing); a --from file with text there is refused.
 _SUMMARY_NUMERIC = ("steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max", "plan_s_first",
                     "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
-                    "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps",
-                    "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
+                    "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "fallback_steps",
+                    "violating_steps", "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
 #: Config fields that change no computed number (a --from run may differ in them).
 _NOT_COMPUTED = ("methods", "name", "paper_reference")
 
@@ -276,6 +280,11 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
                  "unit": ""},
             ]  # fmt: skip
     ref = "id-vmc-vi" if "id-vmc-vi" in methods else None
+    # a time or memory ratio is taken only against a method that did its task (issue 24): a method
+    # that did not reach the command, or reached it on the fallback, is no reference
+    unreached_ref = ref is not None and not _achieved(by[ref])
+    if unreached_ref:
+        ref = None
     if ref:
         for m in methods:
             if m == ref:
@@ -335,12 +344,20 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
             p = val(m, "performance_index", "paper")
             pi.append(f"{p:.4g}" if p is not None else "—")
     lines.append("| " + " | ".join(pi) + " |")
-    if _has_constraints(scenario):
-        line("Arrival time", human_seconds, "arrival_time", paper_metric=False)
-        for o in scenario.problem.constraints.obstacles:
-            line(f"Minimum clearance to {o.name}", lambda v: f"{v:.3g} m", f"min_clearance_{o.name}", paper_metric=False)
-        line("Steps with no feasible candidate", lambda v: f"{v:.0f}", "infeasible_steps", paper_metric=False)
-        line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
+    status = ["Status"]
+    for m in methods:
+        status.append(str(by[m].get("status", "complete")) if "status" in by[m].index else "—")
+        if has_paper(m):
+            status.append("—")
+    lines.append("| " + " | ".join(status) + " |")
+    line("Reached the command", lambda v: "yes" if v else "no", "reached", paper_metric=False)
+    line("Arrival time", human_seconds, "arrival_time", paper_metric=False)
+    line("Final error", lambda v: f"{v:.3g}", "final_error", paper_metric=False)
+    for o in scenario.problem.constraints.obstacles:
+        line(f"Minimum clearance to {o.name}", lambda v: f"{v:.3g} m", f"min_clearance_{o.name}", paper_metric=False)
+    line("Steps with no feasible candidate", lambda v: f"{v:.0f}", "infeasible_steps", paper_metric=False)
+    line("Steps on the fallback", lambda v: f"{v:.0f}", "fallback_steps", paper_metric=False)
+    line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
@@ -357,9 +374,24 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps "
         "(step 0 included; JIT compilation is warmed up before it). "
         "Memory (tables) counts the arrays that scale with the search space; the measured peak is the "
-        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI."
+        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI, "
+        "taken only when ID-VMC-VI reached the command (status complete)."
     )
+    if unreached_ref:
+        notes.append(
+            f"- No ratios: ID-VMC-VI did not do its task (status {by['id-vmc-vi'].get('status', 'unknown')}), "
+            "so it is no reference for the others' time or memory."
+        )
     return table, lines, notes
+
+
+def _achieved(r: pd.Series) -> bool:
+    """Whether a method's summary row says it did its task: status ``complete`` (reached, mostly its own plan,
+    no constraint crossed). A summary.csv of an older vmcdp without a status column counts as complete
+    only where its ``reached`` column, when present, says so."""
+    status = str(r.get("status", "complete")) if "status" in r.index else "complete"
+    reached = r.get("reached", True) if "reached" in r.index else True
+    return status == "complete" and str(reached) not in ("False", "false", "0", "0.0")
 
 
 def _has_constraints(scenario: Scenario) -> bool:
@@ -367,14 +399,19 @@ def _has_constraints(scenario: Scenario) -> bool:
 
 
 def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
-    """Arrival, clearance and constraint rows of a method, for a config with constraints (none otherwise).
+    """Reached, arrival, final error, clearance, infeasible, fallback and constraint rows of a method.
 
-    Arrival is left out when the target was not reached (the table shows "—"), a clearance when the
-    summary has no column for that obstacle.
+    Shown for every problem, constrained or not (issue 24: without them a failed method looked like a
+    result). Arrival is left out when the target was not reached (the table shows "—"), a clearance or a
+    count when the summary has no column for it (a summary.csv of an older vmcdp).
     """
-    if not _has_constraints(scenario):
-        return []
     rows = []
+    if "reached" in r.index and str(r["reached"]) not in ("", "nan"):
+        reached = 1.0 if str(r["reached"]) in ("True", "true", "1", "1.0") else 0.0
+        rows.append({"method": method, "metric": "reached", "source": "vmcdp", "value": reached, "unit": ""})
+    final = float(r.get("final_error", float("nan")))
+    if np.isfinite(final):
+        rows.append({"method": method, "metric": "final_error", "source": "vmcdp", "value": final, "unit": ""})
     arrival = float(r.get("arrival_time", float("nan")))
     if np.isfinite(arrival):
         rows.append({"method": method, "metric": "arrival_time", "source": "vmcdp", "value": arrival, "unit": "s"})
@@ -382,7 +419,7 @@ def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
         column = f"min_clearance_{o.name}"
         if column in r.index and np.isfinite(float(r[column])):
             rows.append({"method": method, "metric": column, "source": "vmcdp", "value": float(r[column]), "unit": "m"})
-    for metric in ("infeasible_steps", "violating_steps"):
+    for metric in ("infeasible_steps", "fallback_steps", "violating_steps"):
         if metric in r.index and np.isfinite(float(r[metric])):  # a summary.csv of an older vmcdp may lack them
             rows.append({"method": method, "metric": metric, "source": "vmcdp", "value": float(r[metric]),
                          "unit": "steps"})  # fmt: skip
@@ -441,7 +478,7 @@ def compare(
     is interrupted, what it wrote is published under ``runs/`` with a manifest
     saying so, and the error is raised again.
     """
-    from .runner import run_experiment
+    from .runner import RunIncomplete, run_experiment
 
     out_dir = Path(out_dir)
     paper = load_paper(config_path, scenario.spec.paper_reference)
@@ -453,7 +490,7 @@ def compare(
             if m in described or m not in set(summ["method"]):
                 continue
             row = summ[summ["method"] == m].iloc[-1]
-            if str(row.get("status", "complete")) != "complete":
+            if str(row.get("status", "complete")) not in RAN_TO_THE_END:
                 raise ConfigError.single("--from", f"{src}: method {m} did not complete ({row['status']})")
             rows = traj[traj["method"] == m]
             if rows.empty or len(rows) != int(row["steps"]):
@@ -484,8 +521,13 @@ def compare(
         if missing:
             fresh = stage / "runs" / "-".join(missing)
             try:
-                run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
-                               config_path=str(config_path), progress=progress)  # fmt: skip
+                try:
+                    run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
+                                   config_path=str(config_path), progress=progress)  # fmt: skip
+                except RunIncomplete as exc:
+                    # every method ran; those that ran to their end without reaching are compared, not lost
+                    if len(exc.rows) != len(missing) or any(r.get("status") not in RAN_TO_THE_END for r in exc.rows):
+                        raise
             except (SimulationError, KeyboardInterrupt) as exc:
                 status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
                 manifest.update(status=status, error=str(exc) or status)
@@ -512,7 +554,9 @@ def compare(
         md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {manifest['machine']}.", "",
               *lines, "", *notes, ""]  # fmt: skip
         atomic_write_text(stage / "table.md", "\n".join(md))
-        manifest.update(sources=described, status="complete")
+        method_status = {str(r["method"]): str(r.get("status", "complete")) for _, r in summary.iterrows()}
+        unfinished = {m: st for m, st in method_status.items() if st != "complete"}
+        manifest.update(sources=described, status="complete", method_status=method_status)
         atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
         claim.publish()
         published = True
@@ -520,4 +564,4 @@ def compare(
         if not published:
             claim.discard()
         claim.release()
-    return {"table_md": "\n".join(md), "out": str(out_dir)}
+    return {"table_md": "\n".join(md), "out": str(out_dir), "not_complete": unfinished}

@@ -3,7 +3,8 @@
 It writes the run directory described in :mod:`vmcdp_cli.results` (in a hidden
 sibling, published when the run ends: :mod:`vmcdp_cli.outdir`) and runs each
 method's closed loop in turn. A method that fails (or ends with any status other
-than ``complete``) does not stop the others; once all have run,
+than ``complete``: ``not_reached`` when it did not reach the command or ran most steps
+on the fallback, :func:`vmcdp_cli.simulate.outcome_status`) does not stop the others; once all have run,
 :class:`RunIncomplete` reports every method that did not complete. An
 interruption (Ctrl-C, SIGTERM, SIGHUP) stops at once. Whatever happens, the rows
 computed so far stay on disk, every method that started has a ``summary.csv``
@@ -27,7 +28,7 @@ from .simulate import MethodSummary, simulate, trajectory_columns
 SUMMARY_COLUMNS = [
     "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
     "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
-    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps", "reached",
+    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "fallback_steps", "violating_steps", "reached",
     "arrival_time", "param_error_initial", "param_error_final", "warm_start",
 ]  # fmt: skip
 
@@ -72,6 +73,7 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
         sweeps_mean=float(np.mean([r["sweeps"] for r in rows])),
         rejected_updates=sum(1 if r["adapt_rejected"] else 0 for r in rows),
         infeasible_steps=sum(0 if r["feasible"] else 1 for r in rows),
+        fallback_steps=sum(1 if r.get("fallback") else 0 for r in rows),
         param_error_initial=rows[0]["param_error"],
         param_error_final=last["param_error"],
     )
@@ -172,7 +174,7 @@ def run_experiment(
                 raise
             else:
                 if row.get("status", "complete") != "complete":
-                    detail = getattr(summary, "first_violation", None) or "see summary.csv"
+                    detail = getattr(summary, "reason", "") or getattr(summary, "first_violation", "") or "see summary.csv"
                     problems.append(f"{method}: ended with status {row['status']} ({detail})")
             summaries.write(row)
             manifest.method_done(method, str(row.get("status", "complete")))

@@ -13,6 +13,15 @@ At every step ``t_i``:
 4. ``L = T l(x, u)`` is added to the performance index;
 5. ``theta_hat`` takes one guarded eq. 40 step.
 
+The status says whether the method achieved its task (:func:`outcome_status`): ``complete``
+only when the command was reached (``reached``: within ``simulation.target_tol`` at the end,
+or on arrival when the run stops there) with at most half of the executed steps on a fallback
+(:data:`FALLBACK_MAJORITY`); ``not_reached`` otherwise, with the reason in ``MethodSummary.reason``.
+
+The state grid is the discretisation of the dynamic-programming methods (:data:`GRID_METHODS`):
+only their runs stop when the state stays off it (``simulation.max_off_grid_steps``); for LQR and
+NMPC the grid is no constraint (an explicit ``constraints.state_bounds`` is one).
+
 Compiled kernels are warmed up before step 0. The planner's peak memory is
 measured under ``tracemalloc`` in a separate, untimed call on the step-0 inputs,
 after which the planner is reset; every step, step 0 included, is then timed
@@ -34,6 +43,12 @@ from .solvers import make_planner
 from .solvers.fallback import NoSafeControlError
 from .tracking import tracking_error
 
+
+#: A method ends ``not_reached`` when more than this fraction of its executed steps used a fallback
+#: (the constraint-safe fallback of the ID methods, NMPC's previous plan): "most steps on the fallback".
+FALLBACK_MAJORITY = 0.5
+#: The methods the state grid discretises (their runs stop when the state stays off it).
+GRID_METHODS = ("vi", "id-vi", "id-vmc-vi")
 
 #: PlanInfo.extra entries passed on with each step's row (not written to trajectory.csv).
 WORK_COUNTERS = ("pairs_visited", "blocks_bounded")
@@ -76,6 +91,7 @@ class MethodSummary:
     sweeps_total: int = 0
     rejected_updates: int = 0
     infeasible_steps: int = 0
+    fallback_steps: int = 0
     violating_steps: int = 0
     first_violation: str = ""
     reached: bool = False
@@ -85,6 +101,7 @@ class MethodSummary:
     min_clearance: dict[str, float] = field(default_factory=dict)
     warm_start: bool = True
     status: str = "complete"
+    reason: str = ""
 
     def row(self) -> dict:
         times = np.asarray(self.plan_times)
@@ -108,6 +125,7 @@ class MethodSummary:
             "sweeps_mean": self.sweeps_total / max(self.steps, 1),
             "rejected_updates": self.rejected_updates,
             "infeasible_steps": self.infeasible_steps,
+            "fallback_steps": self.fallback_steps,
             "violating_steps": self.violating_steps,
             "reached": self.reached,
             "arrival_time": self.arrival_time,
@@ -230,6 +248,9 @@ def simulate(
         row.update({f"u{i}": v for i, v in enumerate(u)})
         row.update({f"theta{i}": v for i, v in enumerate(theta_hat)})
         row.update({f"theta_err{i}": v for i, v in enumerate(theta_hat - theta_true)})
+        # which fallback chose the control: the ID methods name theirs; any other infeasible plan
+        # (NMPC: IPOPT found none) applied its planner's own substitute
+        fallback = str(info.extra.get("fallback", "") or ("" if info.feasible else "no feasible plan"))
         target = info.target if info.target is not None else np.full(len(z_d), np.nan)
         row.update({f"target{i}": v for i, v in enumerate(target)})
         reference = info.reference if info.reference is not None else np.full(k, np.nan)
@@ -248,7 +269,7 @@ def simulate(
             param_error=float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan"),
             adapt_rejected=rejected,
             waypoint=next_waypoint if next_waypoint < len(waypoints) else -1,
-            fallback=info.extra.get("fallback", ""),
+            fallback=fallback,
             violated=";".join(violated),
         )
         for o in obstacles:
@@ -265,6 +286,7 @@ def simulate(
         summary.all_converged &= bool(info.converged)
         summary.rejected_updates += 1 if rejected else 0
         summary.infeasible_steps += 0 if info.feasible else 1
+        summary.fallback_steps += 1 if fallback else 0
         theta_hat = theta_new
         x = x_next
         rejected_run = rejected_run + 1 if rejected else 0
@@ -275,7 +297,7 @@ def simulate(
             )
         if on_step is not None:
             on_step(step + 1, scenario.steps)
-        if problem.state_grid.contains(system.project(x)):
+        if method not in GRID_METHODS or problem.state_grid.contains(system.project(x)):
             off_grid = 0
         else:
             off_grid += 1
@@ -304,4 +326,47 @@ def simulate(
     if summary.status == "constraint_violated":
         summary.reached = False
     summary.param_error_final = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
+    summary.status, summary.reason = outcome_status(summary, spec.target_tol, spec.stop_at_target)
+    if summary.status == "constraint_violated":
+        summary.reason = summary.first_violation
     return summary
+
+
+def outcome_status(summary: MethodSummary, target_tol: float, stop_at_target: bool) -> tuple[str, str]:
+    """The status a finished closed loop ends with, and why when it is not ``complete``.
+
+    Parameters
+    ----------
+    summary : MethodSummary
+        Totals of a loop that ran to its end (``reached``, ``final_error``, ``steps``,
+        ``fallback_steps`` and a status so far of ``complete`` or ``constraint_violated``).
+    target_tol : float
+        ``simulation.target_tol``.
+    stop_at_target : bool
+        ``simulation.stop_at_target``: reaching means arriving once (the run stopped there),
+        otherwise being within ``target_tol`` at the end as well.
+
+    Returns
+    -------
+    (status, reason)
+        ``constraint_violated`` is kept; else ``not_reached`` when the command was not reached, or when
+        more than :data:`FALLBACK_MAJORITY` of the executed steps used a fallback (the method's own plan
+        did not do the task); else ``complete`` with an empty reason.
+    """
+    if summary.status != "complete":
+        return summary.status, summary.reason
+    if not summary.reached:
+        if stop_at_target or np.isnan(summary.arrival_time):
+            where = "never came within" if np.isnan(summary.arrival_time) else "was not within"
+        else:
+            where = "arrived but was not within"
+        return "not_reached", (
+            f"the command was not reached: the state {where} simulation.target_tol = {target_tol:g} of it "
+            f"(final error {summary.final_error:.4g})"
+        )
+    if summary.steps and summary.fallback_steps > FALLBACK_MAJORITY * summary.steps:
+        return "not_reached", (
+            f"{summary.fallback_steps} of {summary.steps} steps used the fallback (more than "
+            f"{FALLBACK_MAJORITY:.0%}): the method's own plan did not reach the command"
+        )
+    return "complete", ""
