@@ -124,3 +124,29 @@ def test_compare_of_an_unconstrained_problem_shows_the_outcome_rows(write_config
     for row in ("| Status |", "| Reached the command |", "| Arrival time |", "| Final error |",
                 "| Steps with no feasible candidate |", "| Steps on the fallback |"):  # fmt: skip
         assert row in text, row
+
+
+def _narrow_grid_double_integrator(method: str) -> dict:
+    """The double integrator with a velocity axis of [-0.3, 0.5] and 2 steps off the grid allowed: the
+    baselines' closed loops reach v = -0.7 on the way to the command."""
+    data = load_yaml("double_integrator.yaml")
+    data["grid"] = {"lower": [-0.5, -0.3], "upper": [1.5, 0.5], "nodes": 11}
+    data["pcp"]["nodes"] = 11
+    data["simulation"]["max_off_grid_steps"] = 2
+    data["methods"] = [method]
+    return data
+
+
+@pytest.mark.parametrize("method", ["lqr", "nmpc"])
+def test_the_grid_is_no_constraint_on_lqr_or_nmpc(method):
+    """The state grid discretises the DP methods; the baselines leave it and still reach (issue 24)."""
+    if method == "nmpc":
+        pytest.importorskip("casadi")
+    data = _narrow_grid_double_integrator(method)
+    scenario = build_scenario(parse_config(data))
+    rows: list[dict] = []
+    summary = simulate(scenario, method, rows.append)
+    assert min(r["x1"] for r in rows) < -0.3 - 0.1  # it did leave the grid, for more than 2 steps
+    assert sum(1 for r in rows if r["x1"] < -0.3) > 2
+    assert summary.status == "complete" and summary.reached
+
