@@ -150,3 +150,20 @@ def test_the_grid_is_no_constraint_on_lqr_or_nmpc(method):
     assert sum(1 for r in rows if r["x1"] < -0.3) > 2
     assert summary.status == "complete" and summary.reached
 
+
+
+def test_compare_keeps_a_reused_runs_overrides_in_its_label_and_reports_them(write_config, tmp_path):
+    """A --from run made with --set pcp.nodes=5 is shown with its own 5 PCP nodes (not this config's 11), and
+    the difference is reported in config_mismatches, marked as the run's own --set (issue 24)."""
+    cfg = write_config(_short_double_integrator())
+    reused = tmp_path / "reused"
+    result = runner.invoke(app, ["run", str(cfg), "--set", "pcp.nodes=5", "--out", str(reused)])
+    assert result.exit_code == 1 and "not_reached" in result.output  # 0.5 s is too short to arrive
+    out = tmp_path / "cmp"
+    result = runner.invoke(app, ["compare", str(cfg), "--methods", "id-vmc-vi", "--from", str(reused), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    text = (out / "table.md").read_text(encoding="utf-8")
+    assert "| Search space | 5 PCP nodes |" in text
+    assert "its own --set: pcp.nodes (11 here, 5 there)" in text
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config_mismatches"] == {"id-vmc-vi": ["pcp.nodes (11 here, 5 there) [the run's own --set]"]}

@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import __version__
 from .config import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
-from .errors import ConfigError, SimulationError
+from .errors import ConfigError, SimulationError, VmcdpError
 from .inputs import read_csv_file, read_yaml_file
 from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
@@ -207,11 +207,15 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
         overridden = named_overrides(read_manifest(run_dir) or {})
         found = config_differences(config_dict(scenario.spec), theirs)
         differences = [text for path, text in found if not _covered(path, overridden)]
+        # what the run's own --set changed is accepted, never hidden: it is reported as a mismatch too
+        own_overrides = [f"{text} [the run's own --set]" for path, text in found if _covered(path, overridden)]
         if differences and not allow_mismatch:
             shown = "; ".join(differences[:5]) + (f"; and {len(differences) - 5} more" if len(differences) > 5 else "")
             raise ConfigError.single(
                 "--from", f"{run_dir} was run with a different config: {shown}. Pass --allow-mismatch to use it anyway"
             )
+    else:
+        own_overrides = []
     traj_required = ["method", "step", "t"]
     summary_numeric = list(_SUMMARY_NUMERIC)
     traj_numeric = ["step", "t"]
@@ -227,7 +231,7 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
                             filled=["method", "steps"])  # fmt: skip
     if summary.empty:
         raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
-    return trajectory, summary, cfg, differences
+    return trajectory, summary, cfg, differences + own_overrides
 
 
 def _check_sources(out_dir: Path, sources: list[Path]) -> None:
@@ -247,8 +251,10 @@ def _describe(config: dict, summary_row: pd.Series) -> str:
     return f"{steps} steps run ({horizon:g} s horizon); CPU time over {timed} steps (steps {first}-{steps - 1})"
 
 
-def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario):
-    """Tidy rows and the markdown table."""
+def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario,
+                spaces: dict[str, str] | None = None):  # fmt: skip
+    """Tidy rows and the markdown table; ``spaces`` gives the search space of reused runs (their own config)."""
+    spaces = spaces or {}
     present = list(dict.fromkeys(summary["method"]))
     methods = [m for m in ORDER if m in present] + [m for m in present if m not in ORDER]
     rows = []
@@ -325,7 +331,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
 
     space = ["Search space"]
     for m in methods:
-        space.append(_space(scenario, m))
+        space.append(spaces.get(m) or _space(scenario, m))
         if has_paper(m):
             space.append(paper["methods"][m]["search_space"] if m in paper["methods"] else "—")
     lines.append("| " + " | ".join(space) + " |")
@@ -446,6 +452,21 @@ def _label(method: str) -> str:
     return LABEL.get(method, method.upper())
 
 
+def _run_space(cfg: dict, method: str) -> str | None:
+    """The search space of ``method`` under a reused run's own resolved config, with the fields its
+    ``--set`` changed (e.g. NMPC's horizon); None when that config cannot be built here."""
+    import warnings
+
+    from .config import build_scenario
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # this config's warnings were the run's; the compare's own are shown
+            return _space(build_scenario(ConfigSpec.model_validate(cfg)), method)
+    except (ValidationError, VmcdpError, ValueError):
+        return None
+
+
 def _space(scenario: Scenario, method: str) -> str:
     p = scenario.problem
     if method in BASELINES:
@@ -484,6 +505,7 @@ def compare(
     paper = load_paper(config_path, scenario.spec.paper_reference)
     _check_sources(out_dir, sources)
     trajectories, summaries, described, mismatches = [], [], {}, {}
+    spaces: dict[str, str] = {}  # a reused run's search space, from its own config (its --set included)
     for src in sources:
         traj, summ, cfg, differences = _read_run(src, scenario, allow_mismatch)
         for m in methods:
@@ -500,9 +522,15 @@ def compare(
             trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
             described[m] = f"from `{src}`: {_describe(cfg, row)}{_commit_note(src)}"
+            spaces[m] = _run_space(cfg, m)
             if differences:
                 mismatches[m] = differences
-                described[m] += " (config differs, --allow-mismatch: " + "; ".join(differences) + ")"
+                accepted = [d for d in differences if not d.endswith("[the run's own --set]")]
+                own = [d.removesuffix(" [the run's own --set]") for d in differences if d not in accepted]
+                if own:
+                    described[m] += " (its own --set: " + "; ".join(own) + ")"
+                if accepted:
+                    described[m] += " (config differs, --allow-mismatch: " + "; ".join(accepted) + ")"
     claim = OutputDirectory(out_dir, overwrite)
     stage = claim.open()
     manifest = base_manifest("compare") | {
@@ -547,7 +575,7 @@ def compare(
         trajectory.to_csv(stage / "trajectory.csv", index=False)
         summary.to_csv(stage / "summary.csv", index=False)
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
-        table, lines, notes = build_table(summary, described, paper, scenario)
+        table, lines, notes = build_table(summary, described, paper, scenario, spaces)
         table.to_csv(stage / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)
         commit = git_commit() or "unknown"
         title = paper["title"] if paper else f"{scenario.spec.name}: vmcdp"
