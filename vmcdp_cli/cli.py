@@ -52,9 +52,17 @@ def _fail_config(exc: ConfigError) -> None:
     raise typer.Exit(2)
 
 
+#: The ConfigWarnings already printed by the running command: each is printed once (issue 24: ``plot``
+#: built the config three times and printed its rank warning three times).
+_shown_warnings: set[str] = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):  # noqa: ARG001
     if issubclass(category, ConfigWarning):
-        err.print(f"warning: {message}", markup=False)
+        text = str(message)
+        if text not in _shown_warnings:
+            _shown_warnings.add(text)
+            err.print(f"warning: {text}", markup=False)
     else:
         _default_showwarning(message, category, filename, lineno, file, line)
 
@@ -72,6 +80,7 @@ def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
     """
     previous = warnings.showwarning
     warnings.showwarning = _show_warning
+    _shown_warnings.clear()  # once per command
     try:
         with interruptible(), warnings.catch_warnings():
             warnings.simplefilter("always", ConfigWarning)
@@ -480,11 +489,12 @@ def sweep(
 def validate(
     config: str = typer.Argument(..., help="YAML problem spec"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Check for these methods instead"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
 ) -> None:
     """Check a config and report every problem at once."""
     with _exit_codes():
         requested = _requested_methods(method)
-        spec = load_config(config, methods=requested)
+        spec = load_config(config, overrides or [], methods=requested)
         scenario = build_scenario(spec)
     shown = requested or list(spec.methods)
     if "id-vmc-vi" in shown:

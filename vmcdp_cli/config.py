@@ -763,9 +763,13 @@ def id_law_diagnosis(spec: ConfigSpec, system: ControlAffineSystem):
         return None
     grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes)
     extra = np.vstack([np.asarray(spec.simulation.initial_state, float)[None]]
-                      + [np.asarray(st.value, float)[None] for st in spec.command.steps])  # fmt: skip
+                      + [np.asarray(st.value, float)[None] for st in spec.command.steps]
+                      + [np.asarray(wp, float)[None] for wp in spec.command.waypoints
+                         if len(wp) == system.n])  # fmt: skip
     theta = np.asarray(spec.adaptation.initial_estimate if system.p else [], dtype=float)
-    return diagnose(system, sample_states(grid, extra), theta)
+    # G's rank at sampled nodes and the operating points; the index at the operating points, about their
+    # steady controls (issue 24: a quadrotor is controllable at hover, not at zero thrust)
+    return diagnose(system, sample_states(grid, np.zeros((0, system.n))), theta, operating=extra)
 
 
 def resolve_id_steps(spec: ConfigSpec, diagnosis) -> int:
@@ -793,33 +797,50 @@ def _check_id_law(spec: ConfigSpec, system: ControlAffineSystem, methods: list[s
     r = resolve_id_steps(spec, diag)
     paper = (f"G has rank {diag.min_rank_g} < n = {diag.n} at some of {diag.samples} sampled states, so the "
              "one-step inverse-dynamics law the paper assumes (eq. 7) cannot reach arbitrary nearby states")  # fmt: skip
+    where = (f"the {diag.operating_points} operating point(s) (the initial state and the commands, each with the "
+             "steady control that holds it)")  # fmt: skip
+    others = _accepting_methods(spec, system)
     if setting == "auto" and diag.index is None:
         # a warning, not an error: a state the cost does not track (a clock) may well be uncontrollable
         warnings.warn(
-            f"solver.id_steps: {paper}, and no r <= {diag.max_r} makes the r-step input Jacobian rank {diag.n} "
-            "there: the system is not controllable in that sense, so auto keeps the one-step law; states-to-reach "
-            "that move an uncontrollable component are never reached; use vi, lqr or nmpc if the cost tracks one",
+            f"solver.id_steps: {paper}, and no r <= {diag.max_r} makes the r-step input Jacobian rank {diag.n} at "
+            f"{where}: the system is not controllable in that sense, so auto keeps the one-step law; "
+            "states-to-reach that move an uncontrollable component are never reached"
+            + (f"; use {_or(others)} if the cost tracks one" if others else ""),
             ConfigWarning,
             stacklevel=2,
         )
         return []
     if r == 1:
+        options = ([f"solver.id_steps: auto (r = {diag.index}, the index at {where})"]
+                   if diag.index and setting != "auto" else [])  # fmt: skip
+        options += others + ["a built-in system's planning coordinates"]
         warnings.warn(
             f"solver.id_steps: {paper}: ID-VI and ID-VMC-VI will find few or no reachable states-to-reach "
-            f"(infeasible, non-converged steps); use solver.id_steps: auto "
-            f"({'r = ' + str(diag.index) if diag.index else 'none found'}), vi, or a built-in system's planning "
-            "coordinates",
+            f"(infeasible, non-converged steps); use {_or(options)}",
             ConfigWarning,
             stacklevel=2,
         )  # fmt: skip
     elif diag.index is None or r < diag.index:
+        options = (["solver.id_steps: auto"] if setting != "auto" else []) + others
         warnings.warn(
-            f"solver.id_steps: the {r}-step input Jacobian has rank < n = {diag.n} at some sampled states, so the "
-            f"{r}-step law cannot reach arbitrary nearby states either; use auto or vi",
+            f"solver.id_steps: the {r}-step input Jacobian has rank < n = {diag.n} at {where}, so the "
+            f"{r}-step law cannot reach arbitrary nearby states either" + (f"; use {_or(options)}" if options else ""),
             ConfigWarning,
             stacklevel=2,
         )
     return []
+
+
+def _or(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _accepting_methods(spec: ConfigSpec, system: ControlAffineSystem) -> list[str]:
+    """The methods outside the ID pair that accept this problem (VI always; LQR and NMPC only where their own
+    check passes: LQR refuses minimum time, NMPC needs CasADi), for the advice of a warning (issue 24)."""
+    cost = _make_cost(spec, system)
+    return ["vi"] + [m for m in ("lqr", "nmpc") if method_unavailable(m, system, cost, None) is None]
 
 
 def _check_baselines(spec: ConfigSpec, system: ControlAffineSystem, methods: list[str]) -> list[tuple[str, str]]:

@@ -162,13 +162,17 @@ class RankDiagnosis:
     ----------
     n : int
     samples : int
-        States checked.
+        States at which G's rank was checked.
     min_rank_g : int
         Smallest rank of G over the samples.
     index : int or None
-        Smallest r at which the r-step input Jacobian (at U = 0) has rank n at every sample (the
-        controllability index), None if none up to ``max_r``.
+        Smallest r at which the r-step input Jacobian has rank n at every state it was checked at (the
+        controllability index there), None if none up to ``max_r``. With operating points, those states
+        are the operating points and the Jacobian is taken along each one's steady control held r steps
+        (:func:`steady_controls`); otherwise the samples at U = 0.
     max_r : int
+    operating_points : int
+        Operating points the index was computed at (0: at the samples, U = 0).
     """
 
     n: int
@@ -176,15 +180,36 @@ class RankDiagnosis:
     min_rank_g: int
     index: int | None
     max_r: int
+    operating_points: int = 0
 
     @property
     def invertible(self) -> bool:
         return self.min_rank_g == self.n
 
 
-def rank_at(system, states: np.ndarray, theta: np.ndarray, r: int) -> np.ndarray:
-    """Rank of the r-step input Jacobian at ``U = 0`` at each state, shape (N,)."""
+def steady_controls(system, states: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """The control that best holds each state, ``u = G^+ (x - F(x))`` clipped to the control box, shape (N, m).
+
+    At a hover the thrust that balances gravity, at rest a zero torque: the operating point's own control,
+    about which the rank of the r-step map says whether the ID law can move the state from there.
+    """
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    with np.errstate(all="ignore"):
+        g = system.input_matrix(states, theta)
+        gap = system.state_difference(states, system.drift(states, theta))
+        ok = np.all(np.isfinite(g), axis=(1, 2)) & np.all(np.isfinite(gap), axis=1)
+        u = np.zeros((states.shape[0], system.m))
+        if ok.any():
+            u[ok] = np.einsum("kij,kj->ki", np.linalg.pinv(g[ok]), gap[ok])
+    return np.clip(u, system.u_lower, system.u_upper)
+
+
+def rank_at(system, states: np.ndarray, theta: np.ndarray, r: int, controls: np.ndarray | None = None) -> np.ndarray:
+    """Rank of the r-step input Jacobian at each state, shape (N,), along ``controls`` (N, m) held r steps
+    (default ``U = 0``)."""
     useq = np.zeros((states.shape[0], r, system.m))
+    if controls is not None:
+        useq[:] = np.asarray(controls, dtype=float)[:, None, :]
     with np.errstate(all="ignore"):
         jac = input_jacobian(system, rollout(system, states, useq, theta), useq, theta)
     ok = np.all(np.isfinite(jac), axis=(1, 2))
@@ -194,19 +219,32 @@ def rank_at(system, states: np.ndarray, theta: np.ndarray, r: int) -> np.ndarray
     return ranks
 
 
-def diagnose(system, states: np.ndarray, theta: np.ndarray, max_r: int | None = None) -> RankDiagnosis:
-    """Rank of G and the controllability index at ``states`` (N, n) for parameters ``theta``."""
+def diagnose(
+    system, states: np.ndarray, theta: np.ndarray, max_r: int | None = None, operating: np.ndarray | None = None
+) -> RankDiagnosis:
+    """Rank of G at ``states`` (N, n) and the controllability index for parameters ``theta``.
+
+    Parameters
+    ----------
+    operating : ndarray, shape (M, n), optional
+        The operating points (initial state, commands): the index is computed there, along each one's
+        steady control (:func:`steady_controls`), so that a quadrotor is diagnosed at hover and not at zero
+        thrust (issue 24). Without them, at ``states`` with ``U = 0``.
+    """
     n = system.n
     max_r = max(n, 1) + MAX_AUTO_STEPS - 1 if max_r is None else max_r
-    min_rank = int(np.min(rank_at(system, states, theta, 1)))
+    at = states if operating is None else np.vstack([states, np.atleast_2d(operating)])
+    min_rank = int(np.min(rank_at(system, at, theta, 1)))
+    where = states if operating is None else np.atleast_2d(np.asarray(operating, dtype=float))
+    controls = None if operating is None else steady_controls(system, where, theta)
     index = None
     for r in range(1, max_r + 1):
         if r * system.m < n:
             continue
-        if np.all(rank_at(system, states, theta, r) == n):
+        if np.all(rank_at(system, where, theta, r, controls) == n):
             index = r
             break
-    return RankDiagnosis(n, len(states), min_rank, index, max_r)
+    return RankDiagnosis(n, len(at), min_rank, index, max_r, 0 if operating is None else len(where))
 
 
 def sample_states(grid, extra: np.ndarray, seed: int = 0) -> np.ndarray:

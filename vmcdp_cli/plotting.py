@@ -101,11 +101,19 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
     return data, config
 
 
-def _names(config: dict) -> tuple[list[str], list[str], list[str], list[float], list[float]]:
+def _quiet_system(config: dict):
+    """The system of a config already loaded (and warned about) by :func:`_load`: its warnings are not repeated."""
+    import warnings
+
     from .config import build_scenario, parse_config
 
-    scenario = build_scenario(parse_config(config))
-    s = scenario.problem.system
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return build_scenario(parse_config(config)).problem.system
+
+
+def _names(config: dict) -> tuple[list[str], list[str], list[str], list[float], list[float]]:
+    s = _quiet_system(config)
     return list(s.state_names), list(s.control_names), list(s.param_names), list(s.u_lower), list(s.u_upper)
 
 
@@ -130,9 +138,7 @@ def _save(fig, out: Path, name: str, fmt: str) -> Path:
 
 
 def _system(config: dict):
-    from .config import build_scenario, parse_config
-
-    return build_scenario(parse_config(config)).problem.system
+    return _quiet_system(config)
 
 
 def _dt(data: pd.DataFrame, config: dict) -> float:
@@ -208,7 +214,11 @@ def plot_states(data, config, out, fmt) -> Path:
                 ax.plot(cmd_t, cmd_v[:, plan.index(i)], drawstyle="steps-post", label="command", **COMMAND_STYLE)
             for m in methods:
                 g = data[(data["method"] == m) & (data["t"] <= until + 1e-9)]
-                ax.plot(g["t"], g[f"x{i}"], label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
+                t_line, y_line = g["t"].to_numpy(float), g[f"x{i}"].to_numpy(float)
+                if i in system.angle_dims:  # wrapped, in the branch nearest the command (issue 24)
+                    near = g[f"xd{plan.index(i)}"].to_numpy(float) if i in plan else None
+                    t_line, y_line = wrapped_angle_line(t_line, y_line, near)
+                ax.plot(t_line, y_line, label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
             _draw_bounds(ax, bounds.get(i))
             ax.set_xlim(0.0, until)
             ax.grid(alpha=0.3)
@@ -221,6 +231,33 @@ def plot_states(data, config, out, fmt) -> Path:
     fig.suptitle("State responses to the commands" + (" (bounds red)" if bounds else ""))
     fig.tight_layout()
     return _save(fig, out, "fig1_states", fmt)
+
+
+def wrapped_angle_line(t: np.ndarray, angle: np.ndarray, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An angle state as plotted: wrapped to within pi of ``near`` (its command), the line broken at each wrap.
+
+    Parameters
+    ----------
+    t, angle : ndarray, shape (N,)
+    near : ndarray, shape (N,), optional
+        The command at each time; the angle is shown as ``near + wrap(angle - near)``, so a state at its
+        command modulo 2 pi is drawn on it. Without it, the angle is wrapped to (-pi, pi].
+
+    Returns
+    -------
+    (t, y) : ndarray, shape (N + J,)
+        With a NaN point inserted between two samples that the wrap puts more than pi apart (J of them),
+        so that no vertical line is drawn across the seam.
+    """
+    from .systems.base import wrap_angle
+
+    ref = np.zeros_like(angle) if near is None else np.asarray(near, dtype=float)
+    y = ref + wrap_angle(np.asarray(angle, dtype=float) - ref)
+    jumps = np.flatnonzero(np.abs(np.diff(y)) > np.pi) + 1
+    if not len(jumps):
+        return np.asarray(t, dtype=float), y
+    t_mid = (np.asarray(t, dtype=float)[jumps - 1] + np.asarray(t, dtype=float)[jumps]) / 2.0
+    return np.insert(np.asarray(t, dtype=float), jumps, t_mid), np.insert(y, jumps, np.nan)
 
 
 def plot_controls(data, config, out, fmt, name="fig2_controls") -> Path:
@@ -358,7 +395,13 @@ def plot_heading(data, config, out, fmt) -> Path:
 
 
 def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
-    """Log-scale bars of CPU time per step and of memory per method, vmcdp beside the paper."""
+    """Log-scale bars of CPU time per step and of memory per method, vmcdp beside the paper.
+
+    A table without the paper's values (a config without ``paper_reference``) gets vmcdp's bars alone.
+    """
+    with_paper = bool((table["source"] == "paper").any())
+    bars = ((-0.2, "vmcdp", "tab:blue"), (0.2, "paper", "0.6")) if with_paper else ((0.0, "vmcdp", "tab:blue"),)
+    width = 0.4 if with_paper else 0.6
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, metric, label in (
         (axes[0], "cpu_time_per_step", "CPU time per step (s)"),
@@ -367,21 +410,21 @@ def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
         sub = table[table["metric"] == metric]
         methods = [m for m in METHOD_ORDER if m in set(sub["method"])]
         x = np.arange(len(methods))
-        for off, source, color in ((-0.2, "vmcdp", "tab:blue"), (0.2, "paper", "0.6")):
+        for off, source, color in bars:
             vals = [sub[(sub["method"] == m) & (sub["source"] == source)]["value"] for m in methods]
             vals = [float(v.iloc[0]) if len(v) else np.nan for v in vals]
-            ax.bar(x + off, vals, width=0.4, color=color, label=source)
+            ax.bar(x + off, vals, width=width, color=color, label=source)
         if metric == "memory_table":
             peak = table[(table["metric"] == "memory_peak") & (table["source"] == "vmcdp")]
             vals = [peak[peak["method"] == m]["value"] for m in methods]
-            ax.scatter(x - 0.2, [float(v.iloc[0]) if len(v) else np.nan for v in vals], color="k", marker="_",
+            ax.scatter(x + bars[0][0], [float(v.iloc[0]) if len(v) else np.nan for v in vals], color="k", marker="_",
                        s=400, label="vmcdp measured peak", zorder=3)  # fmt: skip
         ax.set_xticks(x, [METHOD_LABEL.get(m, m) for m in methods])
         ax.set_yscale("log")
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    fig.suptitle("vmcdp against the paper")
+    fig.suptitle("vmcdp against the paper" if with_paper else "vmcdp: CPU time per step and memory")
     fig.tight_layout()
     return _save(fig, out, "table_bars", fmt)
 
