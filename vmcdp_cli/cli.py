@@ -202,7 +202,10 @@ def run(
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Run directory [results/runs/<stem>-<time>-<hex>]"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
-    dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
+    dry_run: bool = typer.Option(
+        False, "--dry-run", help="Print the resolved config, the estimates and the pre-flight (a few nominal steps "
+        "of each method, timed here); write nothing"),
+    no_preflight: bool = typer.Option(False, "--no-preflight", help="With --dry-run: skip the pre-flight"),
 ) -> None:
     """Run the closed loop for each method and write CSV results."""
     target: Path | None = None
@@ -218,10 +221,13 @@ def run(
             for m, e in estimates.items():
                 out.print(
                     f"{m}: search space {e['search_space']} = {e['search_space_nodes']} nodes; "
-                    f"table ~ {_fmt_bytes(e['table_bytes'])}; peak ~ {_fmt_bytes(e['peak_bytes'])}; "
-                    f"time: {e['time_note']}",
+                    f"table ~ {_fmt_bytes(e['table_bytes'])}; peak ~ {_fmt_bytes(e['peak_bytes'])}"
+                    + ("" if not no_preflight else f"; time: {e['time_note']}"),
                     markup=False,
                 )
+            if not no_preflight:
+                check_memory(estimates)
+                _print_preflight(scenario, methods)
             return
         check_memory(estimates)
         target = out_dir or _default_out("runs", config)
@@ -490,20 +496,36 @@ def validate(
     config: str = typer.Argument(..., help="YAML problem spec"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Check for these methods instead"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+    no_preflight: bool = typer.Option(
+        False, "--no-preflight", help="Skip the pre-flight (a few nominal steps of each method, timed here: can "
+        "the ID methods move toward the command, how long will each method take)"),
 ) -> None:
-    """Check a config and report every problem at once."""
+    """Check a config and report every problem at once; then the pre-flight of each method."""
     with _exit_codes():
         requested = _requested_methods(method)
         spec = load_config(config, overrides or [], methods=requested)
         scenario = build_scenario(spec)
-    shown = requested or list(spec.methods)
-    if "id-vmc-vi" in shown:
-        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
-        z0 = scenario.problem.system.project(scenario.initial_state)
-        warning = scenario.problem.reference.line_warning(z0, first)
-        if warning:
-            err.print(f"warning: {warning}", markup=False)
-    out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
+        shown = requested or list(spec.methods)
+        if "id-vmc-vi" in shown:
+            first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+            z0 = scenario.problem.system.project(scenario.initial_state)
+            warning = scenario.problem.reference.line_warning(z0, first)
+            if warning:
+                err.print(f"warning: {warning}", markup=False)
+        out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
+        if not no_preflight:
+            check_memory({m: estimate_method(scenario, m) for m in shown})
+            _print_preflight(scenario, shown)
+
+
+def _print_preflight(scenario, methods: list[str]) -> None:
+    """The pre-flight (:mod:`vmcdp_cli.preflight`): one line per method, its warnings as ``warning:`` lines."""
+    from .preflight import preflight
+
+    for result in preflight(scenario, methods):
+        out.print(f"pre-flight {result.line(scenario)}", markup=False)
+        for text in result.warnings:
+            err.print(f"warning: {text}", markup=False)
 
 
 @app.command()
