@@ -11,13 +11,13 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import coarse_uav, load_yaml
+from .conftest import SMOKE_TARGET_TOL, coarse_uav, load_yaml
 
 runner = CliRunner()
 
 
 def _uav():
-    return coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"])
+    return coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
 
 
 def _set(data, path, value):

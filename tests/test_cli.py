@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import coarse_uav
+from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
 runner = CliRunner()
 
@@ -23,7 +23,7 @@ SUMMARY_REQUIRED = [
 
 
 def _tiny(write_config, **kw):
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.5, methods=["id-vmc-vi", "id-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.5, methods=["id-vmc-vi", "id-vi"], target_tol=SMOKE_TARGET_TOL)
     data.update(kw)
     return write_config(data)
 

@@ -10,13 +10,14 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import CONFIGS, coarse_uav, load_yaml
+from .conftest import CONFIGS, SMOKE_TARGET_TOL, coarse_uav, load_yaml
 
 runner = CliRunner()
 
 
 def _tiny_uav(write_config, tmp_path):
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.4, methods=["vi", "id-vi", "id-vmc-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.4, methods=["vi", "id-vi", "id-vmc-vi"],
+                      target_tol=SMOKE_TARGET_TOL)
     cfg = write_config(data, "uav_tiny.yaml")
     shutil.copy(CONFIGS / "paper_tables.yaml", tmp_path / "paper_tables.yaml")
     return cfg

@@ -25,7 +25,7 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import ROOT, coarse_uav
+from .conftest import ROOT, SMOKE_TARGET_TOL, coarse_uav
 
 SIGNALS = {"SIGINT": (signal.SIGINT, 40), "SIGTERM": (signal.SIGTERM, 1), "SIGHUP": (signal.SIGHUP, 3)}
 
@@ -72,7 +72,7 @@ def _wait_for_rows(procs: dict[str, tuple[subprocess.Popen, Path]], rows: int = 
 
 
 def _tiny(horizon: float) -> dict:
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=horizon, methods=["id-vmc-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=horizon, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
     data["solver"]["backend"] = "numpy"
     return data
 
@@ -192,7 +192,7 @@ def test_a_signal_right_after_a_row_is_written_still_counts_that_row(tmp_path, m
     from vmcdp_cli.runner import run_experiment
     from vmcdp_cli.signals import Interrupted, interruptible
 
-    data = coarse_uav(horizon=1.0, methods=["id-vmc-vi"])
+    data = coarse_uav(horizon=1.0, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
     data.setdefault("solver", {})["backend"] = "numpy"
     scenario = build_scenario(parse_config(data))
     original = CsvAppender.write

@@ -15,14 +15,14 @@ from vmcdp_cli.distributions import parse_distribution
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.sweep_definition import define_sweep, draw_samples, expand_cells
 
-from .conftest import coarse_uav
+from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
 runner = CliRunner()
 
 
 @pytest.fixture
 def tiny(write_config):
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
     data["pcp"]["nodes"] = 5
     return write_config(data)
 

@@ -394,13 +394,20 @@ def plot_heading(data, config, out, fmt) -> Path:
     return _save(fig, out, "fig5_heading", fmt)
 
 
+def bar_sources(table: pd.DataFrame) -> tuple[tuple[float, str, str], ...]:
+    """(offset, source, colour) of the bars of ``table_bars``: the paper's only when the table holds its values."""
+    if bool((table["source"] == "paper").any()):
+        return ((-0.2, "vmcdp", "tab:blue"), (0.2, "paper", "0.6"))
+    return ((0.0, "vmcdp", "tab:blue"),)
+
+
 def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
     """Log-scale bars of CPU time per step and of memory per method, vmcdp beside the paper.
 
     A table without the paper's values (a config without ``paper_reference``) gets vmcdp's bars alone.
     """
-    with_paper = bool((table["source"] == "paper").any())
-    bars = ((-0.2, "vmcdp", "tab:blue"), (0.2, "paper", "0.6")) if with_paper else ((0.0, "vmcdp", "tab:blue"),)
+    bars = bar_sources(table)
+    with_paper = len(bars) > 1
     width = 0.4 if with_paper else 0.6
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, metric, label in (
