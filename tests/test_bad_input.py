@@ -237,7 +237,7 @@ def test_validate_reports_every_problem_at_once(write_config):
     _set(data, "cost.Q", [[1.0, 0.0], [0.0, 1.0]])
     _set(data, "simulation.initial_state", [0.0])
     _set(data, "pcp.v_max", 1.3)
-    result = runner.invoke(app, ["validate", str(write_config(data))])
+    result = runner.invoke(app, ["validate", str(write_config(data)), "--no-preflight"])
     assert result.exit_code == 2
     for text in ("cost.Q", "simulation.initial_state", "pcp.v_max"):
         assert text in result.output
@@ -303,12 +303,12 @@ def test_configs_never_execute_code(write_config, tmp_path):
     marker = tmp_path / "pwned"
     cfg = tmp_path / "evil.yaml"
     cfg.write_text(f"!!python/object/apply:os.system ['touch {marker}']\n")
-    result = runner.invoke(app, ["validate", str(cfg)])
+    result = runner.invoke(app, ["validate", str(cfg), "--no-preflight"])
     assert result.exit_code == 2
     assert not marker.exists()
     data = _expr()
     data["system"]["drift"][0] = f"__import__('os').system('touch {marker}')"
-    assert runner.invoke(app, ["validate", str(write_config(data))]).exit_code == 2
+    assert runner.invoke(app, ["validate", str(write_config(data)), "--no-preflight"]).exit_code == 2
     assert not marker.exists()
     _ = yaml  # yaml is what the config is written with
 
@@ -337,7 +337,7 @@ def test_cross_field_checks_follow_dash_m(args, expected, write_config, tmp_path
 def test_vi_node_commands_are_checked_for_run_and_compare(write_config, tmp_path):
     data = _set(_uav(), "command.steps.0.value", [2.1, 2.0, 1.0])  # off-node, but the config's methods skip vi
     cfg = write_config(data)
-    assert runner.invoke(app, ["validate", str(cfg)]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(cfg), "--no-preflight"]).exit_code == 0
     out = tmp_path / "run"
     _check(runner.invoke(app, ["run", str(cfg), "-m", "vi", "--out", str(out)]), "vi needs every command", out)
     result = runner.invoke(app, ["compare", str(cfg), "--methods", "vi,id-vmc-vi", "--out", str(out)])
@@ -352,14 +352,14 @@ def test_duplicate_methods_run_once_with_a_warning(write_config, tmp_path):
     assert "warning: --method: 'id-vmc-vi' is listed more than once; it runs once" in result.output
     with (out / "summary.csv").open() as fh:
         assert [r["method"] for r in csv.DictReader(fh)] == ["id-vmc-vi"]
-    result = runner.invoke(app, ["validate", str(cfg)])
+    result = runner.invoke(app, ["validate", str(cfg), "--no-preflight"])
     assert "warning: methods: 'id-vmc-vi' is listed more than once" in result.output
 
 
 # ------------------------------------------------------- files and paths (issue 18 items 9, 12)
 def test_character_device_and_directory_are_refused():
     for path, expected in (("/dev/zero", "is not a regular file"), ("/tmp", "is a directory")):
-        result = runner.invoke(app, ["validate", path])
+        result = runner.invoke(app, ["validate", path, "--no-preflight"])
         assert result.exit_code == 2 and expected in result.output and "Traceback" not in result.output
 
 
@@ -618,10 +618,10 @@ def test_pcp_reach_tol_uses_the_tangent_reference_line(write_config, tmp_path):
     data = _set(load_yaml("skid_steer.yaml"), "pcp.nodes", 25)
     out = tmp_path / "run"
     cfg = write_config(_set(data, "solver.lookahead.reach_tol", 0.3))
-    result = runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi"])
+    result = runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi", "--no-preflight"])
     assert result.exit_code == 2 and "half the PCP candidate spacing along the VMC line (0.2177" in result.output
     cfg = write_config(_set(data, "solver.lookahead.reach_tol", 0.2))
-    assert runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi"]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(cfg), "-m", "id-vmc-vi", "--no-preflight"]).exit_code == 0
     assert not out.exists()
 
 

@@ -125,3 +125,12 @@ def test_no_paper_bars_without_a_paper_reference():
     assert [s for _, s, _ in bar_sources(ours)] == ["vmcdp"]
     both = pd.concat([ours, ours.assign(source="paper")])
     assert [s for _, s, _ in bar_sources(both)] == ["vmcdp", "paper"]
+
+
+def test_dry_run_prints_the_preflight_and_writes_nothing(write_config, tmp_path):
+    cfg = write_config(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"]))
+    out = tmp_path / "never"
+    result = runner.invoke(app, ["run", str(cfg), "--dry-run", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "pre-flight id-vmc-vi:" in result.output and "per run of 3 steps" in result.output
+    assert not out.exists()

@@ -109,7 +109,7 @@ def test_runtime_failure_exits_1_and_keeps_rows(write_config, tmp_path):
 
 
 def test_validate_and_schema(write_config):
-    assert runner.invoke(app, ["validate", str(_tiny(write_config))]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(_tiny(write_config)), "--no-preflight"]).exit_code == 0
     result = runner.invoke(app, ["schema"])
     assert result.exit_code == 0
     schema = json.loads(result.output)
@@ -120,7 +120,7 @@ def test_validate_and_schema(write_config):
 def test_shipped_configs_validate(name):
     from .conftest import CONFIGS
 
-    assert runner.invoke(app, ["validate", str(CONFIGS / name)]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(CONFIGS / name), "--no-preflight"]).exit_code == 0
 
 
 def test_expression_config_runs_all_methods_on_a_coarse_grid(write_config, tmp_path):
@@ -143,7 +143,7 @@ def test_dry_run_prints_estimates_and_computes_nothing(tmp_path):
     from .conftest import CONFIGS
 
     out = tmp_path / "never"
-    result = runner.invoke(app, ["run", str(CONFIGS / "uav.yaml"), "-m", "vi", "--dry-run", "--out", str(out)])
+    result = runner.invoke(app, ["run", str(CONFIGS / "uav.yaml"), "-m", "vi", "--dry-run", "--no-preflight", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "vi: search space 68921 states x 68921 actions" in result.output
     assert "name: uav" in result.output
@@ -303,5 +303,5 @@ def test_bench_directories_from_before_manifests_can_be_overwritten(write_config
 def test_validate_checks_the_methods_named(write_config):
     from .conftest import CONFIGS
 
-    result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi"])
+    result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi", "--no-preflight"])
     assert result.exit_code == 2 and "vi needs the grid to cover the whole state" in result.output

@@ -117,7 +117,7 @@ def test_cli_validate_exits_2_without_a_traceback(tmp_path):
     data["system"]["drift"][1] = "9**9**9**9 * vy"
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
-    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli", "validate", str(path)], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli", "validate", str(path), "--no-preflight"], capture_output=True,
                           text=True, timeout=120, cwd=ROOT)  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "system.drift.1" in proc.stdout + proc.stderr

@@ -85,11 +85,11 @@ def test_a_system_no_r_step_law_can_steer_is_said_so_and_built_ins_keep_their_la
 def test_validate_and_dry_run_say_it(tmp_path):
     cfg = tmp_path / "di.yaml"
     cfg.write_text(yaml.safe_dump(_di(solver__id_steps=1)))
-    result = CliRunner().invoke(app, ["validate", str(cfg)])
+    result = CliRunner().invoke(app, ["validate", str(cfg), "--no-preflight"])
     assert result.exit_code == 0
     assert "warning: solver.id_steps: G has rank 1 < n = 2" in result.output
     cfg.write_text(yaml.safe_dump(_di()))
-    result = CliRunner().invoke(app, ["run", str(cfg), "--dry-run"])
+    result = CliRunner().invoke(app, ["run", str(cfg), "--dry-run", "--no-preflight"])
     assert result.exit_code == 0 and "id law: 10-step" in result.output
 
 

@@ -276,7 +276,7 @@ def test_user_waypoints_are_reached_in_order():
 def test_bad_waypoints_are_config_errors(write_config, waypoint, message):
     data = coarse_point()
     data["command"]["waypoints"] = [waypoint]
-    result = runner.invoke(app, ["validate", str(write_config(data))])
+    result = runner.invoke(app, ["validate", str(write_config(data)), "--no-preflight"])
     assert result.exit_code == 2
     assert "command.waypoints.0:" in result.output and message in result.output
 
@@ -285,15 +285,15 @@ def test_bad_waypoints_are_config_errors(write_config, waypoint, message):
 def test_validate_warns_when_the_initial_line_crosses_an_obstacle(tmp_path):
     from .conftest import CONFIGS
 
-    result = runner.invoke(app, ["validate", str(CONFIGS / "point_obstacle.yaml")])
+    result = runner.invoke(app, ["validate", str(CONFIGS / "point_obstacle.yaml"), "--no-preflight"])
     assert result.exit_code == 0
     assert "warning:" in result.output and "crosses O1" in result.output and "re-choose" in result.output
-    quiet = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml")])
+    quiet = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "--no-preflight"])
     assert quiet.exit_code == 0 and "warning" not in quiet.output
 
 
 def test_validate_says_the_fallback_is_used_without_keep_clear(write_config):
-    result = runner.invoke(app, ["validate", str(write_config(coarse_point(reference__keep_clear=False)))])
+    result = runner.invoke(app, ["validate", str(write_config(coarse_point(reference__keep_clear=False))), "--no-preflight"])
     assert result.exit_code == 0
     assert "crosses O1" in result.output and "constraint-safe fallback" in result.output
 

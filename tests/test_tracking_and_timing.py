@@ -76,7 +76,7 @@ def test_error_dims_override_the_cost():
 
 @pytest.mark.parametrize("dims,message", [([3], "0..2"), ([0, 0], "repeat"), ([], "at least one")])
 def test_bad_error_dims_are_config_errors(write_config, dims, message):
-    result = runner.invoke(app, ["validate", str(write_config(point_with_clock(error_dims=dims)))])
+    result = runner.invoke(app, ["validate", str(write_config(point_with_clock(error_dims=dims))), "--no-preflight"])
     assert result.exit_code == 2
     assert "simulation.error_dims:" in result.output and message in result.output
 

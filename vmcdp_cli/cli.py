@@ -221,8 +221,8 @@ def run(
             for m, e in estimates.items():
                 out.print(
                     f"{m}: search space {e['search_space']} = {e['search_space_nodes']} nodes; "
-                    f"table ~ {_fmt_bytes(e['table_bytes'])}; peak ~ {_fmt_bytes(e['peak_bytes'])}"
-                    + ("" if not no_preflight else f"; time: {e['time_note']}"),
+                    f"table ~ {_fmt_bytes(e['table_bytes'])}; peak ~ {_fmt_bytes(e['peak_bytes'])}; "
+                    f"time: {e['time_note']}",
                     markup=False,
                 )
             if not no_preflight:
