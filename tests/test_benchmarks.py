@@ -134,3 +134,41 @@ def test_dry_run_prints_the_preflight_and_writes_nothing(write_config, tmp_path)
     assert result.exit_code == 0, result.output
     assert "pre-flight id-vmc-vi:" in result.output and "per run of 3 steps" in result.output
     assert not out.exists()
+
+
+def test_the_quadrotor_is_diagnosed_at_hover_not_at_zero_thrust():
+    """At zero thrust the attitude does not steer x (no r gives the r-step map rank 6); about the steady
+    control of each operating point (hover, m g / 2 per rotor) it does, so auto finds an index and validate
+    calls nothing uncontrollable (issue 24)."""
+    import warnings
+
+    from vmcdp_cli import multistep
+    from vmcdp_cli.config import id_law_diagnosis
+    from vmcdp_cli.errors import ConfigWarning
+    from vmcdp_cli.grid import Grid
+
+    data = load_yaml("benchmarks/planar_quadrotor.yaml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConfigWarning)
+        spec = parse_config(data)
+    system = build_scenario(spec).problem.system
+    theta = np.zeros(0)
+    ops = np.array([spec.simulation.initial_state, spec.command.steps[0].value], dtype=float)
+    np.testing.assert_allclose(multistep.steady_controls(system, ops, theta), 9.81 / 2, atol=1e-9)  # hover
+    at_zero = multistep.diagnose(system, ops, theta)  # the former diagnosis: U = 0
+    assert at_zero.index is None
+    diag = id_law_diagnosis(spec, system)
+    assert diag.index is not None and diag.operating_points == 2 and not diag.invertible
+    grid = Grid.uniform(spec.grid.lower, spec.grid.upper, spec.grid.nodes)
+    assert diag.samples == len(multistep.sample_states(grid, np.zeros((0, 6)))) + 2
+
+
+def test_rank_advice_names_only_methods_that_accept_the_problem():
+    """The Dubins car (minimum time, auto): no lqr, which refuses minimum time, and no auto, which is what is set."""
+    from vmcdp_cli.errors import ConfigWarning
+
+    with pytest.warns(ConfigWarning) as got:
+        parse_config(load_yaml("benchmarks/dubins_disc.yaml"))
+    text = " ".join(str(w.message) for w in got if "solver.id_steps" in str(w.message))
+    assert "not controllable in that sense" in text
+    assert "use vi" in text and "lqr" not in text and "id_steps: auto" not in text
