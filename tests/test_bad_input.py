@@ -292,10 +292,11 @@ def test_unreachable_target_is_reported_not_reached(write_config, tmp_path):
     data["methods"] = ["id-vmc-vi"]
     out = tmp_path / "run"
     result = runner.invoke(app, ["run", str(write_config(data)), "--out", str(out)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 1, result.output  # not reaching is not complete (issue 24)
+    assert "ended with status not_reached" in result.output
     with (out / "summary.csv").open() as fh:
         row = next(csv.DictReader(fh))
-    assert row["reached"] == "False" and row["steps"] == "20"
+    assert row["reached"] == "False" and row["steps"] == "20" and row["status"] == "not_reached"
 
 
 def test_configs_never_execute_code(write_config, tmp_path):

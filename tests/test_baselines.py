@@ -307,11 +307,14 @@ def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_pa
 
     from .conftest import CONFIGS
 
-    scenario = build_scenario(parse_config(coarse_uav(horizon=0.5, methods=["lqr", "nmpc"])))
+    from .conftest import SMOKE_TARGET_TOL
+
+    scenario = build_scenario(parse_config(coarse_uav(horizon=0.5, methods=["lqr", "nmpc"], target_tol=SMOKE_TARGET_TOL)))
     run_experiment(scenario, ["lqr", "nmpc"], tmp_path / "run")
     summary = pd.read_csv(tmp_path / "run" / "summary.csv")
     # an ID-VMC-VI row to take ratios against (its numbers are not under test here)
-    ref = summary.iloc[[0]].assign(method="id-vmc-vi", plan_s_mean=2e-5, table_bytes=1000, peak_bytes=2000)
+    ref = summary.iloc[[0]].assign(method="id-vmc-vi", plan_s_mean=2e-5, table_bytes=1000, peak_bytes=2000,
+                                   status="complete", reached=True)  # a reference that did its task
     summary = pd.concat([ref, summary], ignore_index=True)
     paper = load_paper(CONFIGS / "uav.yaml", "table1")
     table, lines, _ = build_table(summary, {m: "test" for m in summary["method"]}, paper, scenario)

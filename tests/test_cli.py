@@ -130,6 +130,7 @@ def test_expression_config_runs_all_methods_on_a_coarse_grid(write_config, tmp_p
     data["grid"]["nodes"] = 15  # [-1.5, 2] in steps of 0.25 keeps the commands as nodes
     data["action_grid"]["nodes"] = 9
     data["simulation"]["horizon"] = 1.0
+    data["command"]["steps"] = data["command"]["steps"][:1]  # a 1 s run meets the first command only
     out = tmp_path / "run"
     result = runner.invoke(app, ["run", str(write_config(data)), "--out", str(out)])
     assert result.exit_code == 0, result.output

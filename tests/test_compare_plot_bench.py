@@ -64,7 +64,8 @@ def test_plot_example_2_figures(write_config, tmp_path):
     data["simulation"]["horizon"] = 1.0
     cfg = write_config(data)
     run = tmp_path / "run"
-    assert runner.invoke(app, ["run", str(cfg), "--out", str(run)]).exit_code == 0
+    # 1 s is far too short to arrive: the run ends not_reached (exit 1) and its directory is kept to plot
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(run)]).exit_code == 1
     result = runner.invoke(app, ["plot", str(run), "--format", "png"])
     assert result.exit_code == 0, result.output
     for name in ("fig4_path", "fig5_heading", "fig6_controls", "fig7_bias_error"):

@@ -326,13 +326,17 @@ def simulate(
     if summary.status == "constraint_violated":
         summary.reached = False
     summary.param_error_final = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
-    summary.status, summary.reason = outcome_status(summary, spec.target_tol, spec.stop_at_target)
+    summary.status, summary.reason = outcome_status(summary, spec.target_tol, spec.stop_at_target,
+                                                    last_command_time, system.dt)  # fmt: skip
     if summary.status == "constraint_violated":
         summary.reason = summary.first_violation
     return summary
 
 
-def outcome_status(summary: MethodSummary, target_tol: float, stop_at_target: bool) -> tuple[str, str]:
+def outcome_status(
+    summary: MethodSummary, target_tol: float, stop_at_target: bool, last_command_time: float | None = None,
+    dt: float = 0.0,
+) -> tuple[str, str]:  # fmt: skip
     """The status a finished closed loop ends with, and why when it is not ``complete``.
 
     Parameters
@@ -345,6 +349,9 @@ def outcome_status(summary: MethodSummary, target_tol: float, stop_at_target: bo
     stop_at_target : bool
         ``simulation.stop_at_target``: reaching means arriving once (the run stopped there),
         otherwise being within ``target_tol`` at the end as well.
+    last_command_time, dt : float, optional
+        The time of the last command step and the time step: a run that ends before the last command
+        is issued is said so in the reason.
 
     Returns
     -------
@@ -356,6 +363,11 @@ def outcome_status(summary: MethodSummary, target_tol: float, stop_at_target: bo
     if summary.status != "complete":
         return summary.status, summary.reason
     if not summary.reached:
+        if last_command_time is not None and last_command_time >= summary.steps * dt - 1e-12:
+            return "not_reached", (
+                f"the command was not reached: the run ended (t = {summary.steps * dt:g} s) before its last "
+                f"command (t = {last_command_time:g} s) was issued"
+            )
         if stop_at_target or np.isnan(summary.arrival_time):
             where = "never came within" if np.isnan(summary.arrival_time) else "was not within"
         else:
