@@ -13,12 +13,17 @@ config's ``paper_reference``), never from code; a config without
 ``paper_reference`` gets a table of vmcdp's columns only.
 
 Every ``--from`` run is checked before anything is written: its files exist,
-parse and have the expected columns, the method ran to its end (``complete``, ``not_reached`` or ``constraint_violated``: the table
-shows the status), and its resolved
-config equals this one in everything but ``methods``, ``name``,
-``paper_reference`` and the fields the run's own ``--set`` overrides named
-(``--allow-mismatch`` accepts any other difference and records it). ``--out`` may not be, contain or lie
-inside a ``--from`` directory.
+parse and have the expected columns, the method ran to its end (``complete``,
+``not_reached`` or ``constraint_violated``: the table shows the status), and its
+resolved config equals this one in everything but ``methods``, ``name``,
+``paper_reference`` and the fields the run's own ``--set`` overrides named (those
+are reported in ``config_mismatches`` all the same, and the table shows the run's
+own search space); ``--allow-mismatch`` accepts any other difference and records
+it. ``--out`` may not be, contain or lie inside a ``--from`` directory.
+
+A method run here that does not reach the command is compared too (its status is
+in the table); only a method that failed or was interrupted stops the compare.
+Time and memory ratios are taken against ID-VMC-VI only when it ended ``complete``.
 """
 
 from __future__ import annotations
@@ -398,10 +403,6 @@ def _achieved(r: pd.Series) -> bool:
     status = str(r.get("status", "complete")) if "status" in r.index else "complete"
     reached = r.get("reached", True) if "reached" in r.index else True
     return status == "complete" and str(reached) not in ("False", "false", "0", "0.0")
-
-
-def _has_constraints(scenario: Scenario) -> bool:
-    return bool(scenario.problem.constraints.items)
 
 
 def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:

@@ -86,6 +86,8 @@ class MethodPreflight:
     def line(self, scenario: Scenario) -> str:
         """One line for the terminal: the method's time estimate and what its nominal steps did."""
         low, high = self.seconds_per_run
+        if not self.steps:
+            return f"{self.method}: not timed, its first nominal step stopped ({self.stopped})"
         if self.per_sweep:
             sweeps = scenario.problem.settings.max_sweeps
             text = (f"{self.method}: {format_seconds(self.seconds_per_step)} per value-iteration sweep (timed here); "
@@ -95,9 +97,11 @@ class MethodPreflight:
         else:
             text = (f"{self.method}: {format_seconds(self.seconds_per_step)} per step (median of {self.steps} timed "
                     f"here), about {format_seconds(low)} per run of {scenario.steps} steps")  # fmt: skip
-        if self.method in ID_METHODS and self.steps:
+        if self.method in ID_METHODS:
             text += (f"; nominal pre-flight: {self.fallback_steps} of {self.steps} steps on the fallback, distance "
                      f"to go {self.distance_start:.4g} -> {self.distance_end:.4g}")  # fmt: skip
+        if self.stopped:
+            text += f"; stopped at {self.stopped}"
         return text
 
 
