@@ -167,3 +167,16 @@ def test_compare_keeps_a_reused_runs_overrides_in_its_label_and_reports_them(wri
     assert "its own --set: pcp.nodes (11 here, 5 there)" in text
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["config_mismatches"] == {"id-vmc-vi": ["pcp.nodes (11 here, 5 there) [the run's own --set]"]}
+
+
+def test_a_sweep_records_a_cell_that_did_not_reach(write_config, tmp_path):
+    """A sweep records the per-method not_reached status and its reason (the 0.5 s double integrator cannot
+    arrive; the 8 s one does)."""
+    cfg = write_config(_short_double_integrator())
+    out = tmp_path / "sweep"
+    result = runner.invoke(app, ["sweep", str(cfg), "--grid", "simulation.horizon=[0.5, 8.0]", "--workers", "1",
+                                 "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    table = pd.read_csv(out / "sweep.csv")
+    assert table["status"].tolist() == ["not_reached", "complete"]
+    assert "the command was not reached" in table["reason"].iloc[0]
