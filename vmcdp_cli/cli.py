@@ -520,9 +520,10 @@ def validate(
 
 def _print_preflight(scenario, methods: list[str]) -> None:
     """The pre-flight (:mod:`vmcdp_cli.preflight`): one line per method, its warnings as ``warning:`` lines."""
-    from .preflight import preflight
+    from .preflight import preflight_method
 
-    for result in preflight(scenario, methods):
+    for method in methods:  # printed as each finishes: one step of a large problem may take minutes
+        result = preflight_method(scenario, method)
         out.print(f"pre-flight {result.line(scenario)}", markup=False)
         for text in result.warnings:
             err.print(f"warning: {text}", markup=False)
