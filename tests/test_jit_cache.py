@@ -17,7 +17,10 @@ import pytest
 from vmcdp_cli.jit_cache import cache_dir, source_key
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMAND = ["run", str(ROOT / "configs" / "uav.yaml"), "-m", "id-vmc-vi", "--set", "simulation.horizon=0.2"]
+# a 0.2 s run cannot come within the shipped 0.05 of the command; the tolerance counts its end as reached (these
+# tests are about the cache, and a run that does not reach ends not_reached, exit 1: issue 24)
+COMMAND = ["run", str(ROOT / "configs" / "uav.yaml"), "-m", "id-vmc-vi", "--set", "simulation.horizon=0.2",
+           "--set", "simulation.target_tol=3.5"]  # fmt: skip
 
 
 def _env(cache: Path) -> dict:

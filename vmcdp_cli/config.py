@@ -812,7 +812,7 @@ def _check_id_law(spec: ConfigSpec, system: ControlAffineSystem, methods: list[s
         )
         return []
     if r == 1:
-        options = ([f"solver.id_steps: auto (r = {diag.index}, the index at {where})"]
+        options = ([f"solver.id_steps: auto (r = {diag.index}), the controllability index at {where}"]
                    if diag.index and setting != "auto" else [])  # fmt: skip
         options += others + ["a built-in system's planning coordinates"]
         warnings.warn(
