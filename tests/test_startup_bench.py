@@ -25,7 +25,8 @@ def test_bench_startup_times_a_cold_and_a_warm_run_in_a_private_cache(tmp_path, 
     monkeypatch.setenv("VMCDP_CACHE_DIR", str(user_cache))
     out = tmp_path / "startup"
     result = CliRunner().invoke(app, ["bench", str(ROOT / "configs" / "uav.yaml"), "--startup", "-m", "id-vmc-vi",
-                                      "--set", "simulation.horizon=0.2", "--repeat", "1", "--out", str(out)])  # fmt: skip
+                                      "--set", "simulation.horizon=0.2", "--set", "simulation.target_tol=3.5",  # ends reached
+                                      "--repeat", "1", "--out", str(out)])  # fmt: skip
     assert result.exit_code == 0, result.output
     rows = pd.read_csv(out / "startup.csv")
     assert rows["phase"].tolist() == ["cold", "warm", "vmcdp --help", "vmcdp --help", "vmcdp --help"]
@@ -49,7 +50,7 @@ def test_a_run_of_a_builtin_system_imports_neither_sympy_nor_casadi(tmp_path):
         "from vmcdp_cli.cli import app\n"
         f"r = CliRunner().invoke(app, ['run', {str(ROOT / 'configs' / 'skid_steer.yaml')!r}, '--set',"
         f" 'simulation.horizon=0.3', '--out', {str(tmp_path / 'run')!r}])\n"
-        "assert r.exit_code == 0, r.output\n"
+        "assert r.exit_code in (0, 1), r.output\n"  # 0.3 s does not reach the command: not_reached exits 1
         "print(sorted(m for m in ('sympy', 'casadi') if m in sys.modules))\n"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
