@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import coarse_uav
+from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
 runner = CliRunner()
 
@@ -23,7 +23,7 @@ SUMMARY_REQUIRED = [
 
 
 def _tiny(write_config, **kw):
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.5, methods=["id-vmc-vi", "id-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.5, methods=["id-vmc-vi", "id-vi"], target_tol=SMOKE_TARGET_TOL)
     data.update(kw)
     return write_config(data)
 
@@ -109,7 +109,7 @@ def test_runtime_failure_exits_1_and_keeps_rows(write_config, tmp_path):
 
 
 def test_validate_and_schema(write_config):
-    assert runner.invoke(app, ["validate", str(_tiny(write_config))]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(_tiny(write_config)), "--no-preflight"]).exit_code == 0
     result = runner.invoke(app, ["schema"])
     assert result.exit_code == 0
     schema = json.loads(result.output)
@@ -120,7 +120,7 @@ def test_validate_and_schema(write_config):
 def test_shipped_configs_validate(name):
     from .conftest import CONFIGS
 
-    assert runner.invoke(app, ["validate", str(CONFIGS / name)]).exit_code == 0
+    assert runner.invoke(app, ["validate", str(CONFIGS / name), "--no-preflight"]).exit_code == 0
 
 
 def test_expression_config_runs_all_methods_on_a_coarse_grid(write_config, tmp_path):
@@ -130,6 +130,7 @@ def test_expression_config_runs_all_methods_on_a_coarse_grid(write_config, tmp_p
     data["grid"]["nodes"] = 15  # [-1.5, 2] in steps of 0.25 keeps the commands as nodes
     data["action_grid"]["nodes"] = 9
     data["simulation"]["horizon"] = 1.0
+    data["command"]["steps"] = data["command"]["steps"][:1]  # a 1 s run meets the first command only
     out = tmp_path / "run"
     result = runner.invoke(app, ["run", str(write_config(data)), "--out", str(out)])
     assert result.exit_code == 0, result.output
@@ -143,7 +144,7 @@ def test_dry_run_prints_estimates_and_computes_nothing(tmp_path):
     from .conftest import CONFIGS
 
     out = tmp_path / "never"
-    result = runner.invoke(app, ["run", str(CONFIGS / "uav.yaml"), "-m", "vi", "--dry-run", "--out", str(out)])
+    result = runner.invoke(app, ["run", str(CONFIGS / "uav.yaml"), "-m", "vi", "--dry-run", "--no-preflight", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "vi: search space 68921 states x 68921 actions" in result.output
     assert "name: uav" in result.output
@@ -303,7 +304,7 @@ def test_bench_directories_from_before_manifests_can_be_overwritten(write_config
 def test_validate_checks_the_methods_named(write_config):
     from .conftest import CONFIGS
 
-    result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi"])
+    result = runner.invoke(app, ["validate", str(CONFIGS / "skid_steer.yaml"), "-m", "vi", "--no-preflight"])
     assert result.exit_code == 2 and "vi needs the grid to cover the whole state" in result.output
 
 

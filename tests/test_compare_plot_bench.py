@@ -10,13 +10,14 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.cli import app
 
-from .conftest import CONFIGS, coarse_uav, load_yaml
+from .conftest import CONFIGS, SMOKE_TARGET_TOL, coarse_uav, load_yaml
 
 runner = CliRunner()
 
 
 def _tiny_uav(write_config, tmp_path):
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.4, methods=["vi", "id-vi", "id-vmc-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.4, methods=["vi", "id-vi", "id-vmc-vi"],
+                      target_tol=SMOKE_TARGET_TOL)
     cfg = write_config(data, "uav_tiny.yaml")
     shutil.copy(CONFIGS / "paper_tables.yaml", tmp_path / "paper_tables.yaml")
     return cfg
@@ -63,7 +64,8 @@ def test_plot_example_2_figures(write_config, tmp_path):
     data["simulation"]["horizon"] = 1.0
     cfg = write_config(data)
     run = tmp_path / "run"
-    assert runner.invoke(app, ["run", str(cfg), "--out", str(run)]).exit_code == 0
+    # 1 s is far too short to arrive: the run ends not_reached (exit 1) and its directory is kept to plot
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(run)]).exit_code == 1
     result = runner.invoke(app, ["plot", str(run), "--format", "png"])
     assert result.exit_code == 0, result.output
     for name in ("fig4_path", "fig5_heading", "fig6_controls", "fig7_bias_error"):
@@ -213,7 +215,9 @@ def test_compare_shows_arrival_clearance_and_constraint_rows_for_a_constrained_c
     text = (out / "table.md").read_text(encoding="utf-8")
     assert f"| Steps with no feasible candidate | {int(summary['infeasible_steps'])} |" in text
     assert "| Minimum clearance to O1 |" in text
-    plain = tmp_path / "plain"  # a config without constraints gets none of these rows
+    plain = tmp_path / "plain"  # a config without constraints gets the outcome rows too (issue 24), no clearance
     cfg = write_config(coarse_uav(horizon=0.3, methods=["id-vmc-vi"]))
     assert runner.invoke(app, ["compare", str(cfg), "--out", str(plain)]).exit_code == 0
-    assert not set(pd.read_csv(plain / "table.csv")["metric"]) & {"arrival_time", "infeasible_steps"}
+    metrics = set(pd.read_csv(plain / "table.csv")["metric"])
+    assert {"reached", "final_error", "infeasible_steps", "fallback_steps", "violating_steps"} <= metrics
+    assert not any(m.startswith("min_clearance_") for m in metrics)

@@ -53,9 +53,17 @@ def _fail_config(exc: ConfigError) -> None:
     raise typer.Exit(2)
 
 
+#: The ConfigWarnings already printed by the running command: each is printed once (issue 24: ``plot``
+#: built the config three times and printed its rank warning three times).
+_shown_warnings: set[str] = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):  # noqa: ARG001
     if issubclass(category, ConfigWarning):
-        err.print(f"warning: {message}", markup=False)
+        text = str(message)
+        if text not in _shown_warnings:
+            _shown_warnings.add(text)
+            err.print(f"warning: {text}", markup=False)
     else:
         _default_showwarning(message, category, filename, lineno, file, line)
 
@@ -73,6 +81,7 @@ def _exit_codes(kept: Callable[[], Path | None] = lambda: None):
     """
     previous = warnings.showwarning
     warnings.showwarning = _show_warning
+    _shown_warnings.clear()  # once per command
     try:
         with interruptible(), warnings.catch_warnings():
             warnings.simplefilter("always", ConfigWarning)
@@ -161,6 +170,7 @@ def _print_summary(rows: list[dict]) -> None:
         lines.append(("min clearance", clearance))
     lines += [
         ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
+        ("fallback steps", lambda r: str(r.get("fallback_steps", 0))),
         ("non-converged steps", lambda r: str(r.get("nonconverged_steps", 0))),
         ("violating steps", lambda r: str(r.get("violating_steps", 0))),
         ("plan first", lambda r: _fmt_ms(r["plan_s_first"])),
@@ -194,7 +204,10 @@ def run(
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Run directory [results/runs/<stem>-<time>-<hex>]"),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results already in --out"),
     overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
-    dry_run: bool = typer.Option(False, "--dry-run", help="Print the resolved config and estimates; compute nothing"),
+    dry_run: bool = typer.Option(
+        False, "--dry-run", help="Print the resolved config, the estimates and the pre-flight (a few nominal steps "
+        "of each method, timed here); write nothing"),
+    no_preflight: bool = typer.Option(False, "--no-preflight", help="With --dry-run: skip the pre-flight"),
     backend: str = typer.Option("python", "--backend", help="python, or c: plan through the exported C controller "
                                 "(id-vmc-vi, id-vi; needs a C compiler)"),
 ) -> None:
@@ -216,6 +229,9 @@ def run(
                     f"time: {e['time_note']}",
                     markup=False,
                 )
+            if not no_preflight:
+                check_memory(estimates)
+                _print_preflight(scenario, methods)
             return
         check_memory(estimates)
         factory = _c_backend(backend, scenario, methods)
@@ -307,6 +323,8 @@ def compare(
                 progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
+    for m, status in result.get("not_complete", {}).items():
+        err.print(f"warning: {m} ended {status}: it did not do its task (see the table's status rows)", markup=False)
     out.print(f"compare results written to {result['out']}", markup=False)
 
 
@@ -543,20 +561,38 @@ def sweep(
 def validate(
     config: str = typer.Argument(..., help="YAML problem spec"),
     method: Optional[list[str]] = typer.Option(None, "--method", "-m", help="Check for these methods instead"),
+    overrides: Optional[list[str]] = typer.Option(None, "--set", help="Override a field: path.to.field=value"),
+    no_preflight: bool = typer.Option(
+        False, "--no-preflight", help="Skip the pre-flight (a few nominal steps of each method, timed here: can "
+        "the ID methods move toward the command, how long will each method take)"),
 ) -> None:
-    """Check a config and report every problem at once."""
+    """Check a config and report every problem at once; then the pre-flight of each method."""
     with _exit_codes():
         requested = _requested_methods(method)
-        spec = load_config(config, methods=requested)
+        spec = load_config(config, overrides or [], methods=requested)
         scenario = build_scenario(spec)
-    shown = requested or list(spec.methods)
-    if "id-vmc-vi" in shown:
-        first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
-        z0 = scenario.problem.system.project(scenario.initial_state)
-        warning = scenario.problem.reference.line_warning(z0, first)
-        if warning:
-            err.print(f"warning: {warning}", markup=False)
-    out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
+        shown = requested or list(spec.methods)
+        if "id-vmc-vi" in shown:
+            first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
+            z0 = scenario.problem.system.project(scenario.initial_state)
+            warning = scenario.problem.reference.line_warning(z0, first)
+            if warning:
+                err.print(f"warning: {warning}", markup=False)
+        out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
+        if not no_preflight:
+            check_memory({m: estimate_method(scenario, m) for m in shown})
+            _print_preflight(scenario, shown)
+
+
+def _print_preflight(scenario, methods: list[str]) -> None:
+    """The pre-flight (:mod:`vmcdp_cli.preflight`): one line per method, its warnings as ``warning:`` lines."""
+    from .preflight import preflight_method
+
+    for method in methods:  # printed as each finishes: one step of a large problem may take minutes
+        result = preflight_method(scenario, method)
+        out.print(f"pre-flight {result.line(scenario)}", markup=False)
+        for text in result.warnings:
+            err.print(f"warning: {text}", markup=False)
 
 
 @app.command()

@@ -13,11 +13,17 @@ config's ``paper_reference``), never from code; a config without
 ``paper_reference`` gets a table of vmcdp's columns only.
 
 Every ``--from`` run is checked before anything is written: its files exist,
-parse and have the expected columns, the method completed, and its resolved
-config equals this one in everything but ``methods``, ``name``,
-``paper_reference`` and the fields the run's own ``--set`` overrides named
-(``--allow-mismatch`` accepts any other difference and records it). ``--out`` may not be, contain or lie
-inside a ``--from`` directory.
+parse and have the expected columns, the method ran to its end (``complete``,
+``not_reached`` or ``constraint_violated``: the table shows the status), and its
+resolved config equals this one in everything but ``methods``, ``name``,
+``paper_reference`` and the fields the run's own ``--set`` overrides named (those
+are reported in ``config_mismatches`` all the same, and the table shows the run's
+own search space); ``--allow-mismatch`` accepts any other difference and records
+it. ``--out`` may not be, contain or lie inside a ``--from`` directory.
+
+A method run here that does not reach the command is compared too (its status is
+in the table); only a method that failed or was interrupted stops the compare.
+Time and memory ratios are taken against ID-VMC-VI only when it ended ``complete``.
 """
 
 from __future__ import annotations
@@ -34,13 +40,16 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import __version__
 from .config import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
-from .errors import ConfigError, ResultsNotWritten, SimulationError
+from .errors import ConfigError, ResultsNotWritten, SimulationError, VmcdpError
 from .inputs import read_csv_file, read_yaml_file, require_finite
 from .outdir import OutputDirectory, atomic_write_text
 from .results import base_manifest, cpu_model, git_commit
 from .methods import METHOD_LABELS, METHOD_NAMES
 from .solvers import BASELINES, planner_class
 
+#: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
+#: status (a method that did not reach the command is compared, never used as the ratios' reference).
+RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
 #: Labels and table order from the registry (vmcdp_cli.methods): the paper's methods, then the
 #: baselines outside the paper (no paper column).
 LABEL = METHOD_LABELS
@@ -126,9 +135,9 @@ _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_
 #: summary.csv columns that hold numbers (or nothing); a --from file with text there is refused.
 _SUMMARY_NUMERIC = ("steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max", "plan_s_first",
                     "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
-                    "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "violating_steps",
-                    "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
-#: summary.csv columns that are finite in every complete row vmcdp writes (a NaN or inf there is refused).
+                    "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "fallback_steps",
+                    "violating_steps", "arrival_time", "param_error_initial", "param_error_final")  # fmt: skip
+#: summary.csv columns that are finite in every row of a method that ran to its end (a NaN or inf there is refused).
 _SUMMARY_FINITE = ("steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first", "table_bytes",
                    "peak_bytes", "search_space_nodes", "final_error")  # fmt: skip
 #: Config fields that change no computed number (a --from run may differ in them).
@@ -194,8 +203,8 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
             raise ConfigError.single("--from", f"{run_dir} holds no {name}")
     from .outdir import check_result_manifest
 
-    if scenario is not None:  # a --from source (a run made here was just written): a complete result only
-        check_result_manifest(run_dir, "--from", ("complete",), required=True)
+    if scenario is not None:  # a --from source (a run made here was just written): a finished result only
+        _check_source_manifest(run_dir, check_result_manifest(run_dir, "--from", ("complete", "failed"), required=True))
     cfg_path = run_dir / "config.yaml"
     cfg = read_yaml_file(cfg_path)
     if not isinstance(cfg, dict):
@@ -212,11 +221,15 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
         overridden = named_overrides(read_manifest(run_dir) or {})
         found = config_differences(config_dict(scenario.spec), theirs)
         differences = [text for path, text in found if not _covered(path, overridden)]
+        # what the run's own --set changed is accepted, never hidden: it is reported as a mismatch too
+        own_overrides = [f"{text} [the run's own --set]" for path, text in found if _covered(path, overridden)]
         if differences and not allow_mismatch:
             shown = "; ".join(differences[:5]) + (f"; and {len(differences) - 5} more" if len(differences) > 5 else "")
             raise ConfigError.single(
                 "--from", f"{run_dir} was run with a different config: {shown}. Pass --allow-mismatch to use it anyway"
             )
+    else:
+        own_overrides = []
     traj_required = ["method", "step", "t"]
     summary_numeric = list(_SUMMARY_NUMERIC)
     traj_numeric = ["step", "t"]
@@ -233,9 +246,29 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
     if summary.empty:
         raise ConfigError.single(str(run_dir / "summary.csv"), "has no rows (the run ended before any method finished)")
     require_finite(trajectory, traj_numeric, str(run_dir / "trajectory.csv"))  # the checks plot makes too
-    complete = summary[summary["status"].astype(str) == "complete"] if "status" in summary.columns else summary
-    require_finite(complete, _SUMMARY_FINITE, str(run_dir / "summary.csv"))
-    return trajectory, summary, cfg, differences
+    ran = summary[summary["status"].astype(str).isin(RAN_TO_THE_END)] if "status" in summary.columns else summary
+    require_finite(ran, _SUMMARY_FINITE, str(run_dir / "summary.csv"))
+    return trajectory, summary, cfg, differences + own_overrides
+
+
+def _check_source_manifest(run_dir: Path, manifest: dict) -> None:
+    """A ``--from`` run is read when it is complete, or when it failed only by an outcome (issue 24).
+
+    A run whose methods all ran to their end but some did not do their task (``not_reached``,
+    ``constraint_violated``) has the manifest status ``failed``; it is compared (the table shows each
+    status). A ``failed`` manifest whose method statuses do not say that (a crash, a full disk, or no
+    method that ended short of ``complete``) is refused, as is every other status.
+    """
+    if manifest.get("status") == "complete":
+        return
+    statuses = manifest.get("method_status")
+    statuses = list(statuses.values()) if isinstance(statuses, dict) else []
+    if statuses and all(s in RAN_TO_THE_END for s in statuses) and any(s != "complete" for s in statuses):
+        return
+    raise ConfigError.single(
+        "--from", f"{run_dir}: its manifest says status 'failed' and not every method ran to its end; only complete "
+        "results, or runs whose methods all ran to their end (complete, not_reached, constraint_violated), are read"
+    )
 
 
 def _check_sources(out_dir: Path, sources: list[Path]) -> None:
@@ -255,8 +288,10 @@ def _describe(config: dict, summary_row: pd.Series) -> str:
     return f"{steps} steps run ({horizon:g} s horizon); CPU time over {timed} steps (steps {first}-{steps - 1})"
 
 
-def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario):
-    """Tidy rows and the markdown table."""
+def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | None, scenario: Scenario,
+                spaces: dict[str, str] | None = None):  # fmt: skip
+    """Tidy rows and the markdown table; ``spaces`` gives the search space of reused runs (their own config)."""
+    spaces = spaces or {}
     present = list(dict.fromkeys(summary["method"]))
     methods = [m for m in ORDER if m in present] + [m for m in present if m not in ORDER]
     rows = []
@@ -288,6 +323,11 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
                  "unit": ""},
             ]  # fmt: skip
     ref = "id-vmc-vi" if "id-vmc-vi" in methods else None
+    # a time or memory ratio is taken only against a method that did its task (issue 24): a method
+    # that did not reach the command, or reached it on the fallback, is no reference
+    unreached_ref = ref is not None and not _achieved(by[ref])
+    if unreached_ref:
+        ref = None
     if ref:
         for m in methods:
             if m == ref:
@@ -328,7 +368,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
 
     space = ["Search space"]
     for m in methods:
-        space.append(_space(scenario, m))
+        space.append(spaces.get(m) or _space(scenario, m))
         if has_paper(m):
             space.append(paper["methods"][m]["search_space"] if m in paper["methods"] else "—")
     lines.append("| " + " | ".join(space) + " |")
@@ -347,12 +387,20 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
             p = val(m, "performance_index", "paper")
             pi.append(f"{p:.4g}" if p is not None else "—")
     lines.append("| " + " | ".join(pi) + " |")
-    if _has_constraints(scenario):
-        line("Arrival time", human_seconds, "arrival_time", paper_metric=False)
-        for o in scenario.problem.constraints.obstacles:
-            line(f"Minimum clearance to {o.name}", lambda v: f"{v:.3g} m", f"min_clearance_{o.name}", paper_metric=False)
-        line("Steps with no feasible candidate", lambda v: f"{v:.0f}", "infeasible_steps", paper_metric=False)
-        line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
+    status = ["Status"]
+    for m in methods:
+        status.append(str(by[m].get("status", "complete")) if "status" in by[m].index else "—")
+        if has_paper(m):
+            status.append("—")
+    lines.append("| " + " | ".join(status) + " |")
+    line("Reached the command", lambda v: "yes" if v else "no", "reached", paper_metric=False)
+    line("Arrival time", human_seconds, "arrival_time", paper_metric=False)
+    line("Final error", lambda v: f"{v:.3g}", "final_error", paper_metric=False)
+    for o in scenario.problem.constraints.obstacles:
+        line(f"Minimum clearance to {o.name}", lambda v: f"{v:.3g} m", f"min_clearance_{o.name}", paper_metric=False)
+    line("Steps with no feasible candidate", lambda v: f"{v:.0f}", "infeasible_steps", paper_metric=False)
+    line("Steps on the fallback", lambda v: f"{v:.0f}", "fallback_steps", paper_metric=False)
+    line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
     if ref:
         line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
         line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
@@ -369,24 +417,40 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps "
         "(step 0 included; JIT compilation is warmed up before it). "
         "Memory (tables) counts the arrays that scale with the search space; the measured peak is the "
-        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI."
+        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI, "
+        "taken only when ID-VMC-VI reached the command (status complete)."
     )
+    if unreached_ref:
+        notes.append(
+            f"- No ratios: ID-VMC-VI did not do its task (status {by['id-vmc-vi'].get('status', 'unknown')}), "
+            "so it is no reference for the others' time or memory."
+        )
     return table, lines, notes
 
 
-def _has_constraints(scenario: Scenario) -> bool:
-    return bool(scenario.problem.constraints.items)
+def _achieved(r: pd.Series) -> bool:
+    """Whether a method's summary row says it did its task: status ``complete`` (reached, mostly its own plan,
+    no constraint crossed). A summary.csv of an older vmcdp without a status column counts as complete
+    only where its ``reached`` column, when present, says so."""
+    status = str(r.get("status", "complete")) if "status" in r.index else "complete"
+    reached = r.get("reached", True) if "reached" in r.index else True
+    return status == "complete" and str(reached) not in ("False", "false", "0", "0.0")
 
 
 def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
-    """Arrival, clearance and constraint rows of a method, for a config with constraints (none otherwise).
+    """Reached, arrival, final error, clearance, infeasible, fallback and constraint rows of a method.
 
-    Arrival is left out when the target was not reached (the table shows "—"), a clearance when the
-    summary has no column for that obstacle.
+    Shown for every problem, constrained or not (issue 24: without them a failed method looked like a
+    result). Arrival is left out when the target was not reached (the table shows "—"), a clearance or a
+    count when the summary has no column for it (a summary.csv of an older vmcdp).
     """
-    if not _has_constraints(scenario):
-        return []
     rows = []
+    if "reached" in r.index and str(r["reached"]) not in ("", "nan"):
+        reached = 1.0 if str(r["reached"]) in ("True", "true", "1", "1.0") else 0.0
+        rows.append({"method": method, "metric": "reached", "source": "vmcdp", "value": reached, "unit": ""})
+    final = float(r.get("final_error", float("nan")))
+    if np.isfinite(final):
+        rows.append({"method": method, "metric": "final_error", "source": "vmcdp", "value": final, "unit": ""})
     arrival = float(r.get("arrival_time", float("nan")))
     if np.isfinite(arrival):
         rows.append({"method": method, "metric": "arrival_time", "source": "vmcdp", "value": arrival, "unit": "s"})
@@ -394,7 +458,7 @@ def _outcome_rows(method: str, r: pd.Series, scenario: Scenario) -> list[dict]:
         column = f"min_clearance_{o.name}"
         if column in r.index and np.isfinite(float(r[column])):
             rows.append({"method": method, "metric": column, "source": "vmcdp", "value": float(r[column]), "unit": "m"})
-    for metric in ("infeasible_steps", "violating_steps"):
+    for metric in ("infeasible_steps", "fallback_steps", "violating_steps"):
         if metric in r.index and np.isfinite(float(r[metric])):  # a summary.csv of an older vmcdp may lack them
             rows.append({"method": method, "metric": metric, "source": "vmcdp", "value": float(r[metric]),
                          "unit": "steps"})  # fmt: skip
@@ -419,6 +483,21 @@ def _commit_note(run_dir: Path) -> str:
 
 def _label(method: str) -> str:
     return LABEL.get(method, method.upper())
+
+
+def _run_space(cfg: dict, method: str) -> str | None:
+    """The search space of ``method`` under a reused run's own resolved config, with the fields its
+    ``--set`` changed (e.g. NMPC's horizon); None when that config cannot be built here."""
+    import warnings
+
+    from .config import build_scenario
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # this config's warnings were the run's; the compare's own are shown
+            return _space(build_scenario(ConfigSpec.model_validate(cfg)), method)
+    except (ValidationError, VmcdpError, ValueError):
+        return None
 
 
 def _space(scenario: Scenario, method: str) -> str:
@@ -457,19 +536,20 @@ def compare(
     is interrupted, what it wrote is published under ``runs/`` with a manifest
     saying so, and the error is raised again.
     """
-    from .runner import run_experiment
+    from .runner import RunIncomplete, run_experiment
 
     out_dir = Path(out_dir)
     paper = load_paper(config_path, scenario.spec.paper_reference)
     _check_sources(out_dir, sources)
     trajectories, summaries, described, mismatches = [], [], {}, {}
+    spaces: dict[str, str] = {}  # a reused run's search space, from its own config (its --set included)
     for src in sources:
         traj, summ, cfg, differences = _read_run(src, scenario, allow_mismatch)
         for m in methods:
             if m in described or m not in set(summ["method"]):
                 continue
             row = summ[summ["method"] == m].iloc[-1]
-            if str(row.get("status", "complete")) != "complete":
+            if str(row.get("status", "complete")) not in RAN_TO_THE_END:
                 raise ConfigError.single("--from", f"{src}: method {m} did not complete ({row['status']})")
             rows = traj[traj["method"] == m]
             if rows.empty or len(rows) != int(row["steps"]):
@@ -479,9 +559,15 @@ def compare(
             trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
             described[m] = f"from `{src}`: {_describe(cfg, row)}{_commit_note(src)}"
+            spaces[m] = _run_space(cfg, m)
             if differences:
                 mismatches[m] = differences
-                described[m] += " (config differs, --allow-mismatch: " + "; ".join(differences) + ")"
+                accepted = [d for d in differences if not d.endswith("[the run's own --set]")]
+                own = [d.removesuffix(" [the run's own --set]") for d in differences if d not in accepted]
+                if own:
+                    described[m] += " (its own --set: " + "; ".join(own) + ")"
+                if accepted:
+                    described[m] += " (config differs, --allow-mismatch: " + "; ".join(accepted) + ")"
     claim = OutputDirectory(out_dir, overwrite)
     stage = claim.open()
     manifest = base_manifest("compare") | {
@@ -500,8 +586,13 @@ def compare(
         if missing:
             fresh = stage / "runs" / "-".join(missing)
             try:
-                run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
-                               config_path=str(config_path), progress=progress)  # fmt: skip
+                try:
+                    run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
+                                   config_path=str(config_path), progress=progress)  # fmt: skip
+                except RunIncomplete as exc:
+                    # every method ran; those that ran to their end without reaching are compared, not lost
+                    if len(exc.rows) != len(missing) or any(r.get("status") not in RAN_TO_THE_END for r in exc.rows):
+                        raise
             except ResultsNotWritten as exc:  # a full disk: nothing of this compare is published either
                 raise ResultsNotWritten(f"{exc}; nothing was published: {out_dir} {_previous(out_dir)}",
                                         claim.keep()) from exc  # fmt: skip
@@ -524,14 +615,16 @@ def compare(
         trajectory.to_csv(stage / "trajectory.csv", index=False)
         summary.to_csv(stage / "summary.csv", index=False)
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
-        table, lines, notes = build_table(summary, described, paper, scenario)
+        table, lines, notes = build_table(summary, described, paper, scenario, spaces)
         table.to_csv(stage / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)
         commit = git_commit() or "unknown"
         title = paper["title"] if paper else f"{scenario.spec.name}: vmcdp"
         md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {manifest['machine']}.", "",
               *lines, "", *notes, ""]  # fmt: skip
         atomic_write_text(stage / "table.md", "\n".join(md))
-        manifest.update(sources=described, status="complete")
+        method_status = {str(r["method"]): str(r.get("status", "complete")) for _, r in summary.iterrows()}
+        unfinished = {m: st for m, st in method_status.items() if st != "complete"}
+        manifest.update(sources=described, status="complete", method_status=method_status)
         atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=2) + "\n")
         claim.publish()
         published = True
@@ -542,4 +635,4 @@ def compare(
         if not published:
             claim.discard()
         claim.release()
-    return {"table_md": "\n".join(md), "out": str(out_dir)}
+    return {"table_md": "\n".join(md), "out": str(out_dir), "not_complete": unfinished}
