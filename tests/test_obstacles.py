@@ -19,7 +19,7 @@ from vmcdp_cli.config import build_scenario, parse_config
 from vmcdp_cli.constraints import CircleObstacle
 from vmcdp_cli.reference import blocking_obstacles, clear_reference, tangent_feet
 from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers.fallback import NoSafeControlError, safe_fallback
+from vmcdp_cli.solvers.fallback import NoSafeControlError, candidate_controls, distance_to_go, safe_fallback
 
 from .conftest import load_yaml
 
@@ -113,6 +113,35 @@ def test_fallback_never_steps_into_the_obstacle_and_makes_progress():
         assert not problem.constraints.segment_violated(x[None], x_next)[0]
         assert not info.feasible and info.extra["progress"] > 0.0
         np.testing.assert_allclose(info.target, x_next[0], atol=1e-12)  # the ID law toward it gives u
+
+
+def test_fallback_rejects_the_best_end_point_when_its_segment_jumps_over_a_disc():
+    """A disc small enough to step over: the best end point lies beyond it, outside it, on a crossing segment.
+
+    A fallback that checks end points only would apply that control (the planted bug of issue 31).
+    """
+    small = {"center": [1.05, 1.05], "radius": 0.02, "name": "O1"}
+    problem = build_scenario(parse_config(coarse_point(constraints__obstacles=[small]))).problem
+    disc = problem.constraints.obstacles[0]
+    theta, x, z_d = np.zeros(0), np.array([1.0, 1.0]), np.array([5.0, 5.0])
+    # the trap: among the candidates whose end point is outside the disc, the one of most progress
+    # crosses it (the saturated ID law toward the command, (1, 1) -> (1.1, 1.1), through the centre)
+    u_all, _ = candidate_controls(problem, x, z_d, theta)
+    ends = problem.system.step(np.repeat(x[None], len(u_all), axis=0), u_all, theta)
+    outside = ~disc.violated(ends)
+    progress = distance_to_go(problem, x[None], z_d, (0, 1))[0] - distance_to_go(problem, ends, z_d, (0, 1))
+    best = np.flatnonzero(outside)[np.argmax(progress[outside])]
+    assert disc.segment_violated(x[None], ends[best][None])[0]
+    crossing = disc.segment_violated(np.repeat(x[None], len(u_all), axis=0), ends)
+    assert (outside & ~crossing).any()  # and a control that goes past the disc exists
+
+    u, info = safe_fallback(problem, x, z_d, theta, 0, True)
+    x_next = problem.system.step(x[None], u[None], theta)
+    assert disc.segment_clearance(x[None], x_next)[0] >= 0.0
+    assert not info.feasible and info.extra["progress"] > 0.0
+    # the best of the controls that clear the disc along their whole step
+    clear = outside & ~crossing
+    np.testing.assert_allclose(info.extra["progress"], np.max(progress[clear]), rtol=0, atol=1e-12)
 
 
 def test_no_safe_control_raises_and_names_the_constraint():
