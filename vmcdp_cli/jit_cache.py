@@ -13,6 +13,19 @@ Design (issue 17)
   identical bytes), never rewritten once correct, and imported with :mod:`importlib`. Every
   function in it is ``@njit(cache=True)`` with only arrays and scalars as arguments, so numba's
   index for it holds one entry per signature and stops growing after the first run.
+* Every compiled function of the package is keyed by everything it can call (issue 31). numba
+  invalidates a cached function only when *its own* file changes, so a caller in ``uav.py``
+  would keep the compiled body of an edited ``saturation.scale_into_box`` forever. One locator
+  (:class:`numba.core.caching` locator subclass, installed by :func:`install_keyed_locator`) files
+  every cached dispatcher defined in the package or in a generated kernel module under
+  ``<numba cache>/<kernel_sources_key()>/``: a hash of the numba, vmcdp and Python versions and of
+  the text of every ``.py`` file of the package (:func:`kernel_source_files`: what any compiled
+  function can reach, rounded up to the whole package). Editing any of them moves every kernel to
+  a fresh directory (one cold compile per edit, for a developer; none for an installed release).
+  Generated modules take the same hash in their file name, so they never link against an older
+  callee either. Directories of earlier keys are
+  left in place (another process of that version may be using them); deleting
+  ``<cache>/numba`` at any time only costs one cold compile.
 * A corrupt or unreadable cache never crashes a run: numba's cache load and save are wrapped so
   that any failure there is a cache miss (compile in memory), reported once on stderr (one line,
   whether loading, saving or both failed). An index file that cannot be read is deleted and
@@ -24,6 +37,7 @@ Design (issue 17)
 from __future__ import annotations
 
 import atexit
+import functools
 import hashlib
 import importlib.util
 import os
@@ -36,6 +50,8 @@ from pathlib import Path
 _WARNED: set[str] = set()
 _MODULES: dict[str, types.ModuleType] = {}
 _PRIVATE_DIR: Path | None = None  # used when the cache directory cannot be written
+_PACKAGE_DIR = Path(__file__).resolve().parent
+_GENERATED_PREFIX = "vmcdp_kernels_"  # file names of the generated kernel modules (load_kernel_module)
 
 
 def cache_dir() -> Path:
@@ -69,6 +85,7 @@ def configure_numba_cache() -> None:
 
             config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
     install_failsafe_cache()
+    install_keyed_locator()
 
 
 def _private_dir() -> Path:
@@ -162,6 +179,98 @@ def _drop_unreadable_index(cache) -> bool:
     return True
 
 
+# --- the cache key of every compiled function: the kernel sources it can reach -------------------
+
+def kernel_source_files(package_dir: Path | None = None) -> list[Path]:
+    """The files every compiled function of the package can reach: every ``.py`` file of it, sorted.
+
+    A compiled function can call the compiled functions and read the module-level values of every
+    module its own module imports, transitively. That closure, taken from the modules that import
+    numba, held 54 of the package's 59 modules when this was written (``bench.py`` imports numba
+    and, through the runner, nearly everything), so the whole package is hashed: the same cost in
+    practice, and nothing to keep up to date when a module starts calling another.
+
+    Parameters
+    ----------
+    package_dir : Path, optional
+        The ``vmcdp_cli`` directory; the one this module was loaded from by default.
+    """
+    root = package_dir or _PACKAGE_DIR
+    return sorted(path for path in root.rglob("*.py") if "__pycache__" not in path.parts)
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_sources_key() -> str:
+    """Hash of the versions and of every kernel source (:func:`kernel_source_files`); one per process.
+
+    It names the directory under numba's cache where every compiled function of the package is
+    filed, and is part of every generated module's name, so an edit to any function a kernel can
+    call gives every kernel a fresh cache entry.
+    """
+    h = hashlib.sha256(_versions().encode())
+    for path in kernel_source_files():
+        h.update(b"\0" + path.relative_to(_PACKAGE_DIR).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _is_kernel_file(py_file: str) -> bool:
+    """Whether numba should file ``py_file``'s compiled functions under the kernel-sources key."""
+    path = Path(py_file)
+    if path.name.startswith(_GENERATED_PREFIX):
+        return True
+    try:
+        return path.resolve().is_relative_to(_PACKAGE_DIR)
+    except OSError:
+        return False
+
+
+def install_keyed_locator() -> None:
+    """File every cached numba function of vmcdp under ``<numba cache>/<kernel_sources_key()>``.
+
+    Puts a locator first in numba's list; it claims only functions defined in the package or in a
+    generated kernel module (other libraries' cached functions are untouched) and otherwise
+    behaves as numba's ``NUMBA_CACHE_DIR`` locator (the index still checks the function's own file
+    too). Idempotent. ``NUMBA_CACHE_LOCATOR_CLASSES``, where a numba version has it, overrides it.
+    """
+    from numba.core import caching, config
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    if any(getattr(cls, "_vmcdp_keyed", False) for cls in impl._locator_classes):
+        return
+
+    class KernelSourcesLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+        """numba's user-directory locator, one directory level deeper: the kernel-sources key."""
+
+        _vmcdp_keyed = True
+
+        def __init__(self, py_func, py_file, base: str | None = None):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            base = base or config.CACHE_DIR or str(cache_dir() / "numba")
+            self._cache_path = os.path.join(base, kernel_sources_key(), self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not _is_kernel_file(py_file):
+                return None
+            locator = super().from_function(py_func, py_file)
+            if locator is None and os.path.exists(py_file):
+                # never fall through to numba's unkeyed locators: they would serve stale callees
+                locator = cls(py_func, py_file, base=str(_private_dir() / "numba"))
+                try:
+                    locator.ensure_cache_path()
+                except OSError:
+                    return None
+                warn_once("cache-dir", f"cannot write the cache under {os.path.dirname(locator._cache_path)}; "
+                          f"using {_private_dir()} for this run")  # fmt: skip
+            return locator
+
+    impl._locator_classes = [KernelSourcesLocator, *impl._locator_classes]
+
+
 def _versions() -> str:
     import numba
 
@@ -171,9 +280,13 @@ def _versions() -> str:
 
 
 def source_key(source: str, dependencies: tuple[str, ...] = ()) -> str:
-    """Hash of a generated module: its text, the text of the files it imports from, and versions."""
+    """Hash of a generated module: its text, the kernel sources (and versions), the files it imports from.
+
+    :func:`kernel_sources_key` already covers every package file a generated module can import;
+    ``dependencies`` are hashed as well, for files outside the package.
+    """
     h = hashlib.sha256()
-    h.update(_versions().encode())
+    h.update(kernel_sources_key().encode())
     h.update(source.encode())
     for path in dependencies:
         h.update(b"\0" + Path(path).read_bytes())
@@ -216,13 +329,15 @@ def load_kernel_module(source: str, dependencies: tuple[str, ...] = ()) -> types
         Module text from :mod:`vmcdp_cli.codegen` (already checked against its token whitelist).
     dependencies : tuple of str
         Files whose ``@njit`` functions the source imports; their text is part of the key, since
-        numba does not invalidate a caller's cache when a callee changes.
+        numba does not invalidate a caller's cache when a callee changes (package files are
+        covered by :func:`kernel_sources_key` in any case).
     """
     key = source_key(source, dependencies)
     if key in _MODULES:
         return _MODULES[key]
     install_failsafe_cache()
-    name = f"vmcdp_kernels_{key}"
+    install_keyed_locator()
+    name = f"{_GENERATED_PREFIX}{key}"
     try:
         path = _ensure_file(cache_dir() / "kernels", name + ".py", source)
     except OSError as exc:
