@@ -34,6 +34,18 @@ def _random_boxes(rng, count):
         yield lo, hi
 
 
+def test_scale_center_is_the_origin_only_strictly_inside_the_box_and_is_always_float():
+    """The origin on a face (an upper bound of 0) is not a centre: every control leaving through that face
+    would scale to it. Integer bounds, as a script might pass them, still give a float centre (issue 31:
+    mutmut survivors ``hi >= 0`` and a dropped ``dtype=float``)."""
+    np.testing.assert_array_equal(scale_center(np.array([-1.0, -1.0]), np.array([1.0, 0.0])), [0.0, -0.5])
+    np.testing.assert_array_equal(scale_center(np.array([0.0, -1.0]), np.array([1.0, 1.0])), [0.5, 0.0])
+    np.testing.assert_array_equal(scale_center(np.array([-1.0, -2.0]), np.array([1.0, 2.0])), [0.0, 0.0])
+    for lo, hi in (([-1, -2], [1, 2]), ([0, -2], [2, 2])):
+        centre = scale_center(lo, hi)
+        assert centre.dtype == np.float64, (lo, hi)
+
+
 def test_scale_stays_in_the_box_and_keeps_the_direction_from_its_centre(rng):
     saturated_cases = 0
     for lo, hi in _random_boxes(rng, 300):
