@@ -94,3 +94,25 @@ def test_a_yaml_minimum_time_problem_prunes_with_the_bound_and_keeps_the_exhaust
         steps_without += steps_v.sum()
     assert compared >= 5
     assert steps_with < steps_without
+
+
+def test_only_trusted_trees_get_a_finite_bound():
+    """A tree with a function outside the trusted set (here ``exp``) gives ``inf`` wherever that function sits:
+    under a sum, a power or a sine, though sympy's interval evaluation would return a finite enclosure for each
+    (``[1 + 1/e, 1 + e]``, its square, ``[sin(1/e), 1]``); a constant that is not real gives ``inf`` too
+    (issue 31: mutmut survivors that ended the tree walk at the first trusted node, or took the real part)."""
+    x = sp.Symbol("x")
+    inner = sp.exp(sp.sin(x))
+    for expr in (1 + inner, (1 + inner) ** 2, sp.sin(inner), 1 + sp.sqrt(-2)):
+        assert sup_abs(expr) == math.inf, expr
+    assert sup_abs(sp.sin(x) + 2 * sp.cos(x) ** 2) == 3.0  # trusted: |sin| + 2 cos^2 <= 3, enclosed exactly
+
+
+def test_plan_step_bound_adds_the_drift_and_the_control_terms_and_skips_a_zero_width_control():
+    """By hand: x+ = x + 1 + 2 u1 + x u2 with u1 in [-1, 3] and u2 fixed at 0 moves at most 1 + 2 * 3 = 7 (the
+    unbounded ``x u2`` never acts: its control's box is one point)."""
+    from vmcdp_cli.step_reach import plan_step_bound
+
+    x = sp.Symbol("x")
+    bound = plan_step_bound([x + 1], [[sp.Integer(2), x]], [x], [0], np.array([-1.0, 0.0]), np.array([3.0, 0.0]))
+    assert bound == 7.0
