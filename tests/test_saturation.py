@@ -46,6 +46,26 @@ def test_scale_center_is_the_origin_only_strictly_inside_the_box_and_is_always_f
         assert centre.dtype == np.float64, (lo, hi)
 
 
+def test_saturate_rows_are_independent_and_admissible_rows_come_back_bit_for_bit():
+    """Each row is saturated on its own: a non-finite row (clipped per axis, both bounds) does not turn the
+    finite rows of the batch into per-axis clips; an admissible control is returned as it is, not as
+    ``c + 1 (u - c)`` (which differs in the last digit for a box away from 0, centre 0.5: 0.11 -> 0.10999...),
+    and an unknown mode is named (issue 31: mutmut survivors of ``saturate``)."""
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    batch = np.array([[4.0, 1.0], [-np.inf, 0.5], [np.nan, 0.25]])
+    out = saturate(batch, lo, hi, "scale")
+    np.testing.assert_array_equal(out[0], [1.0, 0.25])  # scaled along the ray from 0, s = 1/4
+    np.testing.assert_array_equal(out[1], [-1.0, 0.5])  # -inf clipped to the lower bound
+    assert np.isnan(out[2, 0]) and out[2, 1] == 0.25
+    lo_far, hi_far = np.array([0.1]), np.array([0.9])
+    assert scale_center(lo_far, hi_far)[0] == 0.5
+    inside = np.array([[0.11]])
+    assert 0.5 + 1.0 * (0.11 - 0.5) != 0.11  # the rounding the test relies on
+    assert saturate(inside, lo_far, hi_far, "scale")[0, 0] == 0.11
+    with pytest.raises(ValueError, match=r"^unknown saturation 'radial'; expected one of per_axis, scale$"):
+        saturate(batch, lo, hi, "radial")
+
+
 def test_scale_stays_in_the_box_and_keeps_the_direction_from_its_centre(rng):
     saturated_cases = 0
     for lo, hi in _random_boxes(rng, 300):
