@@ -312,7 +312,7 @@ def test_manifests_record_the_command_as_typed(write_config, tmp_path, monkeypat
     """issue 26 item 11: `vmcdp ...` and paths relative to the working directory, not the machine's layout."""
     from vmcdp_cli.results import command_as_typed
 
-    cfg = write_config(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"]))
+    cfg = write_config(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL))
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "runs" / "typed"
     argv = ["/some/where/.venv/bin/vmcdp", "run", str(cfg), "--out", str(out), "--set", "simulation.horizon=0.3"]
