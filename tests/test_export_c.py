@@ -305,10 +305,12 @@ def test_cli_run_with_backend_c_equals_the_python_run(write_config, tmp_path):
     runner, app = _cli()
     cfg = write_config(CASES["point_obstacle"]())
     py, c = tmp_path / "py", tmp_path / "c"
-    assert runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--out", str(py)]).exit_code == 0
+    python_run = runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--out", str(py)])
+    assert python_run.exit_code in (0, 1), python_run.output  # 1: the short case may end not_reached
     result = runner.invoke(app, ["run", str(cfg), "-m", "id-vmc-vi", "--backend", "c", "--out", str(c)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == python_run.exit_code, result.output
     a, b = pd.read_csv(py / "summary.csv"), pd.read_csv(c / "summary.csv")
+    assert a["status"][0] == b["status"][0]  # the same outcome through C
     assert abs(a["performance_index"][0] - b["performance_index"][0]) <= TOL * abs(a["performance_index"][0])
     ta, tb = pd.read_csv(py / "trajectory.csv"), pd.read_csv(c / "trajectory.csv")
     assert np.allclose(ta[["x0", "x1"]].to_numpy(), tb[["x0", "x1"]].to_numpy(), rtol=0.0, atol=TOL)

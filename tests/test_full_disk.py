@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 from vmcdp_cli.cli import app
 from vmcdp_cli.results import CsvAppender
 
-from .conftest import coarse_uav
+from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
 runner = CliRunner()
 
@@ -30,7 +30,7 @@ def _enospc(*_args, **_kwargs):
 @pytest.fixture
 def tiny(tmp_path) -> Path:
     path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"])))
+    path.write_text(yaml.safe_dump(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)))
     return path
 
 

@@ -19,7 +19,7 @@ from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES, NMPC_NAMES
 from vmcdp_cli.solvers import make_planner
 
-from .conftest import coarse_uav, load_yaml
+from .conftest import SMOKE_TARGET_TOL, coarse_uav, load_yaml
 from .test_baselines import A, B, closed_loop, linear_config
 
 casadi = pytest.importorskip("casadi", reason="CasADi is not installed: pip install -e '.[nmpc]'")
@@ -242,6 +242,7 @@ def test_a_solver_missing_from_casadi_exits_2_with_a_sentence(
 
 def test_qpoases_banner_stays_out_of_the_cli_output(write_config, tmp_path):
     data = rti(linear_config([0.3, -0.2], horizon=0.3), "qpoases")
+    data["simulation"]["target_tol"] = SMOKE_TARGET_TOL  # a 0.3 s run need not reach: this test is about the output
     result = CliRunner().invoke(app, ["run", str(write_config(data)), "--out", str(tmp_path / "r")])
     assert result.exit_code == 0, result.output
     assert "qpOASES" not in result.output

@@ -20,14 +20,14 @@ from vmcdp_cli.outdir import FileLock, OutputDirectory
 from vmcdp_cli.sweep import cell_is_complete, cell_state, prepare_cells, run_cell, run_sweep
 from vmcdp_cli.sweep_definition import Cell, define_sweep
 
-from .conftest import coarse_uav
+from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
 runner = CliRunner()
 
 
 @pytest.fixture
 def tiny(tmp_path) -> Path:
-    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"])
+    data = coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
     data["pcp"]["nodes"] = 5
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(data))

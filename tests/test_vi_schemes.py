@@ -239,14 +239,17 @@ def test_work_per_step_reaches_summary_csv_and_bench_csv(tmp_path):
     import pandas as pd
 
     from vmcdp_cli.bench import bench_method
-    from vmcdp_cli.runner import run_experiment
+    from vmcdp_cli.runner import RunIncomplete, run_experiment
 
     data = scheme_config("obstacle", "modified_policy_iteration", tol=1e-6, warm=True)
     data["simulation"]["horizon"] = 0.5
     scenario = build_scenario(parse_config(data))
     rows: list[dict] = []
     simulate(scenario, "vi", rows.append)
-    run_experiment(scenario, ["vi", "id-vi"], tmp_path / "run")
+    try:
+        run_experiment(scenario, ["vi", "id-vi"], tmp_path / "run")
+    except RunIncomplete:  # a 0.5 s run need not reach its command: the columns are what this test reads
+        pass
     summary = pd.read_csv(tmp_path / "run" / "summary.csv").set_index("method")
     assert summary.loc["vi", "pairs_visited_mean"] == pytest.approx(np.mean([r["pairs_visited"] for r in rows]), rel=1e-12)
     evaluation = np.mean([r["evaluation_sweeps"] for r in rows])
