@@ -98,8 +98,11 @@ def test_a_cache_full_of_garbage_still_runs_says_so_once_and_is_rebuilt(warm_cac
     assert _files(cache) == before  # the rebuilt cache hits: nothing compiled, nothing rewritten
 
 
-def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch):
+def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch, capsys):
+    """A tampered generated kernel file is rewritten and said so in one line (issue 26 item 10)."""
     from vmcdp_cli import jit_cache
+
+    monkeypatch.setattr(jit_cache, "_WARNED", set())
 
     monkeypatch.setenv("VMCDP_CACHE_DIR", str(tmp_path))
     source = '"""probe"""\nVALUE = 41\n'
@@ -111,6 +114,11 @@ def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch):
     module = jit_cache.load_kernel_module(source)
     assert module.VALUE == 41
     assert path.read_text() == source
+    notice = capsys.readouterr().err.splitlines()
+    assert len(notice) == 1 and "did not hold the source its name promises; rewritten" in notice[0], notice
+    monkeypatch.setattr(jit_cache, "_MODULES", {})
+    jit_cache.load_kernel_module(source)  # now intact: read, not rewritten, nothing said
+    assert capsys.readouterr().err == ""
 
 
 def test_cache_key_covers_source_and_dependencies(tmp_path):

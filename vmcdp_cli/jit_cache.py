@@ -309,13 +309,24 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def _ensure_file(directory: Path, name: str, source: str) -> Path:
-    """``directory/name`` holding exactly ``source``, written only if missing or different."""
+    """``directory/name`` holding exactly ``source``, written only if missing or different.
+
+    A file that is there but holds something else (garbage, a hand edit, a torn copy) is rewritten
+    and reported in the cache's one stderr line: its name is the hash of the right text, so any other
+    content is damage, never a newer version.
+    """
     path = directory / name
+    damaged = False
     try:
         if path.read_text(encoding="utf-8") == source:
             return path
-    except (OSError, UnicodeDecodeError):
+        damaged = True
+    except FileNotFoundError:
         pass
+    except (OSError, UnicodeDecodeError):
+        damaged = path.exists()
+    if damaged:
+        warn_once("cache", f"the JIT cache's kernel file {path} did not hold the source its name promises; rewritten")
     _write_atomic(path, source)
     return path
 
