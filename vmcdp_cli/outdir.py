@@ -45,6 +45,8 @@ import signal
 import stat
 import tempfile
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import ConfigError, ResultsExistError
@@ -232,11 +234,17 @@ class OutputDirectory:
         writer can own them then), each named in a :class:`~vmcdp_cli.errors.ConfigWarning`.
         """
         check_output_path(self.target, self.overwrite, self.option)
-        try:
+        with self._released_on_failure():
             self.target.parent.mkdir(parents=True, exist_ok=True)
             self._lock()
             check_output_path(self.target, self.overwrite, self.option)  # another writer may have published
             self._remove_stale()
+
+    @contextmanager
+    def _released_on_failure(self) -> Iterator[None]:
+        """Release the lock if the body fails; an OSError becomes the option's exit-2 error (nothing written)."""
+        try:
+            yield
         except OSError as exc:
             self.release()
             raise ConfigError.single(self.option, f"cannot write {self.target}: {exc.strerror or exc}") from None
@@ -260,15 +268,9 @@ class OutputDirectory:
     def open(self) -> Path:
         """Check the target, take the lock and create the staging directory; returns the staging path."""
         self.claim()
-        try:
+        with self._released_on_failure():
             self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.vmcdp-tmp-", dir=self.target.parent))
             os.chmod(self.staging, _directory_mode())  # mkdtemp's 0o700 would make published results private
-        except OSError as exc:
-            self.release()
-            raise ConfigError.single(self.option, f"cannot write {self.target}: {exc.strerror or exc}") from None
-        except BaseException:
-            self.release()
-            raise
         if threading.current_thread() is threading.main_thread():
             _OPEN_IN_MAIN[0] += 1
             self._counted = True
