@@ -1,7 +1,7 @@
 # Example 1's UAV with a diagonal inertia, written as expressions (issue 30): eq. 47 with
 # I = diag(Ixx, Iyy, Izz), so (w x I w)_x = (Izz - Iyy) wy wz (and cyclic) and G = T diag(1/Ixx, 1/Iyy, 1/Izz).
 # G is square with zero off-diagonal entries, so the generated ID step solves G u = r by one division per
-# row (vmcdp_cli.codegen.DIAGONAL_SOLVE). Its twin is the built-in configs/uav.yaml: the same grid, cost,
+# row (vmcdp_cli.model.codegen.DIAGONAL_SOLVE). Its twin is the built-in configs/uav.yaml: the same grid, cost,
 # command and control box; the built-in estimates all six inertia entries and its plant has Ixz = 0.01, so
 # the two runs differ slightly; with the same diagonal inertia and no adaptation they agree to 1e-9 on
 # every method (tests/test_structure_codegen.py).

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"

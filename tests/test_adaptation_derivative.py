@@ -7,9 +7,9 @@ Each form is checked against central differences of the law it differentiates, w
 import numpy as np
 import pytest
 
-from vmcdp_cli.adaptation import AdaptationRule
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.systems import UAVRates, inertia_params
+from vmcdp_cli.model.adaptation import AdaptationRule
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.systems import UAVRates, inertia_params
 
 from .conftest import load_yaml
 

@@ -15,8 +15,8 @@ and, with dx+/du = diag(T m, T k), eq. 40 reads, per channel (closed form writte
 import numpy as np
 import pytest
 
-from vmcdp_cli.adaptation import AdaptationRule
-from vmcdp_cli.systems.expression import ExpressionSystem
+from vmcdp_cli.model.adaptation import AdaptationRule
+from vmcdp_cli.model.systems.expression import ExpressionSystem
 
 T = 0.1
 

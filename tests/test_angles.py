@@ -7,14 +7,14 @@ compiled kernels with the numpy reference, and closed loops that must turn the s
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.grid import FULL_TURN_TOL, Grid
-from vmcdp_cli.pcp import pcp_parameter, pcp_point
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.solvers.common import lookahead
-from vmcdp_cli.solvers.fastpath import CompiledModel, fast_id_vi_values, fast_lookahead, fast_pcp_values
-from vmcdp_cli.systems.base import wrap_angle
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.grid import FULL_TURN_TOL, Grid
+from vmcdp_cli.model.pcp import pcp_parameter, pcp_point
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.planning.common import lookahead
+from vmcdp_cli.planning.kernels.fastpath import CompiledModel, fast_id_vi_values, fast_lookahead, fast_pcp_values
+from vmcdp_cli.model.systems.base import wrap_angle
 
 from .conftest import load_yaml
 
@@ -228,7 +228,7 @@ def test_shipped_unicycle_config_reaches_across_pi_from_the_cli(tmp_path):
 
     from typer.testing import CliRunner
 
-    from vmcdp_cli.cli import app
+    from vmcdp_cli.cli.app import app
 
     from .conftest import CONFIGS
 
@@ -283,7 +283,7 @@ def test_a_command_given_a_turn_away_names_the_heading_within_the_grid():
 def test_vi_memory_estimate_counts_the_unrolled_grid():
     """The dry-run estimate of VI's tables agrees with the planner's own count on a periodic grid
     (the unrolled copy of V, its source index and the range-minimum table included): within 10 %."""
-    from vmcdp_cli.estimate import estimate_method
+    from vmcdp_cli.experiment.estimate import estimate_method
 
     scenario = _unicycle()
     planner = make_planner("vi", scenario.problem)

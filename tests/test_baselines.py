@@ -9,14 +9,14 @@ import pytest
 import sympy as sp
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.costs import ExpressionCost
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.costs import ExpressionCost
 from vmcdp_cli.errors import ConfigError, SimulationError
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.symbolic import Linearisation, symbolic_model, to_casadi
-from vmcdp_cli.systems.expression import ExpressionSystem
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.planning.baselines.symbolic import Linearisation, symbolic_model, to_casadi
+from vmcdp_cli.model.systems.expression import ExpressionSystem
 
 from .conftest import coarse_uav, load_yaml
 
@@ -261,7 +261,7 @@ def test_linearisation_backends_agree_with_finite_differences(rng, uav_scenario)
 
 @needs_casadi
 def test_translation_refuses_nodes_outside_the_allow_list():
-    from vmcdp_cli.symbolic import TranslationError
+    from vmcdp_cli.planning.baselines.symbolic import TranslationError
 
     x = sp.Symbol("x_0", real=True)
     with pytest.raises(TranslationError, match="gamma"):
@@ -301,9 +301,9 @@ def test_nmpc_without_casadi_is_a_clear_config_error(monkeypatch, write_config, 
 def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_path):
     import pandas as pd
 
-    from vmcdp_cli.compare import build_table, load_paper
-    from vmcdp_cli.plotting import plot_directory
-    from vmcdp_cli.runner import run_experiment
+    from vmcdp_cli.experiment.compare import build_table, load_paper
+    from vmcdp_cli.plots.run import plot_directory
+    from vmcdp_cli.experiment.runner import run_experiment
 
     from .conftest import CONFIGS
 
@@ -333,7 +333,7 @@ def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_pa
 
 
 def test_scaling_study_refuses_the_baselines_cleanly():
-    from vmcdp_cli.bench import scaling_study
+    from vmcdp_cli.experiment.bench import scaling_study
 
     with pytest.raises(ConfigError, match="no grid"):
         scaling_study(parse_config(coarse_uav()), ["id-vmc-vi", "lqr"], steps=2)
@@ -379,9 +379,10 @@ def test_nmpc_failing_at_the_first_step_exits_1_without_a_traceback(write_config
 
 
 def test_every_registered_method_has_a_label_and_a_line_style():
-    from vmcdp_cli import compare, plotting
-    from vmcdp_cli.config import ConfigSpec
-    from vmcdp_cli.solvers import METHODS
+    from vmcdp_cli.experiment import compare
+    from vmcdp_cli.plots import run as plotting
+    from vmcdp_cli.spec.build import ConfigSpec
+    from vmcdp_cli.planning import METHODS
 
     assert {"lqr", "nmpc"} <= set(METHODS)
     for m in METHODS:

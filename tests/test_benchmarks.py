@@ -15,12 +15,12 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli import preflight as preflight_module
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, load_config, parse_config
-from vmcdp_cli.plotting import bar_sources, wrapped_angle_line
-from vmcdp_cli.preflight import preflight_method
-from vmcdp_cli.simulate import FALLBACK_MAJORITY
+from vmcdp_cli.experiment import preflight as preflight_module
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, load_config, parse_config
+from vmcdp_cli.plots.run import bar_sources, wrapped_angle_line
+from vmcdp_cli.experiment.preflight import preflight_method
+from vmcdp_cli.experiment.simulate import FALLBACK_MAJORITY
 
 from .conftest import CONFIGS, coarse_uav, load_yaml
 
@@ -142,10 +142,10 @@ def test_the_quadrotor_is_diagnosed_at_hover_not_at_zero_thrust():
     calls nothing uncontrollable (issue 24)."""
     import warnings
 
-    from vmcdp_cli import multistep
-    from vmcdp_cli.config import id_law_diagnosis
+    from vmcdp_cli.model import multistep
+    from vmcdp_cli.spec.build import id_law_diagnosis
     from vmcdp_cli.errors import ConfigWarning
-    from vmcdp_cli.grid import Grid
+    from vmcdp_cli.model.grid import Grid
 
     data = load_yaml("benchmarks/planar_quadrotor.yaml")
     with warnings.catch_warnings():

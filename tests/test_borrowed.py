@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from vmcdp_cli.solvers.borrowed import borrowed
+from vmcdp_cli.planning.kernels.borrowed import borrowed
 
 
 @njit

@@ -8,7 +8,7 @@ import stat
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
+from vmcdp_cli.cli.app import app
 
 from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
@@ -181,7 +181,7 @@ def test_overwrite_replaces_the_whole_directory(write_config, tmp_path):
 
 def test_default_run_directories_are_unique(write_config, tmp_path, monkeypatch):
     """Two runs started in the same second get different directories (issue 18 item 15)."""
-    from vmcdp_cli import cli
+    from vmcdp_cli.cli import app as cli
 
     monkeypatch.chdir(tmp_path)
     names = {cli._default_out("runs", "cfg.yaml") for _ in range(50)}
@@ -194,7 +194,7 @@ def test_default_run_directories_are_unique(write_config, tmp_path, monkeypatch)
 
 def test_a_second_writer_on_the_same_out_is_refused(write_config, tmp_path):
     """While one writer holds --out, another exits 2 and the first one's directory is untouched (issue 18 item 4)."""
-    from vmcdp_cli.outdir import OutputDirectory
+    from vmcdp_cli.store.outdir import OutputDirectory
 
     out = tmp_path / "run"
     holder = OutputDirectory(out, overwrite=True)
@@ -213,7 +213,7 @@ def test_a_second_writer_on_the_same_out_is_refused(write_config, tmp_path):
 def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
     import os
 
-    from vmcdp_cli import outdir
+    from vmcdp_cli.store import outdir
 
     path = tmp_path / "manifest.json"
     outdir.atomic_write_text(path, '{"status": "complete"}\n')
@@ -230,7 +230,7 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypa
 
 def test_a_method_that_does_not_complete_exits_1_after_the_others_ran(write_config, tmp_path, monkeypatch):
     """Any status other than complete (here a planted constraint_violated) -> exit 1, every method run and kept."""
-    import vmcdp_cli.runner as runner_module
+    import vmcdp_cli.experiment.runner as runner_module
 
     real = runner_module.simulate
 
@@ -255,7 +255,7 @@ def test_a_method_that_does_not_complete_exits_1_after_the_others_ran(write_conf
 
 
 def test_a_failed_method_does_not_stop_the_next_one(write_config, tmp_path, monkeypatch):
-    import vmcdp_cli.runner as runner_module
+    import vmcdp_cli.experiment.runner as runner_module
     from vmcdp_cli.errors import SimulationError
 
     real = runner_module.simulate
@@ -288,7 +288,7 @@ def test_compare_without_paper_reference_has_no_paper_columns(write_config, tmp_
 
 
 def test_bench_directories_from_before_manifests_can_be_overwritten(write_config, tmp_path):
-    from vmcdp_cli.outdir import is_vmcdp_result
+    from vmcdp_cli.store.outdir import is_vmcdp_result
 
     old = tmp_path / "bench"
     old.mkdir()
@@ -310,7 +310,7 @@ def test_validate_checks_the_methods_named(write_config):
 
 def test_manifests_record_the_command_as_typed(write_config, tmp_path, monkeypatch):
     """issue 26 item 11: `vmcdp ...` and paths relative to the working directory, not the machine's layout."""
-    from vmcdp_cli.results import command_as_typed
+    from vmcdp_cli.store.results import command_as_typed
 
     cfg = write_config(coarse_uav(nodes=5, action_nodes=5, horizon=0.3, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL))
     monkeypatch.chdir(tmp_path)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.simulate import simulate
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.experiment.simulate import simulate
 
 from .conftest import coarse_uav
 

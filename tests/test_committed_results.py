@@ -30,9 +30,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from vmcdp_cli.bench import BENCH_MD_COLUMNS, SCALING_MD_COLUMNS, SLOPES_MD_COLUMNS
-from vmcdp_cli.startup_bench import STARTUP_MD_COLUMNS
-from vmcdp_cli.compare import LABEL
+from vmcdp_cli.experiment.bench import BENCH_MD_COLUMNS, SCALING_MD_COLUMNS, SLOPES_MD_COLUMNS
+from vmcdp_cli.experiment.startup_bench import STARTUP_MD_COLUMNS
+from vmcdp_cli.experiment.compare import LABEL
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
+from vmcdp_cli.cli.app import app
 
 from .conftest import CONFIGS, SMOKE_TARGET_TOL, coarse_uav, load_yaml
 
@@ -97,7 +97,7 @@ def test_bench_writes_bench_csv(write_config, tmp_path, monkeypatch):
     assert r["search_space_nodes"] == 41  # the PCP nodes of configs/uav.yaml
     assert 0 < r["table_bytes"] and 0 < r["peak_bytes"]
     _check_bench_manifest(out, "bench", nodes=5)
-    from vmcdp_cli.bench import BENCH_MD_COLUMNS
+    from vmcdp_cli.experiment.bench import BENCH_MD_COLUMNS
 
     from .test_committed_results import _check_md_against_csv, markdown_rows
 
@@ -140,7 +140,7 @@ def _check_bench_manifest(out, kind, nodes):
 
     import yaml
 
-    from vmcdp_cli.results import cpu_model, git_commit
+    from vmcdp_cli.store.results import cpu_model, git_commit
 
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["kind"] == kind
@@ -156,7 +156,7 @@ def _check_bench_manifest(out, kind, nodes):
 
 
 def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch):
-    import vmcdp_cli.bench as bench
+    import vmcdp_cli.experiment.bench as bench
 
     monkeypatch.setitem(bench.SCALING_NODES, "id-vmc-vi", [11, 21, 41])
     cfg = write_config(coarse_uav(nodes=5, action_nodes=5, methods=["id-vmc-vi"]))
@@ -187,8 +187,8 @@ def test_scaling_study_writes_csv_and_figure(write_config, tmp_path, monkeypatch
 def test_bench_reports_vi_pairs_against_the_exhaustive_count():
     """The branch-and-bound VI visits fewer pairs than the exhaustive scan, whose count for the same
     sweeps is states x actions x (sweeps + 1); every step, step 0 included, is timed."""
-    from vmcdp_cli.bench import bench_method
-    from vmcdp_cli.config import build_scenario, parse_config
+    from vmcdp_cli.experiment.bench import bench_method
+    from vmcdp_cli.spec.build import build_scenario, parse_config
 
     from .conftest import coarse_uav
 

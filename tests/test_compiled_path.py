@@ -1,7 +1,7 @@
 """One compiled path for every system (issue 9): built-ins, expression systems and costs, linear, boxes.
 
 Kind of every test: agreement between methods. The numpy implementation (``solver.backend: numpy``,
-whose expression systems use the interpreter :func:`vmcdp_cli.expressions.evaluate`) is the
+whose expression systems use the interpreter :func:`vmcdp_cli.expr.expressions.evaluate`) is the
 reference; along the reference closed loop the compiled kernels must give the same values, every
 lookahead score (pruning off), the same state-to-reach and control.
 """
@@ -9,12 +9,12 @@ lookahead score (pruning off), the same state-to-reach and control.
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.constraints import ConstraintSet, StateBox
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.solvers.common import lookahead
-from vmcdp_cli.solvers.fastpath import fast_id_vi_values, fast_lookahead, fast_pcp_values
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.constraints import ConstraintSet, StateBox
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.planning.common import lookahead
+from vmcdp_cli.planning.kernels.fastpath import fast_id_vi_values, fast_lookahead, fast_pcp_values
 
 from .conftest import coarse_uav, load_yaml
 
@@ -129,10 +129,10 @@ def test_state_box_and_expression_cost_on_the_compiled_path_match_numpy():
 
 
 def test_linear_system_runs_compiled_like_numpy(rng):
-    from vmcdp_cli.systems import LinearSystem
+    from vmcdp_cli.model.systems import LinearSystem
 
     lin = LinearSystem([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]], [-1.0], [1.0], 0.1)
-    from vmcdp_cli.jit_cache import load_kernel_module
+    from vmcdp_cli.expr.jit_cache import load_kernel_module
 
     module = load_kernel_module(lin.kernel_spec().source + "\n")
     x = rng.normal(size=(20, 2))
@@ -177,7 +177,7 @@ def test_id_vi_takes_an_off_node_command_as_a_candidate_on_both_paths():
 
 def test_every_allow_listed_function_compiles_and_matches_the_interpreter(rng):
     """Each function of the whitelist (and the derivatives they produce: sign, Heaviside, DiracDelta)."""
-    from vmcdp_cli.systems.expression import ExpressionSystem
+    from vmcdp_cli.model.systems.expression import ExpressionSystem
 
     drift = [
         "a + T * (sin(a) + cos(b) + tan(0.3 * a) + asin(0.2 * tanh(b)) + acos(0.1 * tanh(a)) + atan(k * b))",

@@ -1,7 +1,7 @@
 """The exported C controller (issue 29) equals the compiled Python controller step for step.
 
 Each case exports a config, compiles it with ``-std=c99 -Wall -Wextra -Werror -pedantic``, loads it
-through ctypes and runs the closed loop of :func:`vmcdp_cli.simulate.simulate` with the C planner
+through ctypes and runs the closed loop of :func:`vmcdp_cli.experiment.simulate.simulate` with the C planner
 (:class:`vmcdp_cli.export.library.CPlanner`) beside the compiled Python one (agreement between
 implementations): the states agree within 1e-9, the chosen PCP node, the state-to-reach, the
 feasibility and the fallback's kind are the same at every step, and so is the performance index.
@@ -16,7 +16,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario, parse_config
 from vmcdp_cli.export import ExportError, controller_sources, write_controller
 from vmcdp_cli.export.c_printer import check_c_tokens
 from vmcdp_cli.export.library import (
@@ -27,7 +27,7 @@ from vmcdp_cli.export.library import (
     compile_sources,
     find_c_compiler,
 )
-from vmcdp_cli.simulate import simulate
+from vmcdp_cli.experiment.simulate import simulate
 
 from .conftest import coarse_uav, load_yaml
 
@@ -260,7 +260,7 @@ def test_the_machine_running_the_tests_has_a_c_compiler():
 
 @pytest.mark.parametrize("code", ["x[0]; system(1)", "x[0] + y", "x[0] ? 1 : 2", "getenv(x[0])", "x[0] /* c */"])
 def test_the_c_token_check_rejects_anything_off_the_whitelist(code):
-    from vmcdp_cli.codegen import CodegenError
+    from vmcdp_cli.model.codegen import CodegenError
 
     with pytest.raises(CodegenError):
         check_c_tokens(code)
@@ -271,7 +271,7 @@ def test_the_c_token_check_rejects_anything_off_the_whitelist(code):
 def _cli():
     from typer.testing import CliRunner
 
-    from vmcdp_cli.cli import app
+    from vmcdp_cli.cli.app import app
 
     return CliRunner(), app
 

@@ -17,11 +17,11 @@ import pytest
 import sympy as sp
 import yaml
 
-from vmcdp_cli.codegen import CodegenError, ExpressionPrinter, check_tokens
-from vmcdp_cli.config import parse_config
+from vmcdp_cli.model.codegen import CodegenError, ExpressionPrinter, check_tokens
+from vmcdp_cli.spec.build import parse_config
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.expressions import ExpressionError, evaluate, parse
-from vmcdp_cli.systems.expression import ExpressionSystem
+from vmcdp_cli.expr.expressions import ExpressionError, evaluate, parse
+from vmcdp_cli.model.systems.expression import ExpressionSystem
 
 from .conftest import load_yaml
 
@@ -117,7 +117,7 @@ def test_cli_validate_exits_2_without_a_traceback(tmp_path):
     data["system"]["drift"][1] = "9**9**9**9 * vy"
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
-    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli", "validate", str(path), "--no-preflight"], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli.app", "validate", str(path), "--no-preflight"], capture_output=True,
                           text=True, timeout=120, cwd=ROOT)  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "system.drift.1" in proc.stdout + proc.stderr
@@ -201,7 +201,7 @@ def test_a_validated_system_that_blows_up_runs_or_fails_cleanly(tmp_path):
     data["methods"] = ["id-vmc-vi", "id-vi"]
     path = tmp_path / "wild.yaml"
     path.write_text(yaml.safe_dump(data))
-    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli", "run", str(path), "--out", str(tmp_path / "out")],
+    proc = subprocess.run([sys.executable, "-m", "vmcdp_cli.cli.app", "run", str(path), "--out", str(tmp_path / "out")],
                           capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
     text = proc.stdout + proc.stderr
     assert proc.returncode in (0, 1), text

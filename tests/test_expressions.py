@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from vmcdp_cli.expressions import ExpressionError, evaluate, parse
-from vmcdp_cli.systems import UAVRates, inertia_params
-from vmcdp_cli.systems.expression import ExpressionSystem
+from vmcdp_cli.expr.expressions import ExpressionError, evaluate, parse
+from vmcdp_cli.model.systems import UAVRates, inertia_params
+from vmcdp_cli.model.systems.expression import ExpressionSystem
 
 X, Y = sp.symbols("x y")
 SYMS = {"x": X, "y": Y, "T": sp.Float(0.1)}

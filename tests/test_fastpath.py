@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.solvers.common import lookahead
-from vmcdp_cli.solvers.fastpath import CompiledModel, fast_lookahead, fast_pcp_values, supports_fast_path
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.planning.common import lookahead
+from vmcdp_cli.planning.kernels.fastpath import CompiledModel, fast_lookahead, fast_pcp_values, supports_fast_path
 
 from .conftest import coarse_uav, load_yaml
 

@@ -15,8 +15,8 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.results import CsvAppender
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.store.results import CsvAppender
 
 from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
@@ -189,7 +189,7 @@ def test_an_unwritable_parent_is_exit_2_for_run_and_sweep(tiny, tmp_path, monkey
     """A parent where nothing can be created: `run` and `sweep` both exit 2 naming --out (the lock is the first write)."""
     import os as _os
 
-    import vmcdp_cli.outdir as outdir
+    import vmcdp_cli.store.outdir as outdir
 
     parent = tmp_path / "ro"
     parent.mkdir()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.grid import Grid
+from vmcdp_cli.model.grid import Grid
 
 
 def test_points_follow_flat_index_order():

@@ -1,4 +1,4 @@
-"""Nearest-node queries of :class:`~vmcdp_cli.grid.Grid` against a brute-force search written here.
+"""Nearest-node queries of :class:`~vmcdp_cli.model.grid.Grid` against a brute-force search written here.
 
 Added for mutants that survived ``mutmut`` (docs/testing.md): the clamp of points outside
 the box to the boundary nodes, and the integer type of the flat index.
@@ -6,7 +6,7 @@ the box to the boundary nodes, and the integer type of the flat index.
 
 import numpy as np
 
-from vmcdp_cli.grid import Grid
+from vmcdp_cli.model.grid import Grid
 
 
 def _brute_nearest(grid: Grid, z: np.ndarray) -> np.ndarray:

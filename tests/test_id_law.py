@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.systems import LinearSystem, SkidSteer, UAVRates, inertia_params
+from vmcdp_cli.model.systems import LinearSystem, SkidSteer, UAVRates, inertia_params
 
 I_TRUE = inertia_params(np.array([[0.09, 0, 0.01], [0, 0.05, 0], [0.01, 0, 0.3]]))
 I_HAT = inertia_params(np.diag([0.07, 0.07, 0.1]))

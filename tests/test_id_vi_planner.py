@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from numba.core import types
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.solvers import make_planner
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.planning import make_planner
 
 from .conftest import load_yaml
 

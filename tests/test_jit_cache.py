@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from vmcdp_cli.jit_cache import cache_dir, source_key
+from vmcdp_cli.expr.jit_cache import cache_dir, source_key
 
 ROOT = Path(__file__).resolve().parents[1]
 # a 0.2 s run cannot come within the shipped 0.05 of the command; the tolerance counts its end as reached (these
@@ -33,7 +33,7 @@ def _env(cache: Path) -> dict:
 
 def _start(cache: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "vmcdp_cli.cli", *COMMAND, "--out", str(out), "--overwrite"],
+        [sys.executable, "-m", "vmcdp_cli.cli.app", *COMMAND, "--out", str(out), "--overwrite"],
         env=_env(cache), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
     )  # fmt: skip
 
@@ -100,7 +100,7 @@ def test_a_cache_full_of_garbage_still_runs_says_so_once_and_is_rebuilt(warm_cac
 
 def test_kernel_files_are_rewritten_when_corrupt(tmp_path, monkeypatch, capsys):
     """A tampered generated kernel file is rewritten and said so in one line (issue 26 item 10)."""
-    from vmcdp_cli import jit_cache
+    from vmcdp_cli.expr import jit_cache
 
     monkeypatch.setattr(jit_cache, "_WARNED", set())
 
@@ -135,10 +135,10 @@ def test_generated_source_of_an_expression_system_is_the_same_in_every_process(t
     """The cache key must not depend on hash randomisation (sympy argument order, dict order)."""
     script = (
         "import yaml\n"
-        "from vmcdp_cli.config import build_scenario, parse_config\n"
-        "from vmcdp_cli.codegen import kernel_module_source\n"
-        "from vmcdp_cli.jit_cache import source_key\n"
-        "from vmcdp_cli.solvers.fastpath import _cost_source\n"
+        "from vmcdp_cli.spec.build import build_scenario, parse_config\n"
+        "from vmcdp_cli.planning.kernels.fastpath import kernel_module_source\n"
+        "from vmcdp_cli.expr.jit_cache import source_key\n"
+        "from vmcdp_cli.planning.kernels.fastpath import _cost_source\n"
         "sc = build_scenario(parse_config(yaml.safe_load(open('configs/drag_velocity.yaml'))))\n"
         "s = sc.problem.system\n"
         "print(source_key(kernel_module_source(s.kernel_spec().source, _cost_source(sc.problem.cost), s.plan_dims)))\n"

@@ -24,14 +24,14 @@ import json
 
 import numpy as np
 import vmcdp_cli
-from vmcdp_cli.jit_cache import load_kernel_module
-from vmcdp_cli.systems.uav import _uav_scale
+from vmcdp_cli.expr.jit_cache import load_kernel_module
+from vmcdp_cli.model.systems.uav import _uav_scale
 
 GENERATED = """
 import numpy as np
 from numba import njit
 
-from vmcdp_cli.saturation import scale_into_box
+from vmcdp_cli.model.saturation import scale_into_box
 
 
 @njit(cache=True)
@@ -72,7 +72,7 @@ def test_editing_a_callee_changes_the_result_of_a_warm_run(tmp_path):
     assert before_built_in == before_generated
     assert abs(before_built_in[0] - 0.8) < 1e-12 and abs(before_built_in[1] - 0.16) < 1e-12
 
-    saturation = copy / "vmcdp_cli" / "saturation.py"
+    saturation = copy / "vmcdp_cli" / "model" / "saturation.py"
     text = saturation.read_text()
     edited = text.replace("s = min(s, (hi[j] - c[j]) / d)", "s = (hi[j] - c[j]) / d")
     edited = edited.replace("s = min(s, (lo[j] - c[j]) / d)", "s = (lo[j] - c[j]) / d")
@@ -90,9 +90,9 @@ def test_the_keyed_directory_holds_vmcdp_functions_only(tmp_path):
     """vmcdp's cached functions are filed under the kernel-sources key; another library's keep numba's place."""
     import importlib.util
 
-    from vmcdp_cli.jit_cache import kernel_sources_key
-    from vmcdp_cli.saturation import scale_into_box
-    from vmcdp_cli.systems.uav import _uav_id_step
+    from vmcdp_cli.expr.jit_cache import kernel_sources_key
+    from vmcdp_cli.model.saturation import scale_into_box
+    from vmcdp_cli.model.systems.uav import _uav_id_step
 
     key = kernel_sources_key()
     for dispatcher in (scale_into_box, _uav_id_step):

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from vmcdp_cli.angle_wrap import wrap
-from vmcdp_cli.systems.base import wrap_angle
-from vmcdp_cli.systems.skid_steer import _coincide
+from vmcdp_cli.model.angles import wrap
+from vmcdp_cli.model.systems.base import wrap_angle
+from vmcdp_cli.model.systems.skid_steer import _coincide
 
 
 def _edge_angles() -> np.ndarray:

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.solvers.common import lookahead
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.planning.common import lookahead
 
 from .conftest import coarse_uav, load_yaml
 
@@ -65,7 +65,7 @@ def test_a_candidate_at_the_current_state_is_not_a_state_to_reach():
 
 @pytest.mark.parametrize("config", ["uav", "skid"])
 def test_pruned_lookahead_picks_the_same_candidate_as_exhaustive_search(config, rng):
-    from vmcdp_cli.solvers import make_planner
+    from vmcdp_cli.planning import make_planner
 
     if config == "uav":
         sc = build_scenario(parse_config(coarse_uav(nodes=9)))

@@ -9,9 +9,9 @@
 
 import numpy as np
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.solvers.common import lookahead
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.planning.common import lookahead
 
 from .conftest import coarse_uav
 

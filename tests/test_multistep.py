@@ -16,14 +16,14 @@ import scipy.linalg
 import yaml
 from typer.testing import CliRunner
 
-from vmcdp_cli import multistep
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.model import multistep
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, parse_config
 from vmcdp_cli.errors import ConfigError, ConfigWarning
-from vmcdp_cli.jit_cache import load_kernel_module
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.systems import LinearSystem
-from vmcdp_cli.systems.expression import ExpressionSystem
+from vmcdp_cli.expr.jit_cache import load_kernel_module
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.model.systems import LinearSystem
+from vmcdp_cli.model.systems.expression import ExpressionSystem
 
 from .conftest import coarse_uav, load_yaml
 
@@ -203,7 +203,7 @@ def test_the_r_step_adaptation_step_is_eq_34_35_at_the_applied_control(r):
     state-to-reach itself and the step differs. For r m = n (r = 2) the law aimed there returns the applied
     control exactly (the property that makes it the paper's derivative at the applied control).
     """
-    from vmcdp_cli.adaptation import AdaptationRule
+    from vmcdp_cli.model.adaptation import AdaptationRule
 
     # the pendulum of configs/pendulum.yaml with its unknown parameter in G (the inverse inertia k = 1 / (m l^2)),
     # so that du_0/dtheta depends on where the law aims (with b in the drift alone it would not)

@@ -13,11 +13,11 @@ import pytest
 from scipy.linalg import solve_discrete_are
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, parse_config
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES, NMPC_NAMES
-from vmcdp_cli.solvers import make_planner
+from vmcdp_cli.planning import make_planner
 
 from .conftest import SMOKE_TARGET_TOL, coarse_uav, load_yaml
 from .test_baselines import A, B, closed_loop, linear_config
@@ -149,7 +149,7 @@ def test_rti_failed_qp_falls_back_on_the_previous_plan_then_fails_cleanly():
 
 
 def test_fallback_steps_are_counted_in_the_summary(monkeypatch):
-    from vmcdp_cli.solvers.nmpc_rti import RTINMPCPlanner
+    from vmcdp_cli.planning.baselines.nmpc_rti import RTINMPCPlanner
 
     real = RTINMPCPlanner._solve
     calls = {"n": 0}
@@ -168,9 +168,9 @@ def test_fallback_steps_are_counted_in_the_summary(monkeypatch):
 
 # ------------------------------------------------------------------ configuration
 def test_nmpc_solver_selects_the_planner_and_the_pinned_methods_ignore_it():
-    from vmcdp_cli.solvers.nmpc import NMPCPlanner
-    from vmcdp_cli.solvers.nmpc_fatrop import FatropNMPCPlanner
-    from vmcdp_cli.solvers.nmpc_rti import RTINMPCPlanner
+    from vmcdp_cli.planning.baselines.nmpc import NMPCPlanner
+    from vmcdp_cli.planning.baselines.nmpc_fatrop import FatropNMPCPlanner
+    from vmcdp_cli.planning.baselines.nmpc_rti import RTINMPCPlanner
 
     for solver, cls in (("ipopt", NMPCPlanner), ("fatrop", FatropNMPCPlanner), ("sqp_rti", RTINMPCPlanner)):
         problem = build_scenario(parse_config(linear_config([0.3, -0.2], nmpc={"solver": solver}))).problem
@@ -182,7 +182,8 @@ def test_nmpc_solver_selects_the_planner_and_the_pinned_methods_ignore_it():
 
 
 def test_registry_gives_every_nmpc_row_a_label_and_the_tables_their_order():
-    from vmcdp_cli import compare, plotting
+    from vmcdp_cli.experiment import compare
+    from vmcdp_cli.plots import run as plotting
 
     assert NMPC_NAMES == ("nmpc", "nmpc-fatrop", "nmpc-rti")
     assert [METHOD_LABELS[m] for m in NMPC_NAMES] == ["NMPC", "NMPC-FATROP", "NMPC-RTI"]
@@ -249,7 +250,7 @@ def test_qpoases_banner_stays_out_of_the_cli_output(write_config, tmp_path):
 
 
 def test_psd_projection_of_the_stage_blocks(rng):
-    from vmcdp_cli.solvers.nmpc_rti import psd_blocks
+    from vmcdp_cli.planning.baselines.nmpc_rti import psd_blocks
 
     sizes = [3, 2]
     blocks = [rng.normal(size=(s, s)) for s in sizes]

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.constraints import CircleObstacle
-from vmcdp_cli.reference import blocking_obstacles, clear_reference, tangent_feet
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers.fallback import NoSafeControlError, candidate_controls, distance_to_go, safe_fallback
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.constraints import CircleObstacle
+from vmcdp_cli.model.reference import blocking_obstacles, clear_reference, tangent_feet
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning.fallback import NoSafeControlError, candidate_controls, distance_to_go, safe_fallback
 
 from .conftest import load_yaml
 

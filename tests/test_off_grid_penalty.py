@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.solvers import make_planner
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.planning import make_planner
 
 T = 0.1
 PENALTY = 1000.0

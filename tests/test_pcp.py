@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.pcp import is_degenerate, pcp_parameter, pcp_point
-from vmcdp_cli.solvers import make_planner
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.pcp import is_degenerate, pcp_parameter, pcp_point
+from vmcdp_cli.planning import make_planner
 
 from .conftest import coarse_uav
 

@@ -7,7 +7,7 @@ length changed to ``1e-12 * 2`` or ``1e-12 ** 3`` went unseen, as did the refusa
 import numpy as np
 import pytest
 
-from vmcdp_cli.pcp import is_degenerate, pcp_parameter, pcp_point
+from vmcdp_cli.model.pcp import is_degenerate, pcp_parameter, pcp_point
 
 
 @pytest.mark.parametrize("length", [1e-9, 1e-11])

@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from vmcdp_cli.config import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario, parse_config
 from vmcdp_cli.formatting import format_bytes, format_seconds
-from vmcdp_cli.plotting import command_steps, held, planar_axes, plot_directory, state_bounds
+from vmcdp_cli.plots.run import command_steps, held, planar_axes, plot_directory, state_bounds
 
 from .conftest import coarse_uav
 

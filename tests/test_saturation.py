@@ -9,13 +9,13 @@ derivative under ``scale``), and a closed-loop check that the option reaches the
 import numpy as np
 import pytest
 
-from vmcdp_cli.adaptation import AdaptationRule
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.jit_cache import load_kernel_module
-from vmcdp_cli.saturation import saturate, scale_center, scale_into_box
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.systems import LinearSystem, SkidSteer, UAVRates, inertia_params
+from vmcdp_cli.model.adaptation import AdaptationRule
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.expr.jit_cache import load_kernel_module
+from vmcdp_cli.model.saturation import saturate, scale_center, scale_into_box
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.model.systems import LinearSystem, SkidSteer, UAVRates, inertia_params
 
 from .conftest import coarse_uav, load_yaml
 

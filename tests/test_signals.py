@@ -23,7 +23,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
+from vmcdp_cli.cli.app import app
 
 from .conftest import ROOT, SMOKE_TARGET_TOL, coarse_uav
 
@@ -33,7 +33,7 @@ SIGNALS = {"SIGINT": (signal.SIGINT, 40), "SIGTERM": (signal.SIGTERM, 1), "SIGHU
 def _start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen:
     """``vmcdp run`` in a subprocess; its output goes to files (a full pipe would block it)."""
     env = os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "vmcdp_cli.cli", "run", str(cfg), "-m", "id-vmc-vi", "--out", str(out), *extra]
+    cmd = [sys.executable, "-m", "vmcdp_cli.cli.app", "run", str(cfg), "-m", "id-vmc-vi", "--out", str(out), *extra]
     log = out.parent / f"{out.name}-{len(list(out.parent.glob(out.name + '-*.log')))}"
     proc = subprocess.Popen(
         cmd, stdout=open(f"{log}.out.log", "w"), stderr=open(f"{log}.err.log", "w"), env=env, cwd=out.parent
@@ -150,7 +150,7 @@ def test_kill_9_leaves_the_previous_results_readable(outcomes):
 
 def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption(tmp_path, monkeypatch):
     """numba reports a signal raised during a kernel as SystemError(cause=Interrupted): still exit 128 + N."""
-    import vmcdp_cli.runner as runner_module
+    import vmcdp_cli.experiment.runner as runner_module
     from vmcdp_cli.signals import Interrupted
 
     def kernel_interrupted(scenario, method, write_row, on_step=None):
@@ -187,9 +187,9 @@ def test_a_signal_inside_a_deferred_block_is_raised_when_the_block_ends():
 def test_a_signal_right_after_a_row_is_written_still_counts_that_row(tmp_path, monkeypatch):
     """The CI race of issue 18: a signal between writing a row and counting it left the
     summary one step short of trajectory.csv. The signal is sent from inside the row write."""
-    from vmcdp_cli.config import build_scenario, parse_config
-    from vmcdp_cli.results import CsvAppender
-    from vmcdp_cli.runner import run_experiment
+    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.store.results import CsvAppender
+    from vmcdp_cli.experiment.runner import run_experiment
     from vmcdp_cli.signals import Interrupted, interruptible
 
     data = coarse_uav(horizon=1.0, methods=["id-vmc-vi"], target_tol=SMOKE_TARGET_TOL)
@@ -261,7 +261,7 @@ def test_a_signal_while_vmcdp_starts_exits_128_plus_n_with_one_line(name, after,
 
 LATE = """
 import atexit, os, signal, sys
-import vmcdp_cli.cli as cli, vmcdp_cli.outdir as outdir, vmcdp_cli.signals as signals
+import vmcdp_cli.cli.app as cli, vmcdp_cli.store.outdir as outdir, vmcdp_cli.signals as signals
 signals.install_startup_handler()  # what vmcdp_cli/__init__.py does for the vmcdp command
 where, sig = sys.argv[1], getattr(signal, sys.argv[2])
 kill = lambda: os.kill(os.getpid(), sig)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.constraints import CircleObstacle
-from vmcdp_cli.reference import tangent_to_obstacle
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.systems import SkidSteer, wrap_angle
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.constraints import CircleObstacle
+from vmcdp_cli.model.reference import tangent_to_obstacle
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.model.systems import SkidSteer, wrap_angle
 
 from .conftest import load_yaml
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
+from vmcdp_cli.cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,7 +47,7 @@ def test_a_run_of_a_builtin_system_imports_neither_sympy_nor_casadi(tmp_path):
     probe = (
         "import sys\n"
         "from typer.testing import CliRunner\n"
-        "from vmcdp_cli.cli import app\n"
+        "from vmcdp_cli.cli.app import app\n"
         f"r = CliRunner().invoke(app, ['run', {str(ROOT / 'configs' / 'skid_steer.yaml')!r}, '--set',"
         f" 'simulation.horizon=0.3', '--out', {str(tmp_path / 'run')!r}])\n"
         "assert r.exit_code in (0, 1), r.output\n"  # 0.3 s does not reach the command: not_reached exits 1

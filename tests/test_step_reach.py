@@ -2,7 +2,7 @@
 
 The bound needs the most the planning coordinates can move in one step (``max_plan_step``).
 The skid-steer vehicle states it (T V_max); an expression or linear system derives it from its
-own F and G (:mod:`vmcdp_cli.step_reach`). Checked here: exact values where the answer is known
+own F and G (:mod:`vmcdp_cli.expr.step_reach`). Checked here: exact values where the answer is known
 by hand, that no state and control ever moves farther (a property over random draws), ``inf``
 where no bound exists, and that the pruned lookahead of a YAML minimum-time problem keeps the
 exhaustive winner while rolling out less than with V alone.
@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.solvers.fastpath import CompiledModel, fast_lookahead, fast_pcp_values
-from vmcdp_cli.step_reach import sup_abs
-from vmcdp_cli.systems.linear import LinearSystem
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.planning.kernels.fastpath import CompiledModel, fast_lookahead, fast_pcp_values
+from vmcdp_cli.expr.step_reach import sup_abs
+from vmcdp_cli.model.systems.linear import LinearSystem
 
 from .conftest import load_yaml
 
@@ -111,7 +111,7 @@ def test_only_trusted_trees_get_a_finite_bound():
 def test_plan_step_bound_adds_the_drift_and_the_control_terms_and_skips_a_zero_width_control():
     """By hand: x+ = x + 1 + 2 u1 + x u2 with u1 in [-1, 3] and u2 fixed at 0 moves at most 1 + 2 * 3 = 7 (the
     unbounded ``x u2`` never acts: its control's box is one point)."""
-    from vmcdp_cli.step_reach import plan_step_bound
+    from vmcdp_cli.expr.step_reach import plan_step_bound
 
     x = sp.Symbol("x")
     bound = plan_step_bound([x + 1], [[sp.Integer(2), x]], [x], [0], np.array([-1.0, 0.0]), np.array([3.0, 0.0]))

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vmcdp_cli.codegen import diagonal_input
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.simulate import simulate
+from vmcdp_cli.model.codegen import diagonal_input
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.experiment.simulate import simulate
 
 from .conftest import coarse_uav, load_yaml
 

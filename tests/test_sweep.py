@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.distributions import parse_distribution
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.experiment.sweep.distributions import parse_distribution
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.sweep_definition import define_sweep, draw_samples, expand_cells
+from vmcdp_cli.experiment.sweep.definition import define_sweep, draw_samples, expand_cells
 
 from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
@@ -197,7 +197,7 @@ def test_sweep_file_defines_the_shipped_studies():
 
 
 def test_an_interrupted_sweep_keeps_finished_cells_and_resumes_the_rest(tiny, tmp_path):
-    from vmcdp_cli.sweep import prepare_cells, run_sweep
+    from vmcdp_cli.experiment.sweep.run import prepare_cells, run_sweep
 
     out = tmp_path / "int"
     definition = define_sweep(str(tiny), grid=["adaptation.step_size=[1e-3, 2e-3, 3e-3]"])
@@ -224,7 +224,7 @@ def test_an_interrupted_sweep_keeps_finished_cells_and_resumes_the_rest(tiny, tm
 
 def test_monte_carlo_plots_from_sweep_csv_alone(tmp_path):
     """A hand-written Monte Carlo sweep.csv (no manifest: roles from the column layout) is enough to plot."""
-    from vmcdp_cli.sweep_plotting import compact_label
+    from vmcdp_cli.plots.sweep import compact_label
 
     folder = tmp_path / "mc"
     folder.mkdir()
@@ -252,8 +252,8 @@ def test_monte_carlo_plots_from_sweep_csv_alone(tmp_path):
 def test_methods_side_by_side_and_the_method_difference_plot(tmp_path):
     """methods.csv against a hand computation: each later method's (PI_m - PI_first) / PI_first per cell,
     NaN where a row is not complete; the plot of it comes from sweep.csv alone."""
-    from vmcdp_cli.sweep import methods_side_by_side
-    from vmcdp_cli.sweep_plotting import compact_label
+    from vmcdp_cli.store.sweep_tables import methods_side_by_side
+    from vmcdp_cli.plots.sweep import compact_label
 
     folder = tmp_path / "two"
     folder.mkdir()
@@ -284,7 +284,7 @@ def test_methods_side_by_side_and_the_method_difference_plot(tmp_path):
 def test_ctrl_c_while_the_cluster_shuts_down_still_ends_the_sweep_marked(tiny, tmp_path, monkeypatch):
     import distributed
 
-    from vmcdp_cli.sweep import prepare_cells, run_sweep
+    from vmcdp_cli.experiment.sweep.run import prepare_cells, run_sweep
 
     definition = define_sweep(str(tiny), grid=["adaptation.step_size=[1e-3]"])
     cells = prepare_cells(definition)

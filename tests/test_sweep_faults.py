@@ -15,10 +15,10 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.outdir import FileLock, OutputDirectory
-from vmcdp_cli.sweep import cell_is_complete, cell_state, prepare_cells, run_cell, run_sweep
-from vmcdp_cli.sweep_definition import Cell, define_sweep
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.store.outdir import FileLock, OutputDirectory
+from vmcdp_cli.experiment.sweep.run import cell_is_complete, cell_state, prepare_cells, run_cell, run_sweep
+from vmcdp_cli.experiment.sweep.definition import Cell, define_sweep
 
 from .conftest import SMOKE_TARGET_TOL, coarse_uav
 
@@ -142,8 +142,8 @@ def test_resume_retries_failed_cells_and_skips_complete_ones(tiny, tmp_path):
 def test_a_cell_held_by_an_orphan_task_is_waited_for_and_not_recomputed(tiny, tmp_path):
     """An earlier driver's task still runs cell c0000 when a resumed driver submits it again: the new task
     waits for the cell, finds it complete and reports the orphan's worker as its executor."""
-    from vmcdp_cli.config import build_scenario, parse_config
-    from vmcdp_cli.runner import run_experiment
+    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.experiment.runner import run_experiment
 
     definition = define_sweep(str(tiny), grid=["pcp.nodes=[5]"])
     (cell,) = prepare_cells(definition)
@@ -177,14 +177,14 @@ def test_a_cell_held_by_an_orphan_task_is_waited_for_and_not_recomputed(tiny, tm
 
 def test_a_cell_already_complete_on_disk_is_not_run_again(tiny, tmp_path, monkeypatch):
     """What a task re-run after its worker died finds: the cell written; it is reported, not recomputed."""
-    import vmcdp_cli.runner
+    import vmcdp_cli.experiment.runner
 
     definition = define_sweep(str(tiny), grid=["pcp.nodes=[5]"])
     out = tmp_path / "once"
     assert run_sweep(definition, out, workers=1).status == "complete"
     (cell,) = prepare_cells(definition)
     manifest = json.loads((out / "cells" / cell.id / "manifest.json").read_text())
-    monkeypatch.setattr(vmcdp_cli.runner, "run_experiment", lambda *a, **k: pytest.fail("recomputed"))
+    monkeypatch.setattr(vmcdp_cli.experiment.runner, "run_experiment", lambda *a, **k: pytest.fail("recomputed"))
     info = {"id": cell.id, "sample": None, "params": cell.params}
     result = run_cell(cell.data, definition.methods, str(out / "cells" / cell.id), info, None, [], "x", cell.config_text)
     assert result["reused"] and result["executor"] == manifest["executor"] == "local"
@@ -212,7 +212,7 @@ def test_scheduler_and_seed_problems_are_one_line_exit_2_and_write_nothing(tiny,
 
 
 def test_a_huge_grid_is_refused_before_any_cell_is_built(tiny, tmp_path, monkeypatch):
-    import vmcdp_cli.sweep_definition as sd
+    import vmcdp_cli.experiment.sweep.definition as sd
 
     def no_product(*_args):  # the product of 10^9 cells would fill the memory: it must never be formed
         raise AssertionError("the grid's product was formed before the cell count was checked")
@@ -229,7 +229,7 @@ def test_a_huge_grid_is_refused_before_any_cell_is_built(tiny, tmp_path, monkeyp
 
 
 def test_cells_that_share_a_config_are_validated_once(tiny, monkeypatch):
-    import vmcdp_cli.sweep_definition as sd
+    import vmcdp_cli.experiment.sweep.definition as sd
 
     calls = []
     real = sd.build_scenario

@@ -14,8 +14,8 @@ import json
 import numpy as np
 import pandas as pd
 
-from vmcdp_cli.sweep import collect_table
-from vmcdp_cli.sweep_definition import Cell, SweepDefinition
+from vmcdp_cli.experiment.sweep.run import collect_table
+from vmcdp_cli.experiment.sweep.definition import Cell, SweepDefinition
 
 METHODS = ["id-vi", "id-vmc-vi"]
 

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from vmcdp_cli.cli import app
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.costs import ExpressionCost
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers.id_vi import IDVIPlanner
-from vmcdp_cli.tracking import cost_tracked_dims
+from vmcdp_cli.cli.app import app
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.model.costs import ExpressionCost
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning.id_vi import IDVIPlanner
+from vmcdp_cli.model.tracking import cost_tracked_dims
 
 runner = CliRunner()
 
@@ -136,8 +136,8 @@ def test_the_untimed_peak_call_leaves_the_trajectory_unchanged(monkeypatch):
 
 
 def test_tracking_error_wraps_angles_and_keeps_only_tracked_components():
-    from vmcdp_cli.systems.expression import ExpressionSystem
-    from vmcdp_cli.tracking import tracking_error
+    from vmcdp_cli.model.systems.expression import ExpressionSystem
+    from vmcdp_cli.model.tracking import tracking_error
 
     s = ExpressionSystem(["px", "th"], ["v", "w"], [], {}, ["px", "th"], [["T", 0], [0, "T"]], [-1, -1], [1, 1],
                          0.1, ["th"])  # fmt: skip

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from vmcdp_cli.constraints import ConstraintSet
-from vmcdp_cli.costs import QuadraticTrackingCost
-from vmcdp_cli.grid import Grid
-from vmcdp_cli.problem import Problem, SolverSettings
-from vmcdp_cli.reference import ReferenceRule
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.systems import LinearSystem, UAVRates, inertia_params
+from vmcdp_cli.model.constraints import ConstraintSet
+from vmcdp_cli.model.costs import QuadraticTrackingCost
+from vmcdp_cli.model.grid import Grid
+from vmcdp_cli.model.problem import Problem, SolverSettings
+from vmcdp_cli.model.reference import ReferenceRule
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.model.systems import LinearSystem, UAVRates, inertia_params
 
 T = 0.1
 
@@ -235,7 +235,7 @@ def _expression_config(drift, input_matrix, nodes=8, action_nodes=7):
     ],
 )  # fmt: skip
 def test_branch_and_bound_matches_exhaustive_on_expression_systems(drift, input_matrix, rng):
-    from vmcdp_cli.config import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario, parse_config
 
     data = _expression_config(drift, input_matrix)
     if drift is None:
@@ -297,7 +297,7 @@ def test_vi_kernels_are_compiled_for_one_argument_type_only():
     or a broadcast G is a different type from a writable one; with every call going through
     ``kernel_array`` the warm-up's specialisation is the one the plans use.
     """
-    from vmcdp_cli.solvers import kernels, vi_branch_bound
+    from vmcdp_cli.planning.kernels import vi_exhaustive as kernels, vi_branch_bound
 
     theta, z_d = _coupled_theta(), np.array([2.0, 2.0, 1.0])
     prob = _uav_problem(5, chunk_bytes=2**20)
@@ -316,7 +316,7 @@ def test_vi_kernels_are_compiled_for_one_argument_type_only():
 
 def test_vi_time_note_calls_the_exhaustive_count_an_upper_bound_where_branch_and_bound_runs(uav_scenario):
     """Property: the dry-run time note states the D^(n+m) count as a bound for branch and bound only."""
-    from vmcdp_cli.estimate import estimate_method
+    from vmcdp_cli.experiment.estimate import estimate_method
 
     pairs = uav_scenario.problem.state_grid.size * uav_scenario.problem.action_grid.size
     note = estimate_method(uav_scenario, "vi")["time_note"]

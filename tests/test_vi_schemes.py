@@ -25,10 +25,10 @@ import numpy as np
 import pytest
 
 from tests.conftest import load_yaml
-from vmcdp_cli.config import build_scenario, parse_config
-from vmcdp_cli.simulate import simulate
-from vmcdp_cli.solvers import make_planner
-from vmcdp_cli.systems import inertia_params
+from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.experiment.simulate import simulate
+from vmcdp_cli.planning import make_planner
+from vmcdp_cli.model.systems import inertia_params
 
 TOL = 1e-10
 V_ATOL = 1e-7  # 1e3 tol: see the module docstring
@@ -109,7 +109,7 @@ def _totals_of(planner, value, z_d, theta, rows, actions):
     u = planner.actions[actions]
     nxt = prob.system.step(x, u, theta)
     future = prob.state_grid.interpolate(value, nxt, outside=prob.settings.penalty)
-    from vmcdp_cli.tracking import plan_distance
+    from vmcdp_cli.model.tracking import plan_distance
 
     future = np.where(plan_distance(prob.system, nxt, z_d) <= prob.settings.reach_tol, 0.0, future)
     if prob.constraints:
@@ -226,7 +226,7 @@ def test_constrained_vi_memory_stays_o_of_the_state_grid():
 
 
 def test_dataclass_settings_default_to_the_new_scheme():
-    from vmcdp_cli.problem import SolverSettings
+    from vmcdp_cli.model.problem import SolverSettings
 
     s = SolverSettings()
     assert s.vi_scheme == "modified_policy_iteration" and s.vi_evaluation_sweeps == 20
@@ -238,8 +238,8 @@ def test_work_per_step_reaches_summary_csv_and_bench_csv(tmp_path):
     """summary.csv: mean evaluation sweeps and pairs per step (NaN for ID-VI); bench.csv: median sweeps of both kinds."""
     import pandas as pd
 
-    from vmcdp_cli.bench import bench_method
-    from vmcdp_cli.runner import RunIncomplete, run_experiment
+    from vmcdp_cli.experiment.bench import bench_method
+    from vmcdp_cli.experiment.runner import RunIncomplete, run_experiment
 
     data = scheme_config("obstacle", "modified_policy_iteration", tol=1e-6, warm=True)
     data["simulation"]["horizon"] = 0.5

@@ -3,12 +3,12 @@
 Implements classical value iteration (VI), inverse-dynamics value iteration
 (ID-VI) and virtual-motion-camouflage ID value iteration (ID-VMC-VI) for
 discrete-time control-affine systems ``x+ = F(x, theta) + G(x, theta) u``.
-The library is usable without the command line; see :mod:`vmcdp_cli.cli`.
+The library is usable without the command line; see :mod:`vmcdp_cli.cli.app`.
 """
 
 import os
 
-from . import signals as _signals  # the standard library only
+from vmcdp_cli import signals as _signals  # the standard library only
 
 # First, before the imports below (most of a second): when this process is the vmcdp command, a
 # Ctrl-C or SIGTERM during start-up ends it with one line and exit 128 + N, not a KeyboardInterrupt
@@ -25,16 +25,11 @@ if _signals.launched_as_cli():
 for _blas_threads in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_blas_threads, "1")
 
-from importlib.metadata import PackageNotFoundError, version  # noqa: E402
-
-try:
-    __version__ = version("vmcdp")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+from vmcdp_cli._version import __version__  # noqa: E402
 
 __all__ = ["__version__"]
 
 # Before anything imports numba: its cache goes to a user-writable directory and cannot crash a run.
-from .jit_cache import configure_numba_cache as _configure_numba_cache  # noqa: E402
+from vmcdp_cli.expr.jit_cache import configure_numba_cache as _configure_numba_cache  # noqa: E402
 
 _configure_numba_cache()

@@ -1,6 +1,6 @@
 """``python -m vmcdp_cli``: the ``vmcdp`` command."""
 
-from .cli import main
+from vmcdp_cli.cli.app import main
 
 if __name__ == "__main__":
     main()

@@ -3,7 +3,7 @@
 Each row says what a method is called on the command line and in configs (``name``), how tables and
 plot legends label it (``label``), whether it is one of the paper's methods or a baseline outside the
 paper (``paper``: baselines get no paper column), which planner class runs it (``planner``, a
-``module:Class`` path under :mod:`vmcdp_cli.solvers`), the line it is drawn with (``style``), and,
+``module:Class`` path under :mod:`vmcdp_cli.planning`), the line it is drawn with (``style``), and,
 for the NMPC family, which NLP/QP solver it uses (``nmpc_solver``: ``"config"`` takes
 ``nmpc.solver``; a fixed name pins it). The table order is the order of tables, legends and bar plots.
 
@@ -29,7 +29,7 @@ class MethodRow:
     paper : bool
         True for the paper's methods (eq. 4-18), False for the baselines outside the paper.
     planner : str
-        ``"module:Class"`` of its planner under ``vmcdp_cli.solvers``.
+        ``"module:Class"`` of its planner under ``vmcdp_cli.planning``.
     style : dict
         Matplotlib line style (``linestyle``, ``color``) of its curves.
     nmpc_solver : str or None
@@ -56,15 +56,15 @@ METHOD_TABLE: tuple[MethodRow, ...] = (
               summary="inverse-dynamics value iteration over the state grid (eq. 7-10)"),
     MethodRow("id-vmc-vi", "ID-VMC-VI", True, "id_vmc_vi:IDVMCVIPlanner", {"linestyle": "--", "color": "tab:orange"},
               summary="inverse dynamics with virtual motion camouflage over the 1-D PCP (eq. 11-18)"),
-    MethodRow("lqr", "LQR", False, "lqr:LQRPlanner", {"linestyle": (0, (3, 1, 1, 1)), "color": "tab:red"},
+    MethodRow("lqr", "LQR", False, "baselines.lqr:LQRPlanner", {"linestyle": (0, (3, 1, 1, 1)), "color": "tab:red"},
               summary="discrete-time LQR of the nominal model linearised about the command"),
-    MethodRow("nmpc", "NMPC", False, "nmpc:NMPCPlanner", {"linestyle": (0, (6, 2)), "color": "tab:purple"},
+    MethodRow("nmpc", "NMPC", False, "baselines.nmpc:NMPCPlanner", {"linestyle": (0, (6, 2)), "color": "tab:purple"},
               nmpc_solver="config",
               summary="multiple-shooting NMPC on CasADi, solved by nmpc.solver (default IPOPT)"),
-    MethodRow("nmpc-fatrop", "NMPC-FATROP", False, "nmpc_fatrop:FatropNMPCPlanner",
+    MethodRow("nmpc-fatrop", "NMPC-FATROP", False, "baselines.nmpc_fatrop:FatropNMPCPlanner",
               {"linestyle": (0, (6, 2, 1, 2)), "color": "tab:brown"}, nmpc_solver="fatrop",
               summary="the same multiple-shooting NLP in stage-wise form, solved by FATROP"),
-    MethodRow("nmpc-rti", "NMPC-RTI", False, "nmpc_rti:RTINMPCPlanner",
+    MethodRow("nmpc-rti", "NMPC-RTI", False, "baselines.nmpc_rti:RTINMPCPlanner",
               {"linestyle": (0, (1, 1)), "color": "tab:pink"}, nmpc_solver="sqp_rti",
               summary="real-time iteration: one Gauss-Newton SQP step per planning step, QP by nmpc.qp_solver"),
 )  # fmt: skip

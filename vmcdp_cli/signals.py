@@ -84,7 +84,7 @@ _DEFERRAL = {"depth": 0, "pending": None}
 _PHASE = {"active": False, "settled": False}
 
 #: ``python -m NAME`` values that start the vmcdp command.
-_CLI_MODULES = ("vmcdp_cli", "vmcdp_cli.cli", "vmcdp_cli.__main__")
+_CLI_MODULES = ("vmcdp_cli", "vmcdp_cli.cli.app", "vmcdp_cli.__main__")
 
 
 def launched_as_cli() -> bool:
@@ -92,7 +92,7 @@ def launched_as_cli() -> bool:
 
     Read from the interpreter's own command line (``sys.orig_argv``, which nothing rewrites):
     the console script (a script named ``vmcdp``) or ``python -m vmcdp_cli`` /
-    ``python -m vmcdp_cli.cli``. A Dask worker that multiprocessing spawned from the command
+    ``python -m vmcdp_cli.cli.app``. A Dask worker that multiprocessing spawned from the command
     (``python -c 'from multiprocessing.spawn ...'``, ``sys.argv`` copied from the parent) is not.
     """
     args = list(getattr(sys, "orig_argv", []))[1:]

@@ -2,8 +2,8 @@
 
 :class:`MirroredC99Printer` is :class:`sympy.printing.c.C99CodePrinter` (its function table, its
 ``fabs``, ``atan2``, ``asin`` ... names) with the few overrides that make the printed C evaluate
-every tree exactly as the numba path does (:class:`vmcdp_cli.codegen.ExpressionPrinter`, which
-mirrors :func:`vmcdp_cli.expressions.evaluate`):
+every tree exactly as the numba path does (:class:`vmcdp_cli.model.codegen.ExpressionPrinter`, which
+mirrors :func:`vmcdp_cli.expr.expressions.evaluate`):
 
 * ``Add`` and ``Mul`` left to right over ``args``, parenthesised (sympy's printer reorders factors
   and turns ``a * b**-1`` into ``a / b``, a different rounding);
@@ -13,19 +13,19 @@ mirrors :func:`vmcdp_cli.expressions.evaluate`):
 * ``sign``, ``Heaviside``, ``Min`` and ``Max`` through helpers with numpy's NaN rules
   (``np.sign``, ``np.minimum``); ``DiracDelta`` as ``0.0`` (the numba path's reading).
 
-Security (issue 9, as :mod:`vmcdp_cli.codegen`): only internal slot names (``x[i]``, ``u[j]``,
+Security (issue 9, as :mod:`vmcdp_cli.model.codegen`): only internal slot names (``x[i]``, ``u[j]``,
 ``zd[i]``, ``aux[k]``, ``theta[k]``, locals ``c_<n>``), float literals, the C counterparts of the
 numba path's allow-listed functions and the operators reach the C text; every printed expression
 is checked against exactly that list (:func:`check_c_tokens`), anything else raises
-:class:`~vmcdp_cli.codegen.CodegenError`.
+:class:`~vmcdp_cli.model.codegen.CodegenError`.
 """
 
 from __future__ import annotations
 
 import re
 
-from .._lazy import sympy as sp
-from ..codegen import _NP_ATTRS, _SLOTS, CodegenError
+from vmcdp_cli.expr._lazy import sympy as sp
+from vmcdp_cli.model.codegen import _NP_ATTRS, _SLOTS, CodegenError
 
 #: C name of each numpy function the numba printer may emit (``np.<name>``), so that the C
 #: whitelist is the numba whitelist translated, nothing more.

@@ -3,10 +3,10 @@
  *
  * Fixed text, appended by vmcdp_cli.export.writer after the generated constants and the printed
  * model. Every function mirrors, rule for rule and in the same order of operations, the compiled
- * Python path: vmcdp_cli/solvers/kernel_template.py (value iteration over the PCP nodes, eq. 15;
- * lookahead, eq. 16, with the minimum-time pruning bound; eq. 18), vmcdp_cli/reference.py (the
- * reference rule and keeping the VMC line clear), vmcdp_cli/solvers/fallback.py (the
- * constraint-safe fallback) and vmcdp_cli/adaptation.py (eq. 40). No allocation, no mutable
+ * Python path: vmcdp_cli/planning/kernels/template.py (value iteration over the PCP nodes, eq. 15;
+ * lookahead, eq. 16, with the minimum-time pruning bound; eq. 18), vmcdp_cli/model/reference.py (the
+ * reference rule and keeping the VMC line clear), vmcdp_cli/planning/fallback.py (the
+ * constraint-safe fallback) and vmcdp_cli/model/adaptation.py (eq. 40). No allocation, no mutable
  * globals: everything that changes lives in the caller's vmcdp_state.
  * ------------------------------------------------------------------------------------------- */
 

@@ -1,8 +1,8 @@
 """Fixed C helpers of an exported controller: the numba path's small functions, operation for operation.
 
 Each helper is emitted only when the controller uses it (``-Wall -Werror`` rejects unused static
-functions). See :mod:`vmcdp_cli.angle_wrap`, :mod:`vmcdp_cli.saturation` and the ``_lstsq`` of
-:mod:`vmcdp_cli.codegen` for the Python sides.
+functions). See :mod:`vmcdp_cli.model.angles`, :mod:`vmcdp_cli.model.saturation` and the ``_lstsq`` of
+:mod:`vmcdp_cli.model.codegen` for the Python sides.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ static double vmcdp_np_mod(double a, double b)
     return mod;
 }
 
-/* angle wrap to (-pi, pi], bit for bit vmcdp_cli.angle_wrap.wrap */
+/* angle wrap to (-pi, pi], bit for bit vmcdp_cli.model.angles.wrap */
 static double vmcdp_wrap(double a)
 {
     const double pi = 3.141592653589793, two_pi = 6.283185307179586;
@@ -128,7 +128,7 @@ static void vmcdp_pinv(const double g[], double gp[], int n, int m)
 }
 
 /* least squares g u = r (g (n, m) row-major): Householder QR, the pseudo-inverse when g is
-   rank-deficient or wide; step for step the _lstsq of vmcdp_cli.codegen */
+   rank-deficient or wide; step for step the _lstsq of vmcdp_cli.model.codegen */
 static void vmcdp_lstsq(const double g[], const double r[], double u[], int n, int m)
 {
     double a[VMCDP_N * VMCDP_LSQ_COLS], b[VMCDP_N], scale = 0.0;
@@ -194,7 +194,7 @@ static void vmcdp_lstsq(const double g[], const double r[], double u[], int n, i
 '''
 
 OBSERVE = r'''
-/* eq. 40: theta <- theta - alpha (du/dtheta)^T (dx+/du)^T x_tilde, guarded (vmcdp_cli.adaptation) */
+/* eq. 40: theta <- theta - alpha (du/dtheta)^T (dx+/du)^T x_tilde, guarded (vmcdp_cli.model.adaptation) */
 int vmcdp_observe(vmcdp_state *s, const double x[VMCDP_N], const double u[VMCDP_M], const double x_next[VMCDP_N])
 {
     double aux[VMCDP_NAUX], x_pred[VMCDP_N], x_tilde[VMCDP_N], aim[VMCDP_K], jac[VMCDP_M * VMCDP_P];

@@ -6,8 +6,8 @@
   -pedantic``, so a warning is an error, as in the tests).
 * :class:`CController`: the C state (a ctypes mirror of ``vmcdp_state``, laid out from the same
   field list as the header, its size checked against ``vmcdp_state_size()``) and the calls.
-* :class:`CPlanner`: a :class:`~vmcdp_cli.solvers.common.Planner` planning through the C step, so
-  :func:`vmcdp_cli.simulate.simulate` closes the loop through the exported code.
+* :class:`CPlanner`: a :class:`~vmcdp_cli.planning.base.Planner` planning through the C step, so
+  :func:`vmcdp_cli.experiment.simulate.simulate` closes the loop through the exported code.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationError
-from ..solvers.common import PlanInfo, Planner
-from .writer import FALLBACK_LABELS, REJECTIONS, controller_sources, macro_values, state_layout
+from vmcdp_cli.errors import ConfigError, SimulationError
+from vmcdp_cli.planning.base import PlanInfo, Planner
+from vmcdp_cli.export.writer import FALLBACK_LABELS, REJECTIONS, controller_sources, macro_values, state_layout
 
 #: Flags of every build: strict C99; a warning is an error.
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
@@ -210,7 +210,7 @@ class CPlanner(Planner):
         self.controller.reset()
 
     def plan(self, x, z_d, theta_hat):
-        from ..solvers.fallback import NoSafeControlError
+        from vmcdp_cli.planning.fallback import NoSafeControlError
 
         self.controller.set_theta(theta_hat)
         u, status = self.controller.step(x, z_d)
@@ -230,7 +230,7 @@ def c_planner_factory(scenario, methods, directory: str | Path | None = None):
     CompilerNotFoundError
         No C compiler.
     """
-    from .writer import ExportError, export_refusal
+    from vmcdp_cli.export.writer import ExportError, export_refusal
 
     for method in methods:
         refusal = export_refusal(scenario, method)

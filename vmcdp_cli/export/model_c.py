@@ -1,7 +1,7 @@
 """The model part of an exported controller: the system's kernels and the stage cost, as C99.
 
 Every system gives the same C functions (the C twins of the numba header's ``make_aux``,
-``id_step``, ``node_state``, see :mod:`vmcdp_cli.codegen`), plus what the fallback and eq. 40 need:
+``id_step``, ``node_state``, see :mod:`vmcdp_cli.model.codegen`), plus what the fallback and eq. 40 need:
 
 * ``vmcdp_make_aux(theta, aux)``; ``vmcdp_id_step(x, z, aux, u, xn)``; ``vmcdp_node_state(z, z_goal, aux, x)``;
 * ``vmcdp_model_step(x, u, aux, xn)`` (the nominal ``F + G u``), ``vmcdp_input_matrix(x, aux, g)`` (``G``, row-major);
@@ -12,15 +12,15 @@ Every system gives the same C functions (the C twins of the numba header's ``mak
 Expression (and linear) systems are printed from their validated sympy trees with
 :class:`~vmcdp_cli.export.c_printer.MirroredC99Printer`: F, G, dF/dtheta, dG/dtheta and, for the
 r-step law, ``d(F + G u)/dx`` (the trees the numba path prints). The built-in UAV and skid-steer
-systems, whose numba kernels are hand-written (``vmcdp_cli/systems/uav.py``, ``skid_steer.py``),
+systems, whose numba kernels are hand-written (``vmcdp_cli/model/systems/uav.py``, ``skid_steer.py``),
 get their fixed C twins here, operation for operation.
 """
 
 from __future__ import annotations
 
-from .._lazy import sympy as sp
-from ..codegen import state_jacobian_trees
-from .c_printer import MirroredC99Printer, c_number
+from vmcdp_cli.expr._lazy import sympy as sp
+from vmcdp_cli.model.codegen import state_jacobian_trees
+from vmcdp_cli.export.c_printer import MirroredC99Printer, c_number
 
 
 def _lines(lines: list[str], depth: int = 1) -> str:
@@ -29,7 +29,7 @@ def _lines(lines: list[str], depth: int = 1) -> str:
 
 
 def saturation_c(saturation: str, m: int) -> str:
-    """Lines that saturate ``u`` in place (per axis or by scaling, :mod:`vmcdp_cli.saturation`)."""
+    """Lines that saturate ``u`` in place (per axis or by scaling, :mod:`vmcdp_cli.model.saturation`)."""
     if saturation == "scale":
         return "    vmcdp_scale_into_box(u, vmcdp_u_lower, vmcdp_u_upper, vmcdp_scale_center, VMCDP_M);"
     return ("    for (j = 0; j < VMCDP_M; ++j) u[j] = vmcdp_fmin(vmcdp_fmax(u[j], vmcdp_u_lower[j]), vmcdp_u_upper[j]);")
@@ -37,7 +37,7 @@ def saturation_c(saturation: str, m: int) -> str:
 
 def expression_system_c(system, adaptation: bool) -> str:
     """C model of an expression or linear system (printed from its trees)."""
-    from ..systems.expression import ExpressionSystem
+    from vmcdp_cli.model.systems.expression import ExpressionSystem
 
     if isinstance(system, ExpressionSystem):
         f, g, df, dg, xs, thetas = system._f, system._g, system._df, system._dg, system._x, system._theta
@@ -217,7 +217,7 @@ static int vmcdp_params_admissible(const double theta[])
 
 def _multistep_c(system, f, g, xs, thetas, sat: str) -> str:
     """``vmcdp_state_jacobian``, ``vmcdp_id_sequence`` and ``vmcdp_id_step`` of the r-step law (``id_steps > 1``)."""
-    from ..multistep import GN_ITERATIONS, RESIDUAL_TOL
+    from vmcdp_cli.model.multistep import GN_ITERATIONS, RESIDUAL_TOL
 
     m = system.m
     u_syms = [sp.Symbol(f"u_{j}", real=True) for j in range(m)]
@@ -241,7 +241,7 @@ static void vmcdp_state_jacobian(const double x[], const double aux[], const dou
 {_lines(a_lines)}
 }}
 
-/* the unsaturated r-step law: useq (r m,) with x_r = z, Gauss-Newton from 0 (vmcdp_cli.multistep) */
+/* the unsaturated r-step law: useq (r m,) with x_r = z, Gauss-Newton from 0 (vmcdp_cli.model.multistep) */
 static void vmcdp_id_sequence(const double x[], const double z[], const double aux[], double useq[])
 {{
     double f[VMCDP_N], g[VMCDP_N * VMCDP_M], a[VMCDP_N * VMCDP_N], states[VMCDP_ID_STEPS + 1][VMCDP_N];
@@ -305,7 +305,7 @@ static void vmcdp_id_step(const double x[], const double z[], const double aux[]
 
 
 UAV_C = r'''
-/* Example 1, paper eq. 47: the C twin of vmcdp_cli/systems/uav.py's kernels.
+/* Example 1, paper eq. 47: the C twin of vmcdp_cli/model/systems/uav.py's kernels.
    aux = [T, u_max (3), I (9), I^-1 (9), scale (1)] */
 static int vmcdp_inverse3(const double a[9], double inv[9])
 {
@@ -475,7 +475,7 @@ static int vmcdp_params_admissible(const double theta[])
 '''
 
 SKID_C = r'''
-/* Example 2, paper eq. 50: the C twin of vmcdp_cli/systems/skid_steer.py's kernels.
+/* Example 2, paper eq. 50: the C twin of vmcdp_cli/model/systems/skid_steer.py's kernels.
    aux = [T, V_max, omega_max, b_c, scale] */
 static int vmcdp_coincide(double dx, double dy)
 {
@@ -588,7 +588,7 @@ static double vmcdp_stage(const double x[], const double u[], const double zd[])
 
 
 def expression_cost_c(cost) -> str:
-    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.codegen.expression_cost_source`)."""
+    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.codegen.expression_cost_source`)."""
     names = {s: f"x[{i}]" for i, s in enumerate(cost._x)} | {s: f"zd[{i}]" for i, s in enumerate(cost._zd)}
     names |= {s: f"u[{j}]" for j, s in enumerate(cost._u)}
     lines = []

@@ -1,7 +1,7 @@
 /* ---------------------------------------------------------------------------------------------
- * ID-VI's planning step (eq. 8-10) over the state grid: vmcdp_cli/solvers/kernel_template.py's
+ * ID-VI's planning step (eq. 8-10) over the state grid: vmcdp_cli/planning/kernels/template.py's
  * id_vi_plan, id_vi_values and _id_vi_nodes_into, and the planner around it
- * (vmcdp_cli/solvers/id_vi.py: the command is a candidate itself when no node is within reach_tol).
+ * (vmcdp_cli/planning/id_vi.py: the command is a candidate itself when no node is within reach_tol).
  * ------------------------------------------------------------------------------------------- */
 
 /* the grid's nodes in flat-index order (Grid.points: np.linspace per axis, meshgrid "ij") */

@@ -1,6 +1,6 @@
 /* ---------------------------------------------------------------------------------------------
- * ID-VMC-VI's planning step (eq. 11-18): vmcdp_cli/solvers/kernel_template.py's vmc_plan and
- * _pcp_values_into, and the planner around it (vmcdp_cli/solvers/id_vmc_vi.py).
+ * ID-VMC-VI's planning step (eq. 11-18): vmcdp_cli/planning/kernels/template.py's vmc_plan and
+ * _pcp_values_into, and the planner around it (vmcdp_cli/planning/id_vmc_vi.py).
  * ------------------------------------------------------------------------------------------- */
 
 static void vmcdp_method_init(vmcdp_state *s) { (void)s; }

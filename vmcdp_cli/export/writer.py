@@ -1,6 +1,6 @@
 """Assemble an exported controller: ``vmcdp_controller.h``, ``vmcdp_controller.c``, ``main.c`` and a Makefile.
 
-:func:`controller_sources` turns a built :class:`~vmcdp_cli.config.Scenario` into C text: the
+:func:`controller_sources` turns a built :class:`~vmcdp_cli.spec.build.Scenario` into C text: the
 sizes and every number of the problem as compile-time constants (fixed-size arrays, no
 allocation), the model (:mod:`.model_c`), the helpers it uses (:mod:`.helpers_c`) and the
 algorithm (``controller_template.c``). :func:`export_refusal` says, in one sentence, why a
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from . import helpers_c, model_c
-from .c_printer import c_number
+from vmcdp_cli.errors import ConfigError
+from vmcdp_cli.export import helpers_c, model_c
+from vmcdp_cli.export.c_printer import c_number
 
 TEMPLATE_PATH = Path(__file__).with_name("controller_template.c")
 #: The method-specific part of the template: the planning step around the shared pieces.
@@ -24,9 +24,9 @@ METHOD_TEMPLATES = {"id-vmc-vi": Path(__file__).with_name("template_id_vmc_vi.c"
 FILES = ("vmcdp_controller.h", "vmcdp_controller.c", "main.c", "Makefile")
 #: Methods whose compiled planning step is exported.
 EXPORTABLE = ("id-vmc-vi", "id-vi")
-#: Labels of the fallback's candidate kinds, in vmcdp_cli.solvers.fallback's words, by C code 1..4.
+#: Labels of the fallback's candidate kinds, in vmcdp_cli.planning.fallback's words, by C code 1..4.
 FALLBACK_LABELS = {1: "id-law to command", 2: "id-law to node", 3: "action set", 4: "hold"}
-#: Why an eq. 40 update was refused, by C code 1..4 (vmcdp_cli.adaptation's words).
+#: Why an eq. 40 update was refused, by C code 1..4 (vmcdp_cli.model.adaptation's words).
 REJECTIONS = {1: "non-finite estimate", 2: "below bound", 3: "above bound", 4: "not physically admissible"}
 
 
@@ -36,12 +36,12 @@ class ExportError(ConfigError):
 
 def export_refusal(scenario, method: str) -> tuple[str, str] | None:
     """``(field path, sentence)`` when ``method`` on ``scenario`` cannot be exported, else None."""
-    from ..constraints import CircleObstacle, StateBox
-    from ..costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
-    from ..systems.expression import ExpressionSystem
-    from ..systems.linear import LinearSystem
-    from ..systems.skid_steer import SkidSteer
-    from ..systems.uav import UAVRates
+    from vmcdp_cli.model.constraints import CircleObstacle, StateBox
+    from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
+    from vmcdp_cli.model.systems.expression import ExpressionSystem
+    from vmcdp_cli.model.systems.linear import LinearSystem
+    from vmcdp_cli.model.systems.skid_steer import SkidSteer
+    from vmcdp_cli.model.systems.uav import UAVRates
 
     if method in ("vi", "lqr", "nmpc"):
         why = {
@@ -97,12 +97,12 @@ def _num(v) -> str:
 
 def _settings(scenario) -> dict:
     """Every number of the problem the C code needs, in the compiled Python path's reading (fastpath.CompiledModel)."""
-    from ..constraints import CircleObstacle, StateBox
-    from ..costs import QuadraticTrackingCost
-    from ..pcp import DEGENERATE_LENGTH
-    from ..reference import BLOCK_TOL
-    from ..solvers.fallback import MAX_ACTIONS, box_actions
-    from ..tracking import cost_tracked_dims, plan_angles
+    from vmcdp_cli.model.constraints import CircleObstacle, StateBox
+    from vmcdp_cli.model.costs import QuadraticTrackingCost
+    from vmcdp_cli.model.pcp import DEGENERATE_LENGTH
+    from vmcdp_cli.model.reference import BLOCK_TOL
+    from vmcdp_cli.planning.fallback import MAX_ACTIONS, box_actions
+    from vmcdp_cli.model.tracking import cost_tracked_dims, plan_angles
 
     prob = scenario.problem
     system, cost, st = prob.system, prob.cost, prob.settings
@@ -263,10 +263,10 @@ def macro_values(scenario, method: str = "id-vmc-vi") -> dict[str, int]:
 
 
 def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -> str:
-    from ..systems.expression import ExpressionSystem
-    from ..systems.linear import LinearSystem
-    from ..systems.skid_steer import SkidSteer
-    from ..systems.uav import UAVRates
+    from vmcdp_cli.model.systems.expression import ExpressionSystem
+    from vmcdp_cli.model.systems.linear import LinearSystem
+    from vmcdp_cli.model.systems.skid_steer import SkidSteer
+    from vmcdp_cli.model.systems.uav import UAVRates
 
     prob = scenario.problem
     system, cost, st, rule = prob.system, prob.cost, prob.settings, s["rule"]
@@ -329,7 +329,7 @@ def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -
         lines.append(f"static const double vmcdp_u_lower[VMCDP_M] = {_arr(system.u_lower)};")
         lines.append(f"static const double vmcdp_u_upper[VMCDP_M] = {_arr(system.u_upper)};")
         if system.saturation == "scale":
-            from ..saturation import scale_center
+            from vmcdp_cli.model.saturation import scale_center
 
             lines.append(f"static const double vmcdp_scale_center[VMCDP_M] = {_arr(scale_center(system.u_lower, system.u_upper))};")
     else:
@@ -349,9 +349,9 @@ def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -
 
 
 def _model(scenario, adaptation: bool) -> str:
-    from ..costs import ExpressionCost, MinimumTimeCost
-    from ..systems.skid_steer import SkidSteer
-    from ..systems.uav import UAVRates
+    from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost
+    from vmcdp_cli.model.systems.skid_steer import SkidSteer
+    from vmcdp_cli.model.systems.uav import UAVRates
 
     prob = scenario.problem
     system, cost = prob.system, prob.cost
@@ -396,8 +396,8 @@ def controller_sources(scenario, method: str = "id-vmc-vi") -> dict[str, str]:
     ExportError
         The method or a feature of the scenario is not exported (the message names it).
     """
-    from ..systems.skid_steer import SkidSteer
-    from ..systems.uav import UAVRates
+    from vmcdp_cli.model.systems.skid_steer import SkidSteer
+    from vmcdp_cli.model.systems.uav import UAVRates
 
     refusal = export_refusal(scenario, method)
     if refusal is not None:
@@ -518,7 +518,7 @@ def write_controller(scenario, method: str, out_dir: str | Path, overwrite: bool
     ResultsExistError
         ``out_dir`` already holds an exported file and ``overwrite`` is false.
     """
-    from ..errors import ResultsExistError
+    from vmcdp_cli.errors import ResultsExistError
 
     files = controller_sources(scenario, method)
     out = Path(out_dir)

@@ -1,0 +1,1 @@
+"""Experiments on a Scenario: the closed-loop simulator, runs, comparisons, benchmarks, sweeps, pre-flight."""

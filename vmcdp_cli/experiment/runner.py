@@ -1,0 +1,245 @@
+"""``run_experiment``: the library function behind ``vmcdp run``.
+
+It writes the run directory described in :mod:`vmcdp_cli.store.results` (in a hidden
+sibling, published when the run ends: :mod:`vmcdp_cli.store.outdir`) and runs each
+method's closed loop in turn. A method that fails (or ends with any status other
+than ``complete``: ``not_reached`` when it did not reach the command or ran most steps
+on the fallback, :func:`vmcdp_cli.experiment.simulate.outcome_status`) does not stop the others; once all have run,
+:class:`RunIncomplete` reports every method that did not complete. An
+interruption (Ctrl-C, SIGTERM, SIGHUP) stops at once. Whatever happens, the rows
+computed so far stay on disk, every method that started has a ``summary.csv``
+row with its status, and ``manifest.json`` records how the run ended. When a file
+cannot be written (a full disk), nothing is published (:class:`ResultsNotWritten`):
+a previous result in ``out_dir`` stays as it was.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from vmcdp_cli.spec.build import Scenario, dump_config
+from vmcdp_cli.errors import ResultsNotWritten, SimulationError
+from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
+from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
+from vmcdp_cli.signals import deferred, interruption_of, signal_name
+from vmcdp_cli.experiment.simulate import MethodSummary, simulate, trajectory_columns
+
+SUMMARY_COLUMNS = [
+    "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
+    "plan_s_first", "timed_steps", "table_bytes", "peak_bytes", "search_space_nodes", "final_error",
+    "converged", "nonconverged_steps", "sweeps_mean", "rejected_updates", "infeasible_steps", "fallback_steps", "violating_steps", "reached",
+    "arrival_time", "param_error_initial", "param_error_final", "warm_start",
+    # classical VI's work per planning step (issue 30; NaN for the other methods)
+    "evaluation_sweeps_mean", "pairs_visited_mean",
+]  # fmt: skip
+
+
+class RunIncomplete(SimulationError):
+    """Every method ran, but at least one did not end ``complete`` (CLI exit 1).
+
+    ``rows`` holds the summary row of every method, in order.
+    """
+
+    def __init__(self, message: str, rows: list[dict]):
+        super().__init__(message)
+        self.rows = rows
+
+
+def summary_columns(scenario: Scenario) -> list[str]:
+    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+
+
+def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
+    """The summary row of a method stopped before it returned its totals, computed from its trajectory rows.
+
+    Quantities the rows do not hold (table and peak bytes) are NaN.
+    """
+    out: dict = dict.fromkeys(SUMMARY_COLUMNS, float("nan"))
+    out.update(method=method, status=status, steps=len(rows), timed_steps=0, converged=False, reached=False)
+    if not rows:
+        return out
+    times = np.asarray([r["plan_s"] for r in rows], dtype=float)
+    timed = times[1:] if len(times) > 1 else times
+    last = rows[-1]
+    out.update(
+        performance_index=last["cost_to_date"],
+        plan_s_mean=float(np.mean(timed)),
+        plan_s_median=float(np.median(timed)),
+        plan_s_max=float(np.max(timed)),
+        plan_s_first=float(times[0]),
+        timed_steps=len(timed),
+        final_error=last["error_norm"],
+        converged=all(bool(r["converged"]) for r in rows),
+        nonconverged_steps=sum(0 if r["converged"] else 1 for r in rows),
+        sweeps_mean=float(np.mean([r["sweeps"] for r in rows])),
+        rejected_updates=sum(1 if r["adapt_rejected"] else 0 for r in rows),
+        infeasible_steps=sum(0 if r["feasible"] else 1 for r in rows),
+        fallback_steps=sum(1 if r.get("fallback") else 0 for r in rows),
+        param_error_initial=rows[0]["param_error"],
+        param_error_final=last["param_error"],
+    )
+    for key, column in (("evaluation_sweeps", "evaluation_sweeps_mean"), ("pairs_visited", "pairs_visited_mean")):
+        counted = [float(r[key]) for r in rows if key in r]
+        if counted and len(counted) == len(rows):
+            out[column] = float(np.mean(counted))
+    for key in last:
+        if key.startswith("clearance_"):
+            out[f"min_{key}"] = min(float(r[key]) for r in rows)
+    return out
+
+
+def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc) -> None:
+    summaries.write(partial_summary_row(method, "interrupted", written))
+    manifest.method_done(method, "interrupted")
+    manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
+
+
+def run_experiment(
+    scenario: Scenario,
+    methods: list[str],
+    out_dir: str | Path,
+    overwrite: bool = False,
+    command_line: list[str] | None = None,
+    config_path: str | None = None,
+    progress: Callable[[str], Callable[[int, int], None]] | None = None,
+    manifest_extra: dict | None = None,
+    keep_going: bool = True,
+    planner_factory: Callable[[str], object] | None = None,
+) -> list[dict]:
+    """Run ``methods`` on ``scenario`` and write the results into ``out_dir``.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(method)`` returns an ``on_step(step, total)`` callback.
+    manifest_extra : dict, optional
+        Extra fields for ``manifest.json`` (a sweep cell records its parameters and executor).
+    keep_going : bool
+        Run the remaining methods after one fails (the default), then raise one
+        :class:`RunIncomplete` naming every failure; ``False`` stops at the first failed method.
+    planner_factory : callable, optional
+        ``planner_factory(method)`` gives the planner of each method (``--backend c``: the exported
+        C controller); the solvers' own planner otherwise.
+
+    Returns
+    -------
+    list of dict
+        One summary row per method (all ``complete``).
+
+    Raises
+    ------
+    ResultsExistError
+        ``out_dir`` holds results and ``overwrite`` is False, or it is not a vmcdp result.
+    ConfigError
+        ``out_dir`` cannot be written, or another process writes to it.
+    RunIncomplete
+        Some method failed or ended with a status other than ``complete``; the
+        other methods ran, and all rows and summaries are on disk.
+    ResultsNotWritten
+        A file could not be written (a full disk): nothing was published, ``out_dir``
+        keeps its previous content, the partial files stay in the staging directory it names.
+    KeyboardInterrupt
+        A signal stopped the run (:class:`vmcdp_cli.signals.Interrupted`); rows,
+        the interrupted method's summary row and the manifest are on disk.
+    """
+    target = OutputDirectory(Path(out_dir), overwrite)
+    stage = target.open()
+    trajectory = summaries = manifest = None
+    write_error: OSError | None = None
+    try:
+        atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
+        manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
+        if manifest_extra:
+            manifest.data.update(manifest_extra)
+            manifest.save()
+        trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
+        summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
+        rows: list[dict] = []
+        problems: list[str] = []
+        for method in methods:
+            on_step = progress(method) if progress else None
+            written: list[dict] = []
+
+            def write(row: dict, _written=written) -> None:
+                with deferred():  # a signal here waits until the row is both on disk and counted
+                    trajectory.write(row)
+                    _written.append(row)
+
+            try:
+                if planner_factory is None:
+                    summary: MethodSummary = simulate(scenario, method, write, on_step)
+                else:
+                    summary = simulate(scenario, method, write, on_step, planner=planner_factory(method))
+                row = summary.row()
+            except SimulationError as exc:
+                row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)
+                row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
+                text = str(exc)  # simulate's own failures already name the method
+                problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
+            except KeyboardInterrupt as exc:
+                _interrupted(manifest, summaries, method, written, exc)
+                raise
+            except Exception as exc:
+                stop = interruption_of(exc)  # a signal raised inside a compiled kernel arrives wrapped
+                if stop is not None:
+                    _interrupted(manifest, summaries, method, written, stop)
+                    raise stop from None
+                summaries.write(partial_summary_row(method, "failed", written))
+                manifest.method_done(method, "failed")
+                manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")
+                raise
+            else:
+                if row.get("status", "complete") != "complete":
+                    detail = getattr(summary, "reason", "") or getattr(summary, "first_violation", "") or "see summary.csv"
+                    problems.append(f"{method}: ended with status {row['status']} ({detail})")
+            summaries.write(row)
+            manifest.method_done(method, str(row.get("status", "complete")))
+            rows.append(row)
+            if problems and not keep_going:
+                break
+        if problems:
+            manifest.finish("failed", "; ".join(problems))
+            raise RunIncomplete("; ".join(problems), rows)
+        manifest.finish("complete")
+        return rows
+    except OSError as exc:  # a file could not be written (a full disk): the outcome is decided in finally
+        write_error = exc
+        raise
+    finally:
+        with deferred():  # a signal here waits: closing the files and publishing are never cut short
+            for fh in (trajectory, summaries):
+                if fh is not None:
+                    try:
+                        fh.close()
+                    except OSError as exc:  # the last buffered rows did not reach the disk
+                        write_error = write_error or exc
+            try:
+                if write_error is not None:
+                    raise _not_written(target, manifest, write_error) from write_error
+                if manifest is None:  # stopped before anything was written
+                    target.discard()
+                else:
+                    target.publish()
+            finally:
+                target.release()
+
+
+def _not_written(target: OutputDirectory, manifest: Manifest | None, error: OSError) -> ResultsNotWritten:
+    """The error of a run whose files could not all be written: nothing is published, the staging directory is kept.
+
+    The kept manifest is marked ``failed`` with the write error when that still fits on the disk
+    (otherwise it says ``running``, which is not the truth either way: the directory is not a result).
+    """
+    reason = f"writing the results failed: {error.strerror or error}" + (f" ({error.filename})" if error.filename else "")
+    if manifest is not None:
+        try:
+            manifest.finish("failed", reason)
+        except OSError:
+            pass
+    previous = "keeps its previous results" if os.path.lexists(target.target) else "was not created"
+    kept = target.keep()
+    return ResultsNotWritten(f"{reason}; nothing was published: {target.target} {previous}", kept)

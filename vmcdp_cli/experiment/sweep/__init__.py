@@ -1,0 +1,1 @@
+"""Parameter sweeps: the sweep definition, distributions, and the Dask driver."""

@@ -1,0 +1,1 @@
+"""The problem: systems, costs, constraints, grids, the PCP line, reference points, tracking and adaptation."""

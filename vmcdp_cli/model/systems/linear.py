@@ -1,0 +1,67 @@
+"""Linear time-invariant system ``x+ = A x + B u``, a control-affine system with no parameters.
+
+Used as the LQR reference case: with a quadratic cost, the optimal undiscounted
+cost-to-go is ``x^T P x`` with ``P`` from the discrete algebraic Riccati equation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vmcdp_cli.model.systems.base import ControlAffineSystem
+
+
+class LinearSystem(ControlAffineSystem):
+    """``x+ = A x + B u`` with a box on u."""
+
+    param_names: tuple[str, ...] = ()
+
+    def __init__(self, a, b, u_lower, u_upper, dt: float, state_names=None, control_names=None,
+                 saturation: str = "per_axis"):  # fmt: skip
+        self.a = np.atleast_2d(np.asarray(a, dtype=float))
+        self.b = np.atleast_2d(np.asarray(b, dtype=float))
+        n, m = self.b.shape
+        self.state_names = tuple(state_names or (f"x{i}" for i in range(n)))
+        self.control_names = tuple(control_names or (f"u{i}" for i in range(m)))
+        self.u_lower = np.broadcast_to(np.asarray(u_lower, dtype=float), (m,)).copy()
+        self.u_upper = np.broadcast_to(np.asarray(u_upper, dtype=float), (m,)).copy()
+        self.dt = float(dt)
+        self.saturation = saturation
+
+    def _expressions(self):
+        """``(states, F = A x, G = B)`` as sympy trees."""
+        import sympy as sp
+
+        n, m = self.b.shape
+        xs = [sp.Symbol(f"x_{i}", real=True) for i in range(n)]
+        f = [sp.Add(*[sp.Float(float(self.a[i, j])) * xs[j] for j in range(n)]) for i in range(n)]
+        g = [[sp.Float(float(self.b[i, j])) for j in range(m)] for i in range(n)]
+        return xs, f, g
+
+    def max_plan_step(self) -> float:
+        """``sum_j |B_pj| max|u_j|`` per planning row where that row of A is the identity's, else inf."""
+        from vmcdp_cli.expr.step_reach import plan_step_bound
+
+        xs, f, g = self._expressions()
+        return plan_step_bound(f, g, xs, self.plan_dims, self.u_lower, self.u_upper)
+
+    def kernel_spec(self):
+        """The compiled path's view: F = A x and G = B printed as expressions (no parameters)."""
+        from vmcdp_cli.model.codegen import KernelSpec, expression_system_source
+        from vmcdp_cli.model.saturation import kernel_dependencies
+
+        n, m = self.b.shape
+        xs, f, g = self._expressions()
+        src = expression_system_source(f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)], xs,
+                                       [], self.u_lower, self.u_upper, (), self.dt, self.saturation,
+                                       self.id_steps)  # fmt: skip
+        return KernelSpec(src, kernel_dependencies(self.saturation), np.zeros(0))
+
+    def drift(self, x, theta):
+        return np.atleast_2d(x) @ self.a.T
+
+    def input_matrix(self, x, theta):
+        return np.broadcast_to(self.b, (np.atleast_2d(x).shape[0],) + self.b.shape)
+
+    def state_jacobian(self, x, u, theta):
+        return np.broadcast_to(self.a, (np.atleast_2d(x).shape[0],) + self.a.shape)

@@ -1,0 +1,1 @@
+"""Figures drawn from result files only (a run, a comparison, a sweep, a scaling bench)."""

@@ -1,0 +1,1 @@
+"""Result directories: atomic publication, the lock, manifests and result tables."""
