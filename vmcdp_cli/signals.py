@@ -84,7 +84,7 @@ _DEFERRAL = {"depth": 0, "pending": None}
 _PHASE = {"active": False, "settled": False}
 
 #: ``python -m NAME`` values that start the vmcdp command.
-_CLI_MODULES = ("vmcdp_cli", "vmcdp_cli.cli.app", "vmcdp_cli.__main__")
+_CLI_MODULES = ("vmcdp_cli", "vmcdp_cli.__main__", "vmcdp_cli.cli", "vmcdp_cli.cli.__main__", "vmcdp_cli.cli.app")
 
 
 def launched_as_cli() -> bool:

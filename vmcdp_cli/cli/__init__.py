@@ -1,5 +1,9 @@
-"""The ``vmcdp`` command: a thin Typer client of the public API (:mod:`vmcdp_cli.cli.app`)."""
+"""The ``vmcdp`` command: a thin Typer client of the public API.
 
-from vmcdp_cli.cli.app import app, main
+The commands live in :mod:`vmcdp_cli.cli.app` (its Typer object is ``vmcdp_cli.cli.app.app``); only the
+console-script entry point ``main`` is re-exported here, so that ``vmcdp_cli.cli.app`` always names the module.
+"""
 
-__all__ = ["app", "main"]
+from vmcdp_cli.cli.app import main
+
+__all__ = ["main"]
