@@ -301,7 +301,8 @@ def test_nmpc_without_casadi_is_a_clear_config_error(monkeypatch, write_config, 
 def test_compare_table_and_plots_show_the_baselines_without_paper_columns(tmp_path):
     import pandas as pd
 
-    from vmcdp_cli.experiment.compare import build_table, load_paper
+    from vmcdp_cli.experiment.compare import build_table
+    from vmcdp_cli.experiment.paper import load_paper
     from vmcdp_cli.plots.run import plot_directory
     from vmcdp_cli.experiment.runner import run_experiment
 

@@ -52,3 +52,28 @@ def format_seconds(seconds: float) -> str:
         if magnitude >= scale or unit == "ns":
             return f"{_digits(s / scale)} {unit}"
     return f"{s} s"  # unreachable
+
+
+def human_bytes(n: float) -> str:
+    """A byte count as the compare and bench tables print it: three significant digits, ``"3.15 MiB"``.
+
+    Below 1 KiB the count is whole bytes (``"512 B"``); GiB is the largest unit. Unlike
+    :func:`format_bytes` the mantissa may take an exponent for counts beyond 1000 GiB (``"1.1e+03 GiB"``),
+    which keeps every table written so far unchanged.
+    """
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} B" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} GiB"
+
+
+def human_seconds(s: float) -> str:
+    """A duration as the compare and bench tables print it: ``"192 µs"``, ``"7.67 ms"``, ``"1.5 s"``; NaN is ``"n/a"``."""
+    if s != s:  # NaN
+        return "n/a"
+    if s < 1e-3:
+        return f"{s * 1e6:.3g} µs"
+    if s < 1:
+        return f"{s * 1e3:.3g} ms"
+    return f"{s:.3g} s"

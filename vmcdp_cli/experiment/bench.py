@@ -219,7 +219,7 @@ SLOPES_MD_COLUMNS = (
 
 def markdown_table(rows: list[dict], columns) -> list[str]:
     """Lines of a markdown table of ``rows`` laid out by ``columns`` (see :data:`BENCH_MD_COLUMNS`)."""
-    from vmcdp_cli.experiment.compare import human_bytes, human_seconds
+    from vmcdp_cli.formatting import human_bytes, human_seconds
 
     def cell(value, kind: str) -> str:
         if kind == "text":

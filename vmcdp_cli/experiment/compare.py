@@ -31,12 +31,11 @@ from __future__ import annotations
 import csv
 import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import ValidationError
 
 from vmcdp_cli._version import __version__
 from vmcdp_cli.spec.build import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
@@ -44,6 +43,8 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError, Vm
 from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
+from vmcdp_cli.experiment.paper import load_paper, parse_bytes
+from vmcdp_cli.formatting import human_bytes, human_seconds
 from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES
 from vmcdp_cli.planning import BASELINES, planner_class
 
@@ -54,81 +55,6 @@ RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
 #: baselines outside the paper (no paper column).
 LABEL = METHOD_LABELS
 ORDER = METHOD_NAMES
-_UNITS = {"B": 1, "KiB": 2**10, "MiB": 2**20, "GiB": 2**30}
-
-
-def parse_bytes(text: str | float) -> float:
-    """``"3.15 MiB"`` -> bytes."""
-    if isinstance(text, (int, float)):
-        return float(text)
-    m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*(B|KiB|MiB|GiB)\s*", str(text))
-    if not m:
-        raise ConfigError.single("paper_tables", f"cannot read the memory value {text!r}")
-    return float(m.group(1)) * _UNITS[m.group(2)]
-
-
-def human_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.0f} B" if unit == "B" else f"{n:.3g} {unit}"
-        n /= 1024
-    return f"{n:.3g} GiB"
-
-
-def human_seconds(s: float) -> str:
-    if s != s:  # NaN
-        return "n/a"
-    if s < 1e-3:
-        return f"{s * 1e6:.3g} µs"
-    if s < 1:
-        return f"{s * 1e3:.3g} ms"
-    return f"{s:.3g} s"
-
-
-class _PaperMethod(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    search_space: str
-    cpu_time_per_step: float = Field(gt=0)
-    memory: str | float
-    performance_index: float
-
-
-class _PaperTable(BaseModel):
-    """One table of ``paper_tables.yaml``: the paper's numbers per method."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    title: str
-    methods: dict[str, _PaperMethod] = Field(min_length=1)
-    text_ratios: dict[str, dict[str, int | float]] = {}
-    footnotes: list[str] = []
-
-
-def load_paper(config_path: Path, key: str | None) -> dict | None:
-    """The paper's table ``key`` from ``paper_tables.yaml`` beside the config (or in ./configs), checked."""
-    if not key:
-        return None
-    for folder in (config_path.parent, Path("configs")):
-        f = folder / "paper_tables.yaml"
-        if f.is_file():
-            tables = read_yaml_file(f)
-            if not isinstance(tables, dict):
-                raise ConfigError.single(str(f), "must be a mapping of table names to tables")
-            if key not in tables:
-                raise ConfigError.single("paper_reference", f"{key!r} is not a table in {f}")
-            try:
-                table = _PaperTable.model_validate(tables[key]).model_dump()
-            except ValidationError as exc:
-                raise ConfigError([(f"{f}: {key}.{p}" if p else f"{f}: {key}", m) for p, m in schema_problems(exc)]) from None
-            for m, entry in table["methods"].items():
-                try:
-                    parse_bytes(entry["memory"])
-                except ConfigError:
-                    raise ConfigError.single(f"{f}: {key}.methods.{m}.memory", f"cannot read {entry['memory']!r} "
-                                             "(write e.g. '3.15 MiB')") from None  # fmt: skip
-            return table
-    raise ConfigError.single("paper_reference", "paper_tables.yaml not found beside the config or in configs/")
-
-
 #: The summary.csv columns a compare table is built from (a run of an older vmcdp may lack newer ones).
 _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first",
                  "table_bytes", "peak_bytes", "search_space_nodes")  # fmt: skip

@@ -109,7 +109,7 @@ def startup_rows(config: str, methods: list[str], overrides: list[str], repeat: 
 def write_startup_markdown(rows: list[dict], path: Path) -> None:
     """``startup.md``: the rows, then the warm runs' wall time against planning + start-up (medians)."""
     from vmcdp_cli.experiment.bench import markdown_table
-    from vmcdp_cli.experiment.compare import human_seconds
+    from vmcdp_cli.formatting import human_seconds
 
     frame = pd.DataFrame(rows)
     warm = frame[frame["phase"] == "warm"]
