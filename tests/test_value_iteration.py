@@ -297,7 +297,7 @@ def test_vi_kernels_are_compiled_for_one_argument_type_only():
     or a broadcast G is a different type from a writable one; with every call going through
     ``kernel_array`` the warm-up's specialisation is the one the plans use.
     """
-    from vmcdp_cli.planning.kernels import vi_exhaustive as kernels, vi_branch_bound
+    from vmcdp_cli.planning.kernels import range_min, vi_exhaustive as kernels, vi_branch_bound
 
     theta, z_d = _coupled_theta(), np.array([2.0, 2.0, 1.0])
     prob = _uav_problem(5, chunk_bytes=2**20)
@@ -309,7 +309,7 @@ def test_vi_kernels_are_compiled_for_one_argument_type_only():
         planner.warm_up(np.zeros(3), z_d, theta)
         for x in (np.array([0.3, -0.2, 0.9]), np.array([2.5, 0.1, -0.7])):
             planner.plan(x, z_d, theta)
-    for kernel in (vi_branch_bound.vi_min_over_actions_bnb, vi_branch_bound.build_range_min,
+    for kernel in (vi_branch_bound.vi_min_over_actions_bnb, range_min.build_range_min,
                    kernels.vi_min_over_actions_const_g):  # fmt: skip
         assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
 

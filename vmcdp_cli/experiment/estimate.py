@@ -16,7 +16,7 @@ from vmcdp_cli.spec.build import Scenario
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.model.problem import Problem
 from vmcdp_cli.planning import BASELINES, method_unavailable, planner_class
-from vmcdp_cli.planning.kernels.vi_branch_bound import range_min_levels
+from vmcdp_cli.planning.kernels.range_min import range_min_levels
 
 
 def estimate_method(scenario: Scenario, method: str) -> dict:

@@ -53,14 +53,9 @@ from vmcdp_cli.model.tracking import plan_distance
 from vmcdp_cli.planning.base import PlanInfo, Planner
 from vmcdp_cli.planning.vi_policy_evaluation import evaluate_greedy_policy
 from vmcdp_cli.planning.kernels.vi_exhaustive import vi_min_over_actions, vi_min_over_actions_const_g
-from vmcdp_cli.planning.kernels.vi_branch_bound import (
-    NO_PARALLEL_LOOP_WARNING,
-    build_action_tree,
-    build_range_min,
-    range_min_levels,
-    shared_displacements,
-    vi_min_over_actions_bnb,
-)
+from vmcdp_cli.planning.kernels.action_tree import build_action_tree, shared_displacements
+from vmcdp_cli.planning.kernels.range_min import build_range_min, range_min_levels
+from vmcdp_cli.planning.kernels.vi_branch_bound import NO_PARALLEL_LOOP_WARNING, vi_min_over_actions_bnb
 
 def kernel_array(a, dtype=float) -> np.ndarray:
     """``a`` as the one array type the compiled kernels are specialised for: C-contiguous, writable, ``dtype``.
@@ -137,7 +132,7 @@ class VIPlanner(Planner):
 
     @property
     def tree(self):
-        """The :class:`~.vi_branch_bound.ActionTree` of the action lattice (built on first use)."""
+        """The :class:`~.action_tree.ActionTree` of the action lattice (built on first use)."""
         if self._tree is None:
             self._tree = build_action_tree(self.problem.action_grid.axes, self.control_cost)
         return self._tree

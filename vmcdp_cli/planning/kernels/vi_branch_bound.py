@@ -5,8 +5,8 @@ For one state ``x_i`` the Bellman minimum is
     min_a  T (l_x(x_i) + l_u(u_a)) + V(F_i + G_i u_a)
 
 over the ``A = prod(D_c)`` actions of the lattice. The exhaustive kernels in
-:mod:`.kernels` evaluate every action. Here the lattice is split recursively
-into axis-aligned blocks (an action tree, :func:`build_action_tree`) and a
+:mod:`.vi_exhaustive` evaluate every action. Here the lattice is split recursively
+into axis-aligned blocks (an action tree, :func:`.action_tree.build_action_tree`) and a
 block is only opened when a lower bound of its best total can still beat the
 best total found so far:
 
@@ -17,7 +17,7 @@ best total found so far:
   state). Multilinear interpolation is a convex combination of the corners of
   the cell holding the point, so on that box it is bounded below by the
   smallest node value of the cells the box touches: a range minimum over V,
-  answered from a sparse table (:func:`build_range_min`, rebuilt once per
+  answered from a sparse table (:func:`.range_min.build_range_min`, rebuilt once per
   sweep, ``(1 + floor(log2 min D)) * D^n`` entries). A box that sticks out of
   the grid also admits ``penalty``; one that comes within ``reach_tol`` of the
   target admits 0 (the target rule).
@@ -43,245 +43,12 @@ minutes, with the worker it takes seconds for the same speed (see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from itertools import product
-
 import numpy as np
 from numba import njit, prange
 from numba.core.cpu_options import ParallelOptions
 
+from vmcdp_cli.planning.kernels.range_min import range_min
 from vmcdp_cli.planning.kernels.vi_exhaustive import _interp, _interp3
-
-#: Actions per leaf block: a block with at most this many actions is evaluated exactly.
-LEAF_ACTIONS = 27
-
-
-@dataclass(frozen=True)
-class ActionTree:
-    """Axis-aligned blocks of the action lattice, parents before children (breadth first).
-
-    Attributes
-    ----------
-    lo, hi : ndarray of int64, shape (B, m)
-        Inclusive lattice index range of each block per control axis.
-    u_center, u_half : ndarray, shape (B, m)
-        Centre and half-width of the block's control box.
-    cost_min : ndarray, shape (B,)
-        Smallest control cost ``l_u`` over the block's actions.
-    child_start, child_count : ndarray of int64, shape (B,)
-        The block's children are ``child_start .. child_start + child_count - 1``; 0 for a leaf.
-    action_strides : ndarray of int64, shape (m,)
-        Flat-index stride of each control axis (C order, as ``Grid.points``).
-    """
-
-    lo: np.ndarray
-    hi: np.ndarray
-    u_center: np.ndarray
-    u_half: np.ndarray
-    cost_min: np.ndarray
-    child_start: np.ndarray
-    child_count: np.ndarray
-    action_strides: np.ndarray
-
-    @property
-    def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.lo, self.hi, self.u_center, self.u_half, self.cost_min,
-                                      self.child_start, self.child_count, self.action_strides))  # fmt: skip
-
-
-def build_action_tree(axes: tuple[np.ndarray, ...], control_cost: np.ndarray, leaf_actions: int = LEAF_ACTIONS):
-    """Split the action lattice by halving every axis until a block holds ``<= leaf_actions`` actions.
-
-    Parameters
-    ----------
-    axes : tuple of ndarray, each shape (D_c,)
-        Control values per axis (``Grid.axes`` of the action grid).
-    control_cost : ndarray, shape (prod D_c,)
-        ``l_u`` of every action in flat (C) order.
-    leaf_actions : int
-
-    Returns
-    -------
-    ActionTree
-    """
-    counts = tuple(len(a) for a in axes)
-    m = len(counts)
-    cost = np.asarray(control_cost, dtype=float).reshape(counts)
-    lo_list, hi_list, child_start, child_count = [], [], [], []
-    lo_list.append(tuple(0 for _ in counts))
-    hi_list.append(tuple(c - 1 for c in counts))
-    k = 0
-    while k < len(lo_list):
-        lo, hi = lo_list[k], hi_list[k]
-        extent = [h - lo_c + 1 for lo_c, h in zip(lo, hi)]
-        if int(np.prod(extent)) <= leaf_actions:
-            child_start.append(0)
-            child_count.append(0)
-        else:
-            halves = []
-            for lo_c, h, e in zip(lo, hi, extent):
-                if e == 1:
-                    halves.append(((lo_c, h),))
-                else:
-                    mid = lo_c + (e + 1) // 2 - 1
-                    halves.append(((lo_c, mid), (mid + 1, h)))
-            child_start.append(len(lo_list))
-            kids = list(product(*halves))
-            child_count.append(len(kids))
-            for kid in kids:
-                lo_list.append(tuple(p[0] for p in kid))
-                hi_list.append(tuple(p[1] for p in kid))
-        k += 1
-    lo_arr = np.array(lo_list, dtype=np.int64).reshape(-1, m)
-    hi_arr = np.array(hi_list, dtype=np.int64).reshape(-1, m)
-    u_lo = np.stack([axes[c][lo_arr[:, c]] for c in range(m)], axis=1)
-    u_hi = np.stack([axes[c][hi_arr[:, c]] for c in range(m)], axis=1)
-    start = np.array(child_start, dtype=np.int64)
-    count = np.array(child_count, dtype=np.int64)
-    cost_min = np.empty(len(lo_arr))
-    for b in range(len(lo_arr) - 1, -1, -1):  # children come after parents
-        if count[b] == 0:
-            cost_min[b] = cost[tuple(slice(lo_arr[b, c], hi_arr[b, c] + 1) for c in range(m))].min()
-        else:
-            cost_min[b] = cost_min[start[b] : start[b] + count[b]].min()
-    strides = np.ones(m, dtype=np.int64)
-    for c in range(m - 2, -1, -1):
-        strides[c] = strides[c + 1] * counts[c + 1]
-    return ActionTree(lo_arr, hi_arr, 0.5 * (u_lo + u_hi), 0.5 * (u_hi - u_lo), cost_min, start, count, strides)
-
-
-def shared_displacements(tree: ActionTree, actions: np.ndarray, g: np.ndarray, drift: np.ndarray):
-    """``G u_a`` per action and the box ``G [u_lo, u_hi]`` per block, for a G shared by all states.
-
-    Parameters
-    ----------
-    tree : ActionTree
-    actions : ndarray, shape (A, m)
-    g : ndarray, shape (n, m)
-    drift : ndarray, shape (C, n)
-        F at the rows the boxes will be used with (sizes the round-off margin).
-
-    Returns
-    -------
-    displacement : ndarray, shape (A, n)
-    block_centre, block_half : ndarray, shape (B, n)
-        The half-widths include a margin that covers the round-off of ``F + G u`` pointwise.
-    """
-    displacement = np.ascontiguousarray(actions @ g.T)
-    centre = np.ascontiguousarray(tree.u_center @ g.T)
-    half = tree.u_half @ np.abs(g).T
-    scale = np.abs(drift).max(axis=0, initial=0.0) + np.abs(centre).max(axis=0) + half.max(axis=0)
-    half = np.ascontiguousarray(half + 1e-12 * scale + 1e-300)
-    return displacement, centre, half
-
-
-def range_min_levels(nodes) -> int:
-    """Levels of the sparse range-minimum table over a grid with ``nodes`` per axis."""
-    return int(np.floor(np.log2(min(nodes)))) + 1
-
-
-@njit(cache=True)
-def build_range_min(value, nodes, strides, levels):
-    """Sparse table of window minima over a flat grid table.
-
-    ``table[k, j]`` is the minimum of ``value`` over the cube of ``2^k`` nodes per axis whose
-    lowest corner is node ``j`` (``+inf`` where the cube would leave the grid).
-
-    Parameters
-    ----------
-    value : ndarray, shape (K,)
-    nodes, strides : ndarray of int64, shape (n,)
-    levels : int
-
-    Returns
-    -------
-    table : ndarray, shape (levels, K)
-    """
-    size = value.shape[0]
-    n = nodes.shape[0]
-    table = np.empty((levels, size))
-    table[0, :] = value
-    idx = np.zeros(n, np.int64)
-    for k in range(1, levels):
-        half = 1 << (k - 1)
-        width = 1 << k
-        for j in range(size):
-            rem = j
-            ok = True
-            for r in range(n):
-                idx[r] = rem // strides[r]
-                rem -= idx[r] * strides[r]
-                if idx[r] + width > nodes[r]:
-                    ok = False
-            if not ok:
-                table[k, j] = np.inf
-                continue
-            low = np.inf
-            for c in range(1 << n):
-                off = 0
-                for r in range(n):
-                    if (c >> r) & 1:
-                        off += half * strides[r]
-                v = table[k - 1, j + off]
-                if v < low:
-                    low = v
-            table[k, j] = low
-    return table
-
-
-@njit(cache=True, inline="always")
-def _range_min(table, lo, hi, strides, count, digit):
-    """Minimum of the table's level 0 over the node box ``lo..hi`` (inclusive), exact.
-
-    ``count`` and ``digit`` are int64 scratch arrays of length n.
-    """
-    n = lo.shape[0]
-    short = hi[0] - lo[0] + 1
-    for r in range(1, n):
-        e = hi[r] - lo[r] + 1
-        if e < short:
-            short = e
-    k = 0
-    while (2 << k) <= short:
-        k += 1
-    width = 1 << k
-    low = np.inf
-    if n == 3:
-        n0 = (hi[0] - lo[0] + width) // width
-        n1 = (hi[1] - lo[1] + width) // width
-        n2 = (hi[2] - lo[2] + width) // width
-        for d0 in range(n0):
-            s0 = (lo[0] + d0 * width if d0 < n0 - 1 else hi[0] - width + 1) * strides[0]
-            for d1 in range(n1):
-                s1 = s0 + (lo[1] + d1 * width if d1 < n1 - 1 else hi[1] - width + 1) * strides[1]
-                for d2 in range(n2):
-                    v = table[k, s1 + (lo[2] + d2 * width if d2 < n2 - 1 else hi[2] - width + 1) * strides[2]]
-                    if v < low:
-                        low = v
-        return low
-    for r in range(n):
-        count[r] = (hi[r] - lo[r] + width) // width
-        digit[r] = 0
-    while True:
-        idx = 0
-        for r in range(n):
-            s = lo[r] + digit[r] * width
-            if digit[r] == count[r] - 1:
-                s = hi[r] - width + 1
-            idx += s * strides[r]
-        v = table[k, idx]
-        if v < low:
-            low = v
-        r = n - 1
-        while r >= 0:
-            digit[r] += 1
-            if digit[r] < count[r]:
-                break
-            digit[r] = 0
-            r -= 1
-        if r < 0:
-            break
-    return low
 
 
 @njit(cache=True, inline="always")
@@ -439,7 +206,7 @@ def _future_bound(table, drift, g, gi, i, u_center, u_half, shared, block_centre
     if sticks_out:
         bound = penalty
     if inside:
-        v = _range_min(table, lo, hi, strides, count, digit)
+        v = range_min(table, lo, hi, strides, count, digit)
         if v < bound:
             bound = v
     if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
@@ -490,7 +257,7 @@ def _future_bound3(table, f0, f1, f2, block_centre, block_half, b, lower, inv_sp
         if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
             bound = 0.0
         return bound
-    bound = _range_min(table, lo, hi, strides, count, digit)
+    bound = range_min(table, lo, hi, strides, count, digit)
     if sticks_out and penalty < bound:
         bound = penalty
     if dist2 <= tol2 * (1.0 + 1e-9) and bound > 0.0:
@@ -689,10 +456,10 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
 
     Parameters
     ----------
-    value : (K,) table over the grid; table : (levels, K) its :func:`build_range_min`
+    value : (K,) table over the grid; table : (levels, K) its :func:`.range_min.build_range_min`
     drift : (C, n) F at the rows; g : (C, n, m) G at the rows, or (1, n, m) for a G shared by all rows
     state_cost : (C,); actions : (A, m); control_cost : (A,)
-    tree_lo ... action_strides : the fields of :class:`ActionTree`
+    tree_lo ... action_strides : the fields of :class:`.action_tree.ActionTree`
     displacement : (A, n) ``G u_a``, block_centre, block_half : (B, n) the box ``G [u_lo, u_hi]`` of each block
         (:func:`shared_displacements`), used when G is shared (``g.shape[0] == 1``); ignored otherwise
     lower, spacing : (n,) float; nodes, strides : (n,) int64
