@@ -260,7 +260,7 @@ def test_the_machine_running_the_tests_has_a_c_compiler():
 
 @pytest.mark.parametrize("code", ["x[0]; system(1)", "x[0] + y", "x[0] ? 1 : 2", "getenv(x[0])", "x[0] /* c */"])
 def test_the_c_token_check_rejects_anything_off_the_whitelist(code):
-    from vmcdp_cli.model.codegen import CodegenError
+    from vmcdp_cli.model.expression_printer import CodegenError
 
     with pytest.raises(CodegenError):
         check_c_tokens(code)

@@ -17,7 +17,7 @@ import pytest
 import sympy as sp
 import yaml
 
-from vmcdp_cli.model.codegen import CodegenError, ExpressionPrinter, check_tokens
+from vmcdp_cli.model.expression_printer import CodegenError, ExpressionPrinter, check_tokens
 from vmcdp_cli.spec.build import parse_config
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.expr.expressions import ExpressionError, evaluate, parse

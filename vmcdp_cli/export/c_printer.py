@@ -2,7 +2,7 @@
 
 :class:`MirroredC99Printer` is :class:`sympy.printing.c.C99CodePrinter` (its function table, its
 ``fabs``, ``atan2``, ``asin`` ... names) with the few overrides that make the printed C evaluate
-every tree exactly as the numba path does (:class:`vmcdp_cli.model.codegen.ExpressionPrinter`, which
+every tree exactly as the numba path does (:class:`vmcdp_cli.model.expression_printer.ExpressionPrinter`, which
 mirrors :func:`vmcdp_cli.expr.expressions.evaluate`):
 
 * ``Add`` and ``Mul`` left to right over ``args``, parenthesised (sympy's printer reorders factors
@@ -13,11 +13,11 @@ mirrors :func:`vmcdp_cli.expr.expressions.evaluate`):
 * ``sign``, ``Heaviside``, ``Min`` and ``Max`` through helpers with numpy's NaN rules
   (``np.sign``, ``np.minimum``); ``DiracDelta`` as ``0.0`` (the numba path's reading).
 
-Security (issue 9, as :mod:`vmcdp_cli.model.codegen`): only internal slot names (``x[i]``, ``u[j]``,
+Security (issue 9, as :mod:`vmcdp_cli.model.expression_printer`): only internal slot names (``x[i]``, ``u[j]``,
 ``zd[i]``, ``aux[k]``, ``theta[k]``, locals ``c_<n>``), float literals, the C counterparts of the
 numba path's allow-listed functions and the operators reach the C text; every printed expression
 is checked against exactly that list (:func:`check_c_tokens`), anything else raises
-:class:`~vmcdp_cli.model.codegen.CodegenError`.
+:class:`~vmcdp_cli.model.expression_printer.CodegenError`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from __future__ import annotations
 import re
 
 from vmcdp_cli.expr._lazy import sympy as sp
-from vmcdp_cli.model.codegen import _NP_ATTRS, _SLOTS, CodegenError
+from vmcdp_cli.model.expression_printer import NP_ATTRIBUTES, SLOT_NAMES, CodegenError
 
 #: C name of each numpy function the numba printer may emit (``np.<name>``), so that the C
 #: whitelist is the numba whitelist translated, nothing more.
@@ -35,10 +35,10 @@ C_FUNCTIONS = {
     "abs": "fabs", "sign": "vmcdp_sign", "sqrt": "sqrt", "minimum": "vmcdp_np_minimum",
     "maximum": "vmcdp_np_maximum",
 }  # fmt: skip
-assert set(C_FUNCTIONS) == _NP_ATTRS, "the C function table must translate the numba whitelist exactly"
+assert set(C_FUNCTIONS) == NP_ATTRIBUTES, "the C function table must translate the numba whitelist exactly"
 #: Helpers of the numba header (``_sq``, ``_heaviside``, ``_wrap``) and ``pow`` for a general power.
 C_HELPERS = {"vmcdp_sq", "vmcdp_heaviside", "vmcdp_wrap", "pow"}
-_C_NAMES = set(C_FUNCTIONS.values()) | C_HELPERS | _SLOTS
+_C_NAMES = set(C_FUNCTIONS.values()) | C_HELPERS | SLOT_NAMES
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)|(?P<op>[-+*/()\[\],]))"
 )

@@ -1,4 +1,4 @@
-"""The model part of an exported controller: the system's kernels and the stage cost, as C99.
+"""The model part of an exported controller: an expression system's kernels, printed as C99.
 
 Every system gives the same C functions (the C twins of the numba header's ``make_aux``,
 ``id_step``, ``node_state``, see :mod:`vmcdp_cli.model.codegen`), plus what the fallback and eq. 40 need:
@@ -7,25 +7,21 @@ Every system gives the same C functions (the C twins of the numba header's ``mak
 * ``vmcdp_model_step(x, u, aux, xn)`` (the nominal ``F + G u``), ``vmcdp_input_matrix(x, aux, g)`` (``G``, row-major);
 * with adaptation: ``vmcdp_control_param_jacobian(x, z, theta, aux, jac)`` (``du/dtheta``, (m, p) row-major)
   and ``vmcdp_params_admissible(theta)``;
-* ``vmcdp_stage(x, u, zd)``.
+* ``vmcdp_stage(x, u, zd)``, from :mod:`.cost_c`.
 
 Expression (and linear) systems are printed from their validated sympy trees with
 :class:`~vmcdp_cli.export.c_printer.MirroredC99Printer`: F, G, dF/dtheta, dG/dtheta and, for the
 r-step law, ``d(F + G u)/dx`` (the trees the numba path prints). The built-in UAV and skid-steer
 systems, whose numba kernels are hand-written (``vmcdp_cli/model/systems/uav.py``, ``skid_steer.py``),
-get their fixed C twins here, operation for operation.
+get their fixed C twins, operation for operation, from :mod:`.builtin_models_c`.
 """
 
 from __future__ import annotations
 
 from vmcdp_cli.expr._lazy import sympy as sp
 from vmcdp_cli.model.codegen import state_jacobian_trees
+from vmcdp_cli.model.expression_printer import indent_lines
 from vmcdp_cli.export.c_printer import MirroredC99Printer, c_number
-
-
-def _lines(lines: list[str], depth: int = 1) -> str:
-    pad = "    " * depth
-    return "\n".join(pad + line for line in lines)
 
 
 def saturation_c(saturation: str, m: int) -> str:
@@ -63,7 +59,7 @@ static void vmcdp_drift_and_input(const double x[], const double aux[], double f
 {{
     (void)x;
     (void)aux;
-{_lines(fg)}
+{indent_lines(fg)}
 }}
 
 static void vmcdp_model_step(const double x[], const double u[], const double aux[], double xn[])
@@ -105,7 +101,7 @@ static void vmcdp_id_step(const double x[], const double z[], const double aux[]
     int i, j;
     vmcdp_drift_and_input(x, aux, f, g);
     for (i = 0; i < VMCDP_N; ++i) r[i] = z[i] - f[i];
-{_lines(wrap)}
+{indent_lines(wrap)}
     vmcdp_lstsq(g, r, u, VMCDP_N, VMCDP_M);
 {sat}
     for (i = 0; i < VMCDP_N; ++i) {{
@@ -128,7 +124,7 @@ static void vmcdp_param_derivatives(const double x[], const double theta[], doub
 {{
     (void)x;
     (void)theta;
-{_lines(d_lines)}
+{indent_lines(d_lines)}
 }}
 
 /* du/dtheta (m, p) of the unsaturated eq. 7 law toward z: the derivative of the pseudo-inverse
@@ -144,7 +140,7 @@ static int vmcdp_control_param_jacobian(const double x[], const double z[], cons
     vmcdp_drift_and_input(x, aux, f, g);
     vmcdp_pinv(g, gp, VMCDP_N, VMCDP_M);
     for (i = 0; i < VMCDP_N; ++i) res[i] = z[i] - f[i];
-{_lines(lift)}
+{indent_lines(lift)}
     vmcdp_param_derivatives(x, theta, df, dg);
     /* pn = I - G G+ (n, n); pm = I - G+ G (m, m); gpgpt = G+ G+^T (m, m) */
     for (i = 0; i < VMCDP_N; ++i)
@@ -238,7 +234,7 @@ static void vmcdp_state_jacobian(const double x[], const double aux[], const dou
     (void)x;
     (void)aux;
     (void)u;
-{_lines(a_lines)}
+{indent_lines(a_lines)}
 }}
 
 /* the unsaturated r-step law: useq (r m,) with x_r = z, Gauss-Newton from 0 (vmcdp_cli.model.multistep) */
@@ -262,7 +258,7 @@ static void vmcdp_id_sequence(const double x[], const double z[], const double a
             }}
         }}
         for (i = 0; i < VMCDP_N; ++i) r[i] = z[i] - states[VMCDP_ID_STEPS][i];
-{_lines(wrap, 2)}
+{indent_lines(wrap, 2)}
         worst = 0.0;
         for (i = 0; i < VMCDP_N; ++i) worst = vmcdp_fmax(worst, fabs(r[i]));
         if (!(worst > scale)) break;
@@ -300,308 +296,5 @@ static void vmcdp_id_step(const double x[], const double z[], const double aux[]
     for (j = 0; j < VMCDP_M; ++j) u[j] = useq[j];
 {sat}
     vmcdp_model_step(x, u, aux, xn);
-}}
-'''
-
-
-UAV_C = r'''
-/* Example 1, paper eq. 47: the C twin of vmcdp_cli/model/systems/uav.py's kernels.
-   aux = [T, u_max (3), I (9), I^-1 (9), scale (1)] */
-static int vmcdp_inverse3(const double a[9], double inv[9])
-{
-    /* Gauss-Jordan elimination with partial pivoting (np.linalg.inv is LU with partial pivoting) */
-    double m[3][6];
-    int i, j, k;
-    for (i = 0; i < 3; ++i)
-        for (j = 0; j < 6; ++j) m[i][j] = j < 3 ? a[3 * i + j] : (j - 3 == i ? 1.0 : 0.0);
-    for (k = 0; k < 3; ++k) {
-        int piv = k;
-        double pv;
-        for (i = k + 1; i < 3; ++i)
-            if (fabs(m[i][k]) > fabs(m[piv][k])) piv = i;
-        if (piv != k)
-            for (j = 0; j < 6; ++j) {
-                double t = m[k][j];
-                m[k][j] = m[piv][j];
-                m[piv][j] = t;
-            }
-        pv = m[k][k];
-        if (pv == 0.0) {
-            for (i = 0; i < 9; ++i) inv[i] = NAN;
-            return 0;
-        }
-        for (j = 0; j < 6; ++j) m[k][j] /= pv;
-        for (i = 0; i < 3; ++i) {
-            double fct;
-            if (i == k) continue;
-            fct = m[i][k];
-            for (j = 0; j < 6; ++j) m[i][j] -= fct * m[k][j];
-        }
-    }
-    for (i = 0; i < 3; ++i)
-        for (j = 0; j < 3; ++j) inv[3 * i + j] = m[i][j + 3];
-    return 1;
-}
-
-static void vmcdp_inertia(const double theta[], double inertia[9])
-{
-    inertia[0] = theta[0]; inertia[4] = theta[1]; inertia[8] = theta[2];
-    inertia[1] = inertia[3] = theta[3];
-    inertia[2] = inertia[6] = theta[4];
-    inertia[5] = inertia[7] = theta[5];
-}
-
-static void vmcdp_make_aux(const double theta[], double aux[])
-{
-    double inertia[9], inv[9];
-    int a;
-    vmcdp_inertia(theta, inertia);
-    (void)vmcdp_inverse3(inertia, inv);
-    for (a = 0; a < 4; ++a) aux[a] = vmcdp_consts[a];
-    aux[22] = vmcdp_consts[4];
-    for (a = 0; a < 9; ++a) {
-        aux[4 + a] = inertia[a];
-        aux[13 + a] = inv[a];
-    }
-}
-
-static void vmcdp_id_step(const double x[], const double z[], const double aux[], double u[], double xn[])
-{
-    double dt = aux[0];
-    double iw0 = aux[4] * x[0] + aux[5] * x[1] + aux[6] * x[2];
-    double iw1 = aux[7] * x[0] + aux[8] * x[1] + aux[9] * x[2];
-    double iw2 = aux[10] * x[0] + aux[11] * x[1] + aux[12] * x[2];
-    double g0 = x[1] * iw2 - x[2] * iw1, g1 = x[2] * iw0 - x[0] * iw2, g2 = x[0] * iw1 - x[1] * iw0;
-    double d0 = (z[0] - x[0]) / dt, d1 = (z[1] - x[1]) / dt, d2 = (z[2] - x[2]) / dt;
-    double raw0 = aux[4] * d0 + aux[5] * d1 + aux[6] * d2 + g0;
-    double raw1 = aux[7] * d0 + aux[8] * d1 + aux[9] * d2 + g1;
-    double raw2 = aux[10] * d0 + aux[11] * d1 + aux[12] * d2 + g2;
-    double r0, r1, r2;
-    if (aux[22] != 0.0) {
-        double lo[3], hi[3], c[3] = {0.0, 0.0, 0.0};
-        int a;
-        for (a = 0; a < 3; ++a) {
-            hi[a] = aux[1 + a];
-            lo[a] = -aux[1 + a];
-        }
-        u[0] = raw0; u[1] = raw1; u[2] = raw2;
-        vmcdp_scale_into_box(u, lo, hi, c, 3);
-    } else {
-        u[0] = vmcdp_fmin(vmcdp_fmax(raw0, -aux[1]), aux[1]);
-        u[1] = vmcdp_fmin(vmcdp_fmax(raw1, -aux[2]), aux[2]);
-        u[2] = vmcdp_fmin(vmcdp_fmax(raw2, -aux[3]), aux[3]);
-    }
-    r0 = u[0] - g0; r1 = u[1] - g1; r2 = u[2] - g2;
-    xn[0] = x[0] + dt * (aux[13] * r0 + aux[14] * r1 + aux[15] * r2);
-    xn[1] = x[1] + dt * (aux[16] * r0 + aux[17] * r1 + aux[18] * r2);
-    xn[2] = x[2] + dt * (aux[19] * r0 + aux[20] * r1 + aux[21] * r2);
-}
-
-static void vmcdp_node_state(const double z[], const double z_goal[], const double aux[], double x[])
-{
-    int a;
-    (void)z_goal;
-    (void)aux;
-    for (a = 0; a < 3; ++a) x[a] = z[a];
-}
-
-/* w+ = w + T I^-1 (u - w x I w) */
-static void vmcdp_model_step(const double x[], const double u[], const double aux[], double xn[])
-{
-    double dt = aux[0];
-    double iw0 = aux[4] * x[0] + aux[5] * x[1] + aux[6] * x[2];
-    double iw1 = aux[7] * x[0] + aux[8] * x[1] + aux[9] * x[2];
-    double iw2 = aux[10] * x[0] + aux[11] * x[1] + aux[12] * x[2];
-    double r0 = u[0] - (x[1] * iw2 - x[2] * iw1), r1 = u[1] - (x[2] * iw0 - x[0] * iw2);
-    double r2 = u[2] - (x[0] * iw1 - x[1] * iw0);
-    xn[0] = x[0] + dt * (aux[13] * r0 + aux[14] * r1 + aux[15] * r2);
-    xn[1] = x[1] + dt * (aux[16] * r0 + aux[17] * r1 + aux[18] * r2);
-    xn[2] = x[2] + dt * (aux[19] * r0 + aux[20] * r1 + aux[21] * r2);
-}
-
-#if VMCDP_ADAPTATION
-/* G = T I^-1 */
-static void vmcdp_input_matrix(const double x[], const double aux[], double g[])
-{
-    int a;
-    (void)x;
-    for (a = 0; a < 9; ++a) g[a] = aux[0] * aux[13 + a];
-}
-
-/* du/dtheta_k = E_k (z - w) / T + w x (E_k w): u is linear in I (UAVRates.control_param_jacobian) */
-static int vmcdp_control_param_jacobian(const double x[], const double z[], const double theta[], const double aux[],
-                                        double jac[])
-{
-    static const int pairs[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-    int k, i;
-    (void)theta;
-    for (k = 0; k < 6; ++k) {
-        double e[9] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, ed[3], ew[3];
-        e[3 * pairs[k][0] + pairs[k][1]] = 1.0;
-        e[3 * pairs[k][1] + pairs[k][0]] = 1.0;
-        for (i = 0; i < 3; ++i) {
-            ed[i] = e[3 * i] * (z[0] - x[0]) + e[3 * i + 1] * (z[1] - x[1]) + e[3 * i + 2] * (z[2] - x[2]);
-            ew[i] = e[3 * i] * x[0] + e[3 * i + 1] * x[1] + e[3 * i + 2] * x[2];
-        }
-        jac[0 * 6 + k] = ed[0] / aux[0] + (x[1] * ew[2] - x[2] * ew[1]);
-        jac[1 * 6 + k] = ed[1] / aux[0] + (x[2] * ew[0] - x[0] * ew[2]);
-        jac[2 * 6 + k] = ed[2] / aux[0] + (x[0] * ew[1] - x[1] * ew[0]);
-    }
-    return 1;
-}
-
-/* finite and a positive definite inertia (UAVRates.params_admissible), by Cholesky */
-static int vmcdp_params_admissible(const double theta[])
-{
-    double a[9], l[9] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-    int i, j, k;
-    for (k = 0; k < 6; ++k)
-        if (!vmcdp_finite(theta[k])) return 0;
-    vmcdp_inertia(theta, a);
-    for (j = 0; j < 3; ++j) {
-        double d = a[4 * j];
-        for (k = 0; k < j; ++k) d -= l[3 * j + k] * l[3 * j + k];
-        if (!(d > 0.0)) return 0;
-        l[4 * j] = sqrt(d);
-        for (i = j + 1; i < 3; ++i) {
-            double s = a[3 * i + j];
-            for (k = 0; k < j; ++k) s -= l[3 * i + k] * l[3 * j + k];
-            l[3 * i + j] = s / l[4 * j];
-        }
-    }
-    return 1;
-}
-#endif
-'''
-
-SKID_C = r'''
-/* Example 2, paper eq. 50: the C twin of vmcdp_cli/model/systems/skid_steer.py's kernels.
-   aux = [T, V_max, omega_max, b_c, scale] */
-static int vmcdp_coincide(double dx, double dy)
-{
-    if (fabs(dx) >= 1e-12 || fabs(dy) >= 1e-12) return 0;
-    return hypot(dx, dy) < 1e-12;
-}
-
-static void vmcdp_make_aux(const double theta[], double aux[])
-{
-    aux[0] = vmcdp_consts[0];
-    aux[1] = vmcdp_consts[1];
-    aux[2] = vmcdp_consts[2];
-    aux[3] = theta[0];
-    aux[4] = vmcdp_consts[3];
-}
-
-static void vmcdp_id_step(const double x[], const double z[], const double aux[], double u[], double xn[])
-{
-    double dt = aux[0], vmax = aux[1], omax = aux[2], b = aux[3];
-    double dx = z[0] - x[0], dy = z[1] - x[1];
-    double head = vmcdp_coincide(dx, dy) ? x[2] : atan2(dy, dx);
-    double c = cos(x[2]), s = sin(x[2]);
-    double v_raw = (dx * c + dy * s) / dt, w_raw = vmcdp_wrap(head - (x[2] + dt * b)) / dt;
-    if (aux[4] != 0.0) {
-        double lo[2], hi[2], centre[2];
-        lo[0] = 0.0; lo[1] = -omax;
-        hi[0] = vmax; hi[1] = omax;
-        centre[0] = 0.5 * vmax; centre[1] = 0.0;
-        u[0] = v_raw;
-        u[1] = w_raw;
-        vmcdp_scale_into_box(u, lo, hi, centre, 2);
-    } else {
-        u[0] = vmcdp_fmin(vmcdp_fmax(v_raw, 0.0), vmax);
-        u[1] = vmcdp_fmin(vmcdp_fmax(w_raw, -omax), omax);
-    }
-    xn[0] = x[0] + dt * u[0] * c;
-    xn[1] = x[1] + dt * u[0] * s;
-    xn[2] = x[2] + dt * (u[1] + b);
-}
-
-static void vmcdp_node_state(const double z[], const double z_goal[], const double aux[], double x[])
-{
-    double dx = z_goal[0] - z[0], dy = z_goal[1] - z[1];
-    (void)aux;
-    x[0] = z[0];
-    x[1] = z[1];
-    x[2] = vmcdp_coincide(dx, dy) ? 0.0 : atan2(dy, dx);
-}
-
-static void vmcdp_model_step(const double x[], const double u[], const double aux[], double xn[])
-{
-    double dt = aux[0], c = cos(x[2]), s = sin(x[2]);
-    xn[0] = x[0] + dt * u[0] * c;
-    xn[1] = x[1] + dt * u[0] * s;
-    xn[2] = x[2] + dt * (u[1] + aux[3]);
-}
-
-#if VMCDP_ADAPTATION
-static void vmcdp_input_matrix(const double x[], const double aux[], double g[])
-{
-    g[0] = aux[0] * cos(x[2]); g[1] = 0.0;
-    g[2] = aux[0] * sin(x[2]); g[3] = 0.0;
-    g[4] = 0.0; g[5] = aux[0];
-}
-
-/* V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T: d omega / d b_c = -1 */
-static int vmcdp_control_param_jacobian(const double x[], const double z[], const double theta[], const double aux[],
-                                        double jac[])
-{
-    (void)x; (void)z; (void)theta; (void)aux;
-    jac[0] = 0.0;
-    jac[1] = -1.0;
-    return 1;
-}
-
-static int vmcdp_params_admissible(const double theta[]) { return vmcdp_finite(theta[0]); }
-#endif
-'''
-
-
-QUADRATIC_C = r'''
-/* quadratic tracking: T [(z_d - z)^T Q (z_d - z) + u^T R u], angles wrapped (codegen.QUADRATIC_COST) */
-static double vmcdp_stage(const double x[], const double u[], const double zd[])
-{
-    double total = 0.0;
-    int a, b;
-    for (a = 0; a < VMCDP_K; ++a) {
-        double ea = zd[a] - x[vmcdp_plan_dims[a]];
-        if (vmcdp_angle_plan[a]) ea = vmcdp_wrap(ea);
-        for (b = 0; b < VMCDP_K; ++b) {
-            double eb = zd[b] - x[vmcdp_plan_dims[b]];
-            if (vmcdp_angle_plan[b]) eb = vmcdp_wrap(eb);
-            total += ea * vmcdp_q[a][b] * eb;
-        }
-    }
-    for (a = 0; a < VMCDP_M; ++a)
-        for (b = 0; b < VMCDP_M; ++b) total += u[a] * vmcdp_r[a][b] * u[b];
-    return VMCDP_DT * total;
-}
-'''
-
-MINIMUM_TIME_C = r'''
-/* minimum time: every step costs T */
-static double vmcdp_stage(const double x[], const double u[], const double zd[])
-{
-    (void)x; (void)u; (void)zd;
-    return VMCDP_DT;
-}
-'''
-
-
-def expression_cost_c(cost) -> str:
-    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.codegen.expression_cost_source`)."""
-    names = {s: f"x[{i}]" for i, s in enumerate(cost._x)} | {s: f"zd[{i}]" for i, s in enumerate(cost._zd)}
-    names |= {s: f"u[{j}]" for j, s in enumerate(cost._u)}
-    lines = []
-    for j, (a, i) in enumerate(cost.angle_pairs, start=1):
-        lines.append(f"double c_{j} = (zd[{int(a)}] - vmcdp_wrap((zd[{int(a)}] - x[{int(i)}])));")
-        names[cost._x[int(i)]] = f"c_{j}"
-    pr = MirroredC99Printer(names)
-    lines.append(f"return VMCDP_DT * ({pr.expr(cost._lx)} + {pr.expr(cost._lu)});")
-    return f'''
-/* expression cost T (l_x + l_u) */
-static double vmcdp_stage(const double x[], const double u[], const double zd[])
-{{
-    (void)x; (void)u; (void)zd;
-{_lines(lines)}
 }}
 '''

@@ -2,8 +2,8 @@
 
 :func:`controller_sources` turns a built :class:`~vmcdp_cli.spec.build.Scenario` into C text: the
 sizes and every number of the problem as compile-time constants (fixed-size arrays, no
-allocation), the model (:mod:`.model_c`), the helpers it uses (:mod:`.helpers_c`) and the
-algorithm (``controller_template.c``). :func:`export_refusal` says, in one sentence, why a
+allocation), the model (:mod:`.model_c`, :mod:`.builtin_models_c`, :mod:`.cost_c`), the helpers it
+uses (:mod:`.helpers_c`) and the algorithm (``controller_template.c``). :func:`export_refusal` says, in one sentence, why a
 scenario cannot be exported; nothing is written then.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.export import helpers_c, model_c
+from vmcdp_cli.export import builtin_models_c, cost_c, helpers_c, model_c
 from vmcdp_cli.export.c_printer import c_number
 
 TEMPLATE_PATH = Path(__file__).with_name("controller_template.c")
@@ -356,17 +356,17 @@ def _model(scenario, adaptation: bool) -> str:
     prob = scenario.problem
     system, cost = prob.system, prob.cost
     if isinstance(system, UAVRates):
-        text = model_c.UAV_C
+        text = builtin_models_c.UAV_C
     elif isinstance(system, SkidSteer):
-        text = model_c.SKID_C
+        text = builtin_models_c.SKID_C
     else:
         text = model_c.expression_system_c(system, adaptation)
     if isinstance(cost, MinimumTimeCost):
-        text += model_c.MINIMUM_TIME_C
+        text += cost_c.MINIMUM_TIME_C
     elif isinstance(cost, ExpressionCost):
-        text += model_c.expression_cost_c(cost)
+        text += cost_c.expression_cost_c(cost)
     else:
-        text += model_c.QUADRATIC_C
+        text += cost_c.QUADRATIC_C
     return text
 
 

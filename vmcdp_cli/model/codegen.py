@@ -1,42 +1,33 @@
-"""Print validated sympy trees as numba source, and assemble per-system kernel modules.
+"""Assemble the per-system kernel modules of the compiled path: a header, the system's functions, the ID law.
 
-Security (issue 9): no config text reaches ``exec``, ``eval`` or ``compile``. The printer sees
-only the sympy tree that :func:`vmcdp_cli.expr.expressions.parse` built from the whitelisted AST, and
-emits only
-
-* internal names: array slots ``x[i]``, ``u[j]``, ``zd[i]``, ``aux[k]``, ``theta[k]`` and locals
-  ``c_<n>`` (never a name from the config: states, parameters and constants were replaced by
-  internal symbols or by their float values at parse time);
-* float literals written with ``repr(float(value))``;
-* the allow-listed functions as ``np.<name>`` and the helpers ``_sq``, ``_heaviside`` and ``_wrap``;
-* the operators ``+ - * / **`` and parentheses.
-
-Every printed expression is checked token by token (:mod:`tokenize`) against exactly that list
-before it is placed in a module (:func:`check_tokens`); anything else raises
-:class:`CodegenError`. The rest of a module is fixed text written in this package.
-
-Evaluation order
-----------------
-The printer mirrors :func:`vmcdp_cli.expr.expressions.evaluate` node for node (left-to-right ``Add``
-and ``Mul`` over ``args``, ``x**2`` as ``x*x``, ``x**-1`` as ``1/x``, ``x**(1/2)`` as ``sqrt``),
-so the compiled and the numpy reference evaluations give the same floating-point result.
-Identical sub-trees are computed once (exact: the same sub-tree, evaluated the same way), and
-maximal sub-trees that depend on the parameters only are hoisted into ``make_aux``, computed once
-per planning step.
+A system gives the compiled path a :class:`KernelSpec`. A built-in system's module only imports its
+hand-written ``@njit`` functions (:func:`builtin_system_source`); an expression system's module is
+printed from its sympy trees (:func:`expression_system_source`): ``make_aux`` (the parameters and the
+sub-trees over them only, once per planning step), ``drift_and_input``, ``node_state``, the parameter
+derivatives of eq. 40, the batch evaluations, and ``id_step``: the one-step law of eq. 7 (least
+squares through :data:`LSTSQ`, or one division per row for a diagonal G, :data:`DIAGONAL_SOLVE`) or
+the r-step law of :mod:`vmcdp_cli.model.multistep`. Every expression is printed and token-checked by
+:mod:`vmcdp_cli.model.expression_printer` (the security rules are there); the rest of a module is
+fixed text written in this package. The stage cost appended after it is
+:mod:`vmcdp_cli.model.cost_source`; the generic kernels after that are
+:mod:`vmcdp_cli.planning.kernels.template`.
 """
 
 from __future__ import annotations
 
-import io
 import re
-import tokenize
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 
 from vmcdp_cli.expr._lazy import sympy as sp
-from vmcdp_cli.expr.expressions import ExpressionError
+from vmcdp_cli.model.expression_printer import (
+    CodegenError,
+    ExpressionPrinter,
+    checked,
+    indent_lines,
+    number_literal,
+)
 
 
 @dataclass(frozen=True)
@@ -57,176 +48,6 @@ class KernelSpec:
     source: str
     dependencies: tuple[str, ...]
     consts: np.ndarray
-
-
-class CodegenError(ExpressionError):
-    """A tree holds something the printer does not emit, or printed text failed the token check."""
-
-
-_FUNC_NAMES = {
-    "sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "asin": "np.arcsin", "acos": "np.arccos",
-    "atan": "np.arctan", "sinh": "np.sinh", "cosh": "np.cosh", "tanh": "np.tanh", "exp": "np.exp",
-    "log": "np.log", "Abs": "np.abs", "sign": "np.sign",
-}  # fmt: skip
-_FUNCS: dict = {}
-
-
-def _functions() -> dict:
-    if not _FUNCS:
-        _FUNCS.update({getattr(sp, name): code for name, code in _FUNC_NAMES.items()})
-    return _FUNCS
-_NP_ATTRS = {"sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh", "exp", "log",
-             "abs", "sign", "sqrt", "minimum", "maximum"}  # fmt: skip
-_SLOTS = {"x", "u", "zd", "aux", "theta"}
-_HELPERS = {"np", "_sq", "_heaviside", "_wrap"}
-_OPS = {"+", "-", "*", "/", "**", "(", ")", "[", "]", ",", "."}
-_LOCAL = re.compile(r"^c_[0-9]+$")
-
-
-def check_tokens(code: str) -> None:
-    """Raise :class:`CodegenError` unless ``code`` uses only the printer's whitelisted tokens."""
-    try:
-        tokens = list(tokenize.generate_tokens(io.StringIO(code).readline))
-    except (tokenize.TokenError, SyntaxError) as exc:
-        raise CodegenError(f"generated code does not tokenize: {exc}") from None
-    prev = None
-    for tok in tokens:
-        kind, text = tok.type, tok.string
-        if kind in (tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER):
-            continue
-        if kind == tokenize.NUMBER:
-            if not re.fullmatch(r"[0-9]+(\.[0-9]*)?([eE][-+]?[0-9]+)?", text):
-                raise CodegenError(f"number {text!r} is not allowed in generated code")
-        elif kind == tokenize.OP:
-            if text not in _OPS:
-                raise CodegenError(f"operator {text!r} is not allowed in generated code")
-        elif kind == tokenize.NAME:
-            if prev == ".":
-                if text not in _NP_ATTRS:
-                    raise CodegenError(f"attribute {text!r} is not allowed in generated code")
-            elif not (text in _SLOTS or text in _HELPERS or _LOCAL.match(text)):
-                raise CodegenError(f"name {text!r} is not allowed in generated code")
-        else:
-            raise CodegenError(f"token {text!r} is not allowed in generated code")
-        prev = text
-
-
-def _number(e) -> str:
-    v = float(e)
-    if v != v or v in (float("inf"), float("-inf")):
-        raise CodegenError(f"non-finite constant {e} in an expression")
-    text = repr(v)
-    return f"({text})" if v < 0 or text.startswith("-") else text
-
-
-class ExpressionPrinter:
-    """Prints sympy trees to code lines with shared and hoisted sub-trees.
-
-    Parameters
-    ----------
-    names : dict
-        Symbol -> slot text (``"x[0]"``, ``"aux[2]"``); every free symbol needs one.
-    hoist : set of Symbol, optional
-        Symbols that are per-step constants (the parameters). A maximal sub-tree over these only
-        is printed once into :attr:`hoisted` (for ``make_aux``) and referred to as ``aux[first + j]``.
-    hoist_names : dict, optional
-        Slot text of the hoist symbols inside ``make_aux`` (``theta[k]``).
-    hoist_first : int
-        Index in ``aux`` of the first hoisted value.
-    """
-
-    def __init__(self, names: dict, hoist=frozenset(), hoist_names=None, hoist_first: int = 0):
-        self.names = dict(names)
-        self.hoist = frozenset(hoist)
-        self.hoist_names = dict(hoist_names or {})
-        self.hoist_first = hoist_first
-        self.lines: list[str] = []  # local assignments, in dependency order
-        self.hoisted: list[str] = []  # make_aux lines: aux[...] = ...
-        self._counts: Counter = Counter()
-        self._local: dict = {}
-        self._aux: dict = {}
-        self._aux_locals: dict = {}
-        self._counter = [0]  # local names c_1, c_2, ... (shared with the make_aux printer)
-
-    def count(self, exprs) -> None:
-        """Register trees (before printing) so that repeated sub-trees are shared."""
-        stack = list(exprs)
-        while stack:
-            e = stack.pop()
-            self._counts[e] += 1
-            if self._counts[e] == 1:
-                stack.extend(e.args)
-
-    def _hoistable(self, e) -> bool:
-        return bool(self.hoist) and not e.is_Atom and bool(e.free_symbols) and e.free_symbols <= self.hoist
-
-    def expr(self, e) -> str:
-        """Code of ``e`` (an expression over slots and locals)."""
-        if e in self._local:
-            return self._local[e]
-        if self._hoistable(e):
-            if e not in self._aux:
-                inner = ExpressionPrinter(self.hoist_names)
-                inner._counts = self._counts
-                inner._local = self._aux_locals
-                inner._counter = self._counter
-                code = inner.expr(e)
-                self.hoisted.extend(inner.lines)
-                inner.lines.clear()
-                slot = f"aux[{self.hoist_first + len(self._aux)}]"
-                self.hoisted.append(f"{slot} = {_checked(code)}")
-                self._aux[e] = slot
-            return self._aux[e]
-        code = self._node(e)
-        if self._counts[e] > 1 and not e.is_Atom:
-            self._counter[0] += 1
-            name = f"c_{self._counter[0]}"
-            self.lines.append(f"{name} = {_checked(code)}")
-            self._local[e] = name
-            return name
-        return code
-
-    def _node(self, e) -> str:
-        if e.is_Number or e in (sp.pi, sp.E):
-            return _number(e)
-        if e.is_Symbol:
-            try:
-                return self.names[e]
-            except KeyError:
-                raise CodegenError(f"symbol {e} has no slot") from None
-        if e.is_Add or e.is_Mul:
-            op = " + " if e.is_Add else " * "
-            return "(" + op.join(self.expr(a) for a in e.args) + ")"
-        if e.is_Pow:
-            base, power = e.args
-            if power == sp.Rational(1, 2):
-                return f"np.sqrt({self.expr(base)})"
-            if power.is_Integer and int(power) == -1:
-                return f"(1.0 / {self.expr(base)})"
-            if power.is_Integer and int(power) == 2:
-                return f"_sq({self.expr(base)})"
-            return f"({self.expr(base)} ** {self.expr(power)})"
-        if isinstance(e, sp.atan2):
-            return f"np.arctan2({self.expr(e.args[0])}, {self.expr(e.args[1])})"
-        if isinstance(e, (sp.Min, sp.Max)):
-            fn = "np.minimum" if isinstance(e, sp.Min) else "np.maximum"
-            code = self.expr(e.args[0])
-            for a in e.args[1:]:
-                code = f"{fn}({code}, {self.expr(a)})"
-            return code
-        func = _functions().get(e.func)
-        if func is not None:
-            return f"{func}({self.expr(e.args[0])})"
-        if isinstance(e, sp.Heaviside):
-            return f"_heaviside({self.expr(e.args[0])})"
-        if isinstance(e, sp.DiracDelta):
-            return "0.0"
-        raise CodegenError(f"cannot compile {e} ({e.func})")
-
-
-def _checked(code: str) -> str:
-    check_tokens(code)
-    return code
 
 
 HEADER = '''"""Generated by vmcdp (vmcdp_cli.model.codegen); do not edit. Regenerated from its hash when missing."""
@@ -362,11 +183,6 @@ def diagonal_input(g: list) -> bool:
     )
 
 
-def _indent(lines: list[str], depth: int = 1) -> str:
-    pad = "    " * depth
-    return "\n".join(pad + line for line in lines)
-
-
 def expression_system_source(
     f: list, g: list, df: list, dg: list, x_syms: list, theta_syms: list, u_lower, u_upper, angle_dims, dt: float,
     saturation: str = "per_axis",
@@ -389,22 +205,22 @@ def expression_system_source(
     pr = ExpressionPrinter(names, hoist=theta_syms, hoist_names={t: f"theta[{k}]" for k, t in enumerate(theta_syms)},
                            hoist_first=p)  # fmt: skip
     pr.count([*f, *[e for row in g for e in row]])
-    body = [f"f[{i}] = {_checked(pr.expr(e))}" for i, e in enumerate(f)]
-    body += [f"g[{i}, {j}] = {_checked(pr.expr(e))}" for i, row in enumerate(g) for j, e in enumerate(row)]
+    body = [f"f[{i}] = {checked(pr.expr(e))}" for i, e in enumerate(f)]
+    body += [f"g[{i}, {j}] = {checked(pr.expr(e))}" for i, row in enumerate(g) for j, e in enumerate(row)]
     fg_lines = pr.lines + body
-    n_aux = p + len(pr._aux)
+    n_aux = p + pr.hoisted_count
     aux_lines = [f"aux = np.empty({n_aux})"] + [f"aux[{k}] = theta[{k}]" for k in range(p)] + pr.hoisted
     dnames = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"theta[{k}]" for k, t in enumerate(theta_syms)}
     dpr = ExpressionPrinter(dnames)
     dpr.count([e for row in df for e in row] + [e for row in dg for col in row for e in col])
-    dbody = [f"df[{i}, {k}] = {_checked(dpr.expr(e))}" for i, row in enumerate(df) for k, e in enumerate(row)]
+    dbody = [f"df[{i}, {k}] = {checked(dpr.expr(e))}" for i, row in enumerate(df) for k, e in enumerate(row)]
     dbody += [
-        f"dg[{i}, {j}, {k}] = {_checked(dpr.expr(e))}"
+        f"dg[{i}, {j}, {k}] = {checked(dpr.expr(e))}"
         for i, row in enumerate(dg) for j, col in enumerate(row) for k, e in enumerate(col)
     ]  # fmt: skip
     d_lines = dpr.lines + dbody or ["pass"]
-    lo = ", ".join(_number(v) for v in u_lower)
-    hi = ", ".join(_number(v) for v in u_upper)
+    lo = ", ".join(number_literal(v) for v in u_lower)
+    hi = ", ".join(number_literal(v) for v in u_upper)
     wrap = "".join(f"\n    r[{a}] = _wrap(r[{a}])" for a in angle_dims)
     sat_header, sat_lines = _saturation_text(saturation, u_lower, u_upper, m)
     if id_steps > 1:
@@ -466,14 +282,14 @@ U_UPPER = np.array([{hi}])
 @njit(cache=_CACHE, error_model="numpy")
 def make_aux(theta, consts):
     """Per-step data: the parameters, then every parameter-only sub-tree of F and G."""
-{_indent(aux_lines)}
+{indent_lines(aux_lines)}
     return aux
 
 
 @njit(cache=_CACHE, error_model="numpy")
 def drift_and_input(x, aux, f, g):
     """F (n,) and G (n, m) at one state."""
-{_indent(fg_lines)}
+{indent_lines(fg_lines)}
 
 
 @njit(cache=_CACHE)
@@ -485,7 +301,7 @@ def node_state(z, z_goal, aux, x):
 @njit(cache=_CACHE, error_model="numpy")
 def param_derivatives(x, theta, df, dg):
     """dF/dtheta (n, p) and dG/dtheta (n, m, p) at one state."""
-{_indent(d_lines)}
+{indent_lines(d_lines)}
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -544,7 +360,7 @@ def _multistep_text(f, g, x_syms, theta_syms, n: int, m: int, r: int, angle_dims
     names |= {s: f"u[{j}]" for j, s in enumerate(u_syms)}
     pr = ExpressionPrinter(names)
     pr.count([e for row in jac for e in row])
-    body = [f"a[{i}, {j}] = {_checked(pr.expr(e))}" for i, row in enumerate(jac) for j, e in enumerate(row)]
+    body = [f"a[{i}, {j}] = {checked(pr.expr(e))}" for i, row in enumerate(jac) for j, e in enumerate(row)]
     a_lines = pr.lines + body
     wrap = "".join(f"\n        r[{a}] = _wrap(r[{a}])" for a in angle_dims)
     rm = r * m
@@ -556,7 +372,7 @@ ID_STEPS, GN_ITERATIONS, RESIDUAL_TOL = {r}, {int(GN_ITERATIONS)}, {float(RESIDU
 @njit(cache=_CACHE, error_model="numpy")
 def state_jacobian(x, aux, u, a):
     """d(F + G u)/dx (n, n) at one state and control."""
-{_indent(a_lines)}
+{indent_lines(a_lines)}
 
 
 @njit(cache=_CACHE, error_model="numpy")
@@ -674,7 +490,7 @@ def _saturation_text(saturation: str, u_lower, u_upper, m: int) -> tuple[str, st
         raise CodegenError(f"unknown saturation {saturation!r}")
     from vmcdp_cli.model.saturation import scale_center
 
-    centre = ", ".join(_number(v) for v in scale_center(u_lower, u_upper))
+    centre = ", ".join(number_literal(v) for v in scale_center(u_lower, u_upper))
     header = ("\nfrom vmcdp_cli.model.saturation import scale_into_box as _scale_into_box\n"
               f"SCALE_CENTER = np.array([{centre}])\n")  # fmt: skip
     return header, "    _scale_into_box(u, U_LOWER, U_UPPER, SCALE_CENTER)"
@@ -688,62 +504,3 @@ def builtin_system_source(module: str, id_step: str, node_state: str, make_aux: 
     if not re.match(r"^vmcdp_cli(\.[A-Za-z_][A-Za-z0-9_]*)+$", module):
         raise CodegenError(f"bad module {module!r}")
     return HEADER + f"\nfrom {module} import {id_step} as id_step, {node_state} as node_state, {make_aux} as make_aux\n"
-
-
-QUADRATIC_COST = '''
-
-@njit(cache=_CACHE)
-def stage(x, u, zd, q, r, dt):
-    """Quadratic tracking: T [(z_d - z)^T Q (z_d - z) + u^T R u] over the planning coordinates (angles wrapped)."""
-    total = 0.0
-    k = PLAN_DIMS.shape[0]
-    for a in range(k):
-        ea = zd[a] - x[PLAN_DIMS[a]]
-        if ANGLE_PLAN[a]:
-            ea = _wrap(ea)
-        for b in range(k):
-            eb = zd[b] - x[PLAN_DIMS[b]]
-            if ANGLE_PLAN[b]:
-                eb = _wrap(eb)
-            total += ea * q[a, b] * eb
-    m = u.shape[0]
-    for a in range(m):
-        for b in range(m):
-            total += u[a] * r[a, b] * u[b]
-    return dt * total
-'''
-
-MINIMUM_TIME_COST = '''
-
-@njit(cache=_CACHE)
-def stage(x, u, zd, q, r, dt):
-    """Minimum time: every step costs T."""
-    return dt
-'''
-
-
-def expression_cost_source(lx, lu, x_syms, zd_syms, u_syms, angle_pairs=()) -> str:
-    """``stage`` for an expression cost ``T (l_x(x, z_d) + l_u(u))``.
-
-    ``angle_pairs`` holds ``(a, i)``: state ``i`` is an angle and planning coordinate ``a``; the
-    state is read in the branch nearest its command, ``zd[a] - _wrap(zd[a] - x[i])``, as
-    :meth:`vmcdp_cli.model.costs.ExpressionCost.state_part` does.
-    """
-    names = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {s: f"zd[{i}]" for i, s in enumerate(zd_syms)}
-    names |= {s: f"u[{j}]" for j, s in enumerate(u_syms)}
-    branch = []
-    for j, (a, i) in enumerate(angle_pairs, start=1):
-        branch.append(f"c_{j} = " + _checked(f"(zd[{int(a)}] - _wrap((zd[{int(a)}] - x[{int(i)}])))"))
-        names[x_syms[int(i)]] = f"c_{j}"
-    pr = ExpressionPrinter(names)
-    pr._counter[0] = len(branch)
-    pr.count([lx, lu])
-    a, b = _checked(pr.expr(lx)), _checked(pr.expr(lu))
-    lines = branch + pr.lines + [f"return dt * ({a} + {b})"]
-    return f'''
-
-@njit(cache=_CACHE, error_model="numpy")
-def stage(x, u, zd, q, r, dt):
-    """Expression cost T (l_x + l_u)."""
-{_indent(lines)}
-'''

@@ -24,12 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vmcdp_cli.model.codegen import (
-    MINIMUM_TIME_COST,
-    QUADRATIC_COST,
-    expression_cost_source,
-    header_dependencies,
-)
+from vmcdp_cli.model.codegen import header_dependencies
+from vmcdp_cli.model.cost_source import MINIMUM_TIME_COST, QUADRATIC_COST, expression_cost_source
 from vmcdp_cli.model.constraints import CircleObstacle, StateBox
 from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from vmcdp_cli.expr.jit_cache import load_kernel_module, warn_once
