@@ -89,8 +89,8 @@ def test_validate_takes_set_and_prints_the_preflight(write_config):
 
 
 def test_each_warning_is_printed_once_by_plot(write_config, tmp_path):
-    """A rank-deficient system with the one-step law: the run and then plot (which reads the config more than
-    once) print the id_steps warning once each."""
+    """A rank-deficient system with the one-step law: the run prints the id_steps warning once, and plot, which
+    reads the run's files and builds nothing (issue 25), prints it not at all."""
     data = load_yaml("double_integrator.yaml")
     data.update(methods=["id-vmc-vi"])
     data["solver"]["id_steps"] = 1
@@ -103,7 +103,7 @@ def test_each_warning_is_printed_once_by_plot(write_config, tmp_path):
     assert first.output.count("warning: solver.id_steps") == 1, first.output
     result = runner.invoke(app, ["plot", str(out)])
     assert result.exit_code == 0, result.output
-    assert result.output.count("warning: solver.id_steps") == 1, result.output
+    assert result.output.count("warning: solver.id_steps") == 0, result.output
 
 
 def test_angles_are_plotted_wrapped_toward_their_command():

@@ -1,4 +1,5 @@
-"""Figures that fit any config (issue 13, issue 19 item 12) and terminal number formats.
+"""Figures that fit any config (issue 13, issue 19 item 12), drawn without building anything (issue 25),
+and terminal number formats.
 
 The figures are drawn from hand-written result files (plotting reads files only), so these tests
 run no closed loop.
@@ -6,16 +7,22 @@ run no closed loop.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
 
+import vmcdp_cli.spec.build
+from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.spec.build import build_scenario, parse_config
 from vmcdp_cli.formatting import format_bytes, format_seconds
+from vmcdp_cli.plots.problem_facts import MANIFEST_KEY, ProblemFacts, problem_facts, read_problem_facts
 from vmcdp_cli.plots.run import command_steps, held, planar_axes, plot_directory, state_bounds
+from vmcdp_cli.store.results import base_manifest
 
-from .conftest import coarse_uav
+from .conftest import coarse_uav, load_yaml
 
 
 def _planar_point_mass() -> dict:
@@ -38,23 +45,119 @@ def _planar_point_mass() -> dict:
     }  # fmt: skip
 
 
-def _write_run(folder, config: dict) -> None:
-    """A run directory written by hand: a proportional controller toward the command."""
+def _write_run(folder, config: dict, method: str = "id-vi") -> None:
+    """A run directory written by hand, as a run writes it (its manifest with the problem's facts).
+
+    The trajectory moves the planning coordinates toward the command (a proportional law on the
+    state, controls clipped to the box); the estimation errors decay.
+    """
     scenario = build_scenario(parse_config(config))
+    system = scenario.problem.system
+    plan = list(system.plan_dims)
     rows, x = [], np.asarray(config["simulation"]["initial_state"], dtype=float)
+    dt = float(config["simulation"]["dt"])
     for step in range(scenario.steps):
-        t = step * 0.1
+        t = step * dt
         xd = scenario.command(t)
-        u = np.clip(5.0 * (xd - x), -1.0, 1.0)
-        row = {"method": "id-vi", "step": step, "t": t}
+        u = np.clip(np.resize(5.0 * (xd - x[plan]), system.m), system.u_lower, system.u_upper)
+        row = {"method": method, "step": step, "t": t}
         row.update({f"x{i}": v for i, v in enumerate(x)})
         row.update({f"xd{i}": v for i, v in enumerate(xd)})
         row.update({f"u{i}": v for i, v in enumerate(u)})
+        row.update({f"theta_err{i}": 0.5 * 0.9**step for i in range(system.p)})
         rows.append(row)
-        x = x + 0.1 * u
+        x = x.copy()
+        x[plan] += dt * 5.0 * (xd - x[plan])
     folder.mkdir()
     pd.DataFrame(rows).to_csv(folder / "trajectory.csv", index=False)
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
+    manifest = base_manifest("run") | {"status": "complete", MANIFEST_KEY: problem_facts(scenario)}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def _facts(config: dict) -> ProblemFacts:
+    """The facts a run of ``config`` writes, as plot reads them."""
+    manifest = {MANIFEST_KEY: problem_facts(build_scenario(parse_config(config)))}
+    return read_problem_facts(json.loads(json.dumps(manifest)), "manifest.json")
+
+
+def _refuse_to_build(monkeypatch) -> None:
+    """Make every way of building a scenario or a system from a config raise (plotting must need none)."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("plotting built a scenario")
+
+    for name in ("build_scenario", "parse_config", "load_config", "make_system", "check_consistency"):
+        monkeypatch.setattr(vmcdp_cli.spec.build, name, refuse)
+
+
+@pytest.mark.parametrize(
+    "config, expected",
+    [
+        (_planar_point_mass(), ["fig1_states.png", "fig2_controls.png", "fig4_path.png"]),
+        (coarse_uav(horizon=1.0), ["fig1_states.png", "fig2_controls.png", "fig3_param_error.png"]),
+    ],
+    ids=["planar point mass", "Example 1"],
+)
+def test_plotting_builds_no_scenario_and_still_draws_every_figure(config, expected, tmp_path, monkeypatch):
+    """Issue 25: ``vmcdp plot`` reads result files and builds nothing it can read (it rebuilt Example 1 nine times)."""
+    run = tmp_path / "run"
+    _write_run(run, config, method="id-vmc-vi")
+    _refuse_to_build(monkeypatch)
+    written = plot_directory(run)
+    assert sorted(p.name for p in written) == expected
+    assert all(p.stat().st_size > 2000 for p in written)
+
+
+def test_the_facts_plot_reads_are_the_scenarios():
+    """What the run writes for plot is the built system's names, box, planning and angle coordinates."""
+    scenario = build_scenario(parse_config(load_yaml("skid_steer.yaml")))
+    facts = _facts(load_yaml("skid_steer.yaml"))
+    system = scenario.problem.system
+    assert facts.kind == "skid_steer"
+    assert facts.state_names == tuple(system.state_names) and facts.control_names == tuple(system.control_names)
+    assert facts.param_names == tuple(system.param_names) and facts.plan_dims == tuple(system.plan_dims)
+    assert facts.angle_dims == tuple(system.angle_dims) == (2,)
+    assert np.array_equal(facts.u_lower, system.u_lower) and np.array_equal(facts.u_upper, system.u_upper)
+    assert scenario.reference_point is not None
+    assert np.array_equal(facts.reference_point, scenario.reference_point)  # bit for bit through the JSON
+
+
+def test_a_directory_without_the_facts_is_refused_not_rebuilt(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    _write_run(run, _planar_point_mass())
+    manifest = json.loads((run / "manifest.json").read_text())
+    del manifest[MANIFEST_KEY]
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    _refuse_to_build(monkeypatch)
+    with pytest.raises(ConfigError, match="has no 'problem' field: plot draws from what the run wrote"):
+        plot_directory(run)
+    (run / "manifest.json").unlink()
+    with pytest.raises(ConfigError, match="manifest.json: does not exist"):
+        plot_directory(run)
+    assert not (run / "plots").exists()
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("state_names", "x", "problem.state_names: must be a list of names"),
+        ("u_lower", [-1.0], "problem.u_lower: must be a list of 2 numbers"),
+        ("plan_dims", [0, 2], "problem.plan_dims: must be a list of state indices"),
+        ("reference_point", [0.0, float("nan")], "problem.reference_point: must be a list of 2 numbers"),
+        ("kind", "skid_steer", "describes a 'skid_steer' system; the two files come from different runs"),
+    ],
+)
+def test_malformed_facts_are_refused_naming_the_field(field, value, message, tmp_path):
+    run = tmp_path / "run"
+    _write_run(run, _planar_point_mass())
+    manifest = json.loads((run / "manifest.json").read_text())
+    manifest[MANIFEST_KEY][field] = value
+    if field == "reference_point":
+        manifest[MANIFEST_KEY]["plan_dims"] = [0, 1]
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match=message):
+        plot_directory(run)
 
 
 def test_a_system_without_parameters_gets_no_estimation_figure_and_a_planar_one_gets_a_path(tmp_path):
@@ -65,13 +168,14 @@ def test_a_system_without_parameters_gets_no_estimation_figure_and_a_planar_one_
 
 
 def test_plane_detection():
-    assert planar_axes(_planar_point_mass()) == (0, 1)  # states named x and y
-    assert planar_axes(coarse_uav()) is None  # angular rates: no plane
+    assert planar_axes(_facts(_planar_point_mass())) == (0, 1)  # states named x and y
+    assert planar_axes(_facts(coarse_uav())) is None  # angular rates: no plane
+    assert planar_axes(_facts(load_yaml("skid_steer.yaml"))) == (0, 1)  # x, y, psi: planned over x and y
     two_states = _planar_point_mass()
     two_states["system"]["states"] = ["p", "v"]
     two_states["system"]["drift"] = ["p", "v"]
     two_states["cost"] = {"kind": "quadratic", "Q": [1.0, 1.0], "R": [0.01, 0.01]}
-    assert planar_axes(two_states) is None  # position and velocity are not a plane
+    assert planar_axes(_facts(two_states)) is None  # position and velocity are not a plane
 
 
 def test_the_command_is_a_step_over_the_whole_run_and_agrees_with_the_scenario():

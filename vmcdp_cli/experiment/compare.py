@@ -47,6 +47,7 @@ from vmcdp_cli.experiment.paper import load_paper, parse_bytes
 from vmcdp_cli.formatting import human_bytes, human_seconds
 from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES
 from vmcdp_cli.planning import BASELINES, planner_class
+from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 #: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
 #: status (a method that did not reach the command is compared, never used as the ratios' reference).
@@ -505,6 +506,7 @@ def compare(
         "config_mismatches": mismatches,
         "paper_reference": scenario.spec.paper_reference,
         "status": "running",
+        FACTS_KEY: problem_facts(scenario),  # what plot needs that only the built scenario knows
     }
     published = False
     try:

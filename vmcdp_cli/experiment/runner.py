@@ -27,6 +27,7 @@ from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
 from vmcdp_cli.experiment.simulate import MethodSummary, simulate, trajectory_columns
+from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 SUMMARY_COLUMNS = [
     "method", "status", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_max",
@@ -153,9 +154,10 @@ def run_experiment(
     try:
         atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
         manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
-        if manifest_extra:
-            manifest.data.update(manifest_extra)
-            manifest.save()
+        # what plot needs that only the built scenario knows: plot reads it here and builds nothing
+        manifest.data[FACTS_KEY] = problem_facts(scenario)
+        manifest.data.update(manifest_extra or {})
+        manifest.save()
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
         summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
         rows: list[dict] = []

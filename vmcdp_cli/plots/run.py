@@ -1,7 +1,9 @@
-"""Figures from result files only: ``trajectory.csv``, ``config.yaml`` and (for compare folders) ``table.csv``.
+"""Figures from result files only: ``trajectory.csv``, ``config.yaml``, ``manifest.json`` and ``table.csv``.
 
-Nothing is recomputed: the config is read only for names, limits, obstacles
-and the reference point. Line styles follow the paper: ID-VI solid, ID-VMC-VI
+Nothing is recomputed and no scenario is built: ``config.yaml`` is read as data (the command, the
+initial state, the state bounds, the obstacles, the time step) and what only the built scenario
+knows (names, control box, planning and angle coordinates, the reference point) comes from the
+facts the run wrote into ``manifest.json`` (:mod:`vmcdp_cli.plots.problem_facts`). Line styles follow the paper: ID-VI solid, ID-VMC-VI
 dashed, VI dotted, commands dash-dotted; the baselines outside the paper: LQR dash-dot-dot (red),
 NMPC long dashes (purple).
 
@@ -30,26 +32,30 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from vmcdp_cli.errors import ConfigError  # noqa: E402
+from vmcdp_cli.methods import METHOD_NAMES  # noqa: E402
+from vmcdp_cli.plots.problem_facts import ProblemFacts, read_problem_facts  # noqa: E402
 
 #: Line styles, labels and order from the registry (vmcdp_cli.methods).
 from vmcdp_cli.plots.style import COMMAND_STYLE, METHOD_LABEL, METHOD_ORDER, METHOD_STYLE  # noqa: E402,F401
 
 
-def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
-    """trajectory.csv and config.yaml of a result directory, each checked (exit 2 naming the file).
+def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
+    """trajectory.csv, config.yaml and the manifest's problem facts of a result directory, each checked.
 
-    The config must validate (for the methods in the trajectory) and the trajectory
-    must have the state, command, control and estimation-error columns that config implies; a last line cut off mid-write is
-    dropped with a warning; rows with an empty method, step or time, or a method
-    vmcdp does not know, are refused.
+    Every refusal is a :class:`ConfigError` naming the file (exit 2). The config must pass the schema
+    (it is read as data, nothing is built); the manifest must hold the facts the run wrote, of the
+    config's system; the trajectory must have the state, command, control and estimation-error
+    columns those facts imply, and no more. A last line cut off mid-write is dropped with a warning;
+    rows with an empty method, step or time, or a method vmcdp does not know, are refused.
     """
     import warnings
 
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from pydantic import ValidationError
+
     from vmcdp_cli.errors import ConfigWarning
+    from vmcdp_cli.spec.build import ConfigSpec, schema_problems
     from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite, require_numeric
     from vmcdp_cli.store.outdir import check_result_manifest
-    from vmcdp_cli.planning import METHODS
 
     traj = run_dir / "trajectory.csv"
     cfg = run_dir / "config.yaml"
@@ -57,10 +63,16 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
         raise ConfigError.single(str(run_dir), "holds no trajectory.csv (is it a run or compare directory?)")
     if not cfg.exists():
         raise ConfigError.single(str(run_dir), "holds no config.yaml")
-    check_result_manifest(run_dir, str(run_dir), None, required=False)  # a failed run is drawn; a running one not
+    manifest = check_result_manifest(run_dir, str(run_dir), None, required=False)  # a failed run is drawn, a running one not
     config = read_yaml_file(cfg)
     if not isinstance(config, dict):
         raise ConfigError.single(str(cfg), "is not a vmcdp config (not a mapping)")
+    try:
+        ConfigSpec.model_validate(config)  # the schema only: the fields drawn below have their shapes
+    except ValidationError as exc:
+        raise ConfigError([(f"{cfg}: {p}" if p else str(cfg), m) for p, m in schema_problems(exc)]) from None
+    facts = read_problem_facts(manifest, run_dir / "manifest.json")
+    _check_same_run(config, facts, cfg)
     data = read_csv_file(traj, ["method", "step", "t"], numeric=["step", "t"])
     if data.attrs.get("dropped_partial_line"):
         warnings.warn(f"{traj}: the last line is incomplete (the run was cut off); it is ignored", ConfigWarning)
@@ -69,16 +81,10 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
     bad = data[["method", "step", "t"]].isna().any(axis=1)
     if bad.any():
         raise ConfigError.single(str(traj), f"line {int(bad.to_numpy().argmax()) + 2} has an empty method, step or t")
-    unknown = sorted(set(data["method"].astype(str)) - set(METHODS))
+    unknown = sorted(set(data["method"].astype(str)) - set(METHOD_NAMES))
     if unknown:
         raise ConfigError.single(str(traj), f"holds rows of unknown method {unknown[0]!r}")
-    try:
-        scenario = build_scenario(parse_config(config, methods=list(dict.fromkeys(data["method"]))))
-    except ConfigError as exc:
-        raise ConfigError([(f"{cfg}: {p}" if p else str(cfg), m) for p, m in exc.problems]) from None
-    system = scenario.problem.system
-    drawn = [f"x{i}" for i in range(system.n)] + [f"xd{i}" for i in range(len(system.plan_dims))]
-    drawn += [f"u{j}" for j in range(system.m)] + [f"theta_err{i}" for i in range(system.p)]
+    drawn = facts.columns()
     missing = [c for c in drawn if c not in data.columns]
     if missing:
         raise ConfigError.single(
@@ -87,29 +93,31 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
         )  # fmt: skip
     require_numeric(data, drawn, str(traj))
     require_finite(data, ["step", "t", *drawn], str(traj))  # vmcdp never writes a non-finite one
-    beyond = [f"x{system.n}", f"xd{len(system.plan_dims)}", f"u{system.m}", f"theta_err{system.p}"]
-    extra = [c for c in beyond if c in data.columns]
+    extra = [c for c in facts.beyond_columns() if c in data.columns]
     if extra:
         raise ConfigError.single(
             str(traj), f"has the column {extra[0]}, more than {cfg.name} implies; the two files come from different runs"
         )
-    return data, config
+    return data, config, facts
 
 
-def _quiet_system(config: dict):
-    """The system of a config already loaded (and warned about) by :func:`_load`: its warnings are not repeated."""
-    import warnings
-
-    from vmcdp_cli.spec.build import build_scenario, parse_config
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return build_scenario(parse_config(config)).problem.system
-
-
-def _names(config: dict) -> tuple[list[str], list[str], list[str], list[float], list[float]]:
-    s = _quiet_system(config)
-    return list(s.state_names), list(s.control_names), list(s.param_names), list(s.u_lower), list(s.u_upper)
+def _check_same_run(config: dict, facts: ProblemFacts, cfg: Path) -> None:
+    """Refuse a config.yaml that is not of the system the manifest's facts describe (files of two runs)."""
+    kind = config["system"]["kind"]
+    if kind != facts.kind:
+        raise ConfigError.single(
+            f"{cfg}: system.kind", f"is {kind!r} but manifest.json describes a {facts.kind!r} system; the two files "
+            "come from different runs"
+        )  # fmt: skip
+    sizes = [("simulation.initial_state", len(config["simulation"]["initial_state"]), facts.n)]
+    sizes += [(f"command.steps.{i}.value", len(step["value"]), len(facts.plan_dims))
+              for i, step in enumerate(config["command"]["steps"])]  # fmt: skip
+    for field, have, want in sizes:
+        if have != want:
+            raise ConfigError.single(
+                f"{cfg}: {field}", f"has {have} values but manifest.json describes {want}; the two files come from "
+                "different runs"
+            )  # fmt: skip
 
 
 def _units(kind: str) -> tuple[str, str, str]:
@@ -134,10 +142,6 @@ def _save(fig, out: Path, name: str, fmt: str) -> Path:
     finally:
         plt.close(fig)
     return path
-
-
-def _system(config: dict):
-    return _quiet_system(config)
 
 
 def _dt(data: pd.DataFrame, config: dict) -> float:
@@ -187,12 +191,11 @@ def _draw_bounds(ax, bounds: tuple[float, float] | None, scale: float = 1.0) -> 
             ax.axhline(limit * scale, color="red", linewidth=0.8, linestyle=(0, (4, 2)))
 
 
-def plot_states(data, config, out, fmt) -> Path:
+def plot_states(data, config, facts: ProblemFacts, out, fmt) -> Path:
     """Each state against time with its command (a step) and its bounds; a rising-phase panel beside it."""
-    system = _system(config)
-    states = list(system.state_names)
-    plan = list(system.plan_dims)
-    unit = _units(config["system"]["kind"])[0]
+    states = list(facts.state_names)
+    plan = list(facts.plan_dims)
+    unit = _units(facts.kind)[0]
     methods = _methods(data)
     t_max = float(data["t"].max())
     dt = _dt(data, config)
@@ -214,7 +217,7 @@ def plot_states(data, config, out, fmt) -> Path:
             for m in methods:
                 g = data[(data["method"] == m) & (data["t"] <= until + 1e-9)]
                 t_line, y_line = g["t"].to_numpy(float), g[f"x{i}"].to_numpy(float)
-                if i in system.angle_dims:  # wrapped, in the branch nearest the command (issue 24)
+                if i in facts.angle_dims:  # wrapped, in the branch nearest the command (issue 24)
                     near = g[f"xd{plan.index(i)}"].to_numpy(float) if i in plan else None
                     t_line, y_line = wrapped_angle_line(t_line, y_line, near)
                 ax.plot(t_line, y_line, label=METHOD_LABEL.get(m, m), **METHOD_STYLE.get(m, {}))
@@ -259,9 +262,10 @@ def wrapped_angle_line(t: np.ndarray, angle: np.ndarray, near: np.ndarray | None
     return np.insert(np.asarray(t, dtype=float), jumps, t_mid), np.insert(y, jumps, np.nan)
 
 
-def plot_controls(data, config, out, fmt, name="fig2_controls") -> Path:
-    _, controls, _, lo, hi = _names(config)
-    kind = config["system"]["kind"]
+def plot_controls(data, config, facts: ProblemFacts, out, fmt, name="fig2_controls") -> Path:
+    """Each control against time, held over its step, with the control box."""
+    controls, lo, hi = list(facts.control_names), facts.u_lower, facts.u_upper
+    kind = facts.kind
     scale = [1.0] * len(controls)
     labels = list(controls)
     if kind == "skid_steer":
@@ -288,9 +292,10 @@ def plot_controls(data, config, out, fmt, name="fig2_controls") -> Path:
     return _save(fig, out, name, fmt)
 
 
-def plot_param_error(data, config, out, fmt, name="fig3_param_error") -> Path:
-    _, _, params, _, _ = _names(config)
-    kind = config["system"]["kind"]
+def plot_param_error(data, config, facts: ProblemFacts, out, fmt, name="fig3_param_error") -> Path:
+    """The estimation error of each uncertain parameter against time."""
+    params = list(facts.param_names)
+    kind = facts.kind
     unit = _units(kind)[2]
     scale = 180.0 / np.pi if kind == "skid_steer" else 1.0
     p = len(params)
@@ -311,27 +316,25 @@ def plot_param_error(data, config, out, fmt, name="fig3_param_error") -> Path:
     return _save(fig, out, name, fmt)
 
 
-def planar_axes(config: dict) -> tuple[int, int] | None:
+def planar_axes(facts: ProblemFacts) -> tuple[int, int] | None:
     """The state indices of an x-y plane, when the system has one.
 
     States named ``x`` and ``y`` (any case) give the plane; otherwise a system that plans
     over exactly two of its coordinates (Example 2's position) uses those. A two-state
     system planned over both (a position and a velocity, say) has no plane.
     """
-    system = _system(config)
-    names = [str(n).lower() for n in system.state_names]
+    names = [str(n).lower() for n in facts.state_names]
     if "x" in names and "y" in names:
         return names.index("x"), names.index("y")
-    if len(system.plan_dims) == 2 and system.n > 2:
-        return int(system.plan_dims[0]), int(system.plan_dims[1])
+    if len(facts.plan_dims) == 2 and facts.n > 2:
+        return int(facts.plan_dims[0]), int(facts.plan_dims[1])
     return None
 
 
-def plot_path(data, config, out, fmt) -> Path:
+def plot_path(data, config, facts: ProblemFacts, out, fmt) -> Path:
     """The x-y path of each method with the obstacles, the state bounds, start, target and reference."""
-    system = _system(config)
-    i, j = planar_axes(config) or (0, 1)
-    plan = list(system.plan_dims)
+    i, j = planar_axes(facts) or (0, 1)
+    plan = list(facts.plan_dims)
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     for k, ob in enumerate((config.get("constraints") or {}).get("obstacles", []) or []):
         circle = plt.Circle(ob["center"], ob["radius"], color="0.6", alpha=0.5)
@@ -356,17 +359,17 @@ def plot_path(data, config, out, fmt) -> Path:
             value = step["value"]
             ax.plot(value[plan.index(i)], value[plan.index(j)], "r*", markersize=12,
                     label="target" if n_step == 0 else None)  # fmt: skip
-    ref = _reference_point(config)
+    ref = facts.reference_point
     if ref is not None and i in plan and j in plan:
         target = config["command"]["steps"][-1]["value"]
         r = (ref[plan.index(i)], ref[plan.index(j)])
         t = (target[plan.index(i)], target[plan.index(j)])
         ax.plot(*r, "b^", label=f"reference ({r[0]:.3f}, {r[1]:.3f})")
         ax.plot([r[0], t[0]], [r[1], t[1]], color="b", linewidth=0.6, linestyle=":")
-    names = list(system.state_names)
+    names = list(facts.state_names)
     ax.set_aspect("equal")
-    ax.set_xlabel(f"{names[i]} (m)" if config["system"]["kind"] == "skid_steer" else names[i])
-    ax.set_ylabel(f"{names[j]} (m)" if config["system"]["kind"] == "skid_steer" else names[j])
+    ax.set_xlabel(f"{names[i]} (m)" if facts.kind == "skid_steer" else names[i])
+    ax.set_ylabel(f"{names[j]} (m)" if facts.kind == "skid_steer" else names[j])
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     has_obstacles = bool((config.get("constraints") or {}).get("obstacles"))
@@ -374,13 +377,8 @@ def plot_path(data, config, out, fmt) -> Path:
     return _save(fig, out, "fig4_path", fmt)
 
 
-def _reference_point(config):
-    from vmcdp_cli.spec.build import build_scenario, parse_config
-
-    return build_scenario(parse_config(config)).reference_point
-
-
-def plot_heading(data, config, out, fmt) -> Path:
+def plot_heading(data, out, fmt) -> Path:
+    """The heading (state 2 of the skid-steer vehicle) in degrees against time."""
     fig, ax = plt.subplots(figsize=(8, 3))
     for m in _methods(data):
         g = data[data["method"] == m]
@@ -452,7 +450,7 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
         return plot_sweep(run_dir, fmt, metric)
     if metric is not None:
         raise ConfigError.single("--metric", "applies to sweep directories (with a sweep.csv) only")
-    data, config = _load(run_dir)
+    data, config, facts = _load(run_dir)
     table_path = run_dir / "table.csv"
     table = None
     if table_path.exists():
@@ -469,21 +467,21 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
     except OSError as exc:
         raise ConfigError.single(str(out), f"cannot be created: {exc.strerror or exc}") from None
     written = []
-    has_params = len(_system(config).param_names) > 0
+    has_params = facts.p > 0
     if (config.get("constraints") or {}).get("obstacles"):
-        written.append(plot_path(data, config, out, fmt))
-        if config["system"]["kind"] == "skid_steer":
-            written.append(plot_heading(data, config, out, fmt))
-        written.append(plot_controls(data, config, out, fmt, name="fig6_controls"))
+        written.append(plot_path(data, config, facts, out, fmt))
+        if facts.kind == "skid_steer":
+            written.append(plot_heading(data, out, fmt))
+        written.append(plot_controls(data, config, facts, out, fmt, name="fig6_controls"))
         if has_params:
-            written.append(plot_param_error(data, config, out, fmt, name="fig7_bias_error"))
+            written.append(plot_param_error(data, config, facts, out, fmt, name="fig7_bias_error"))
     else:
-        written.append(plot_states(data, config, out, fmt))
-        if planar_axes(config) is not None:
-            written.append(plot_path(data, config, out, fmt))
-        written.append(plot_controls(data, config, out, fmt))
+        written.append(plot_states(data, config, facts, out, fmt))
+        if planar_axes(facts) is not None:
+            written.append(plot_path(data, config, facts, out, fmt))
+        written.append(plot_controls(data, config, facts, out, fmt))
         if has_params:
-            written.append(plot_param_error(data, config, out, fmt))
+            written.append(plot_param_error(data, config, facts, out, fmt))
     if table is not None:
         written.append(plot_table_bars(table, out, fmt))
     return written
