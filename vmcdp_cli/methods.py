@@ -80,6 +80,8 @@ BASELINE_NAMES: tuple[str, ...] = tuple(row.name for row in METHOD_TABLE if not 
 PAPER_NAMES: tuple[str, ...] = tuple(row.name for row in METHOD_TABLE if row.paper)
 #: Methods of the NMPC family (they read the ``nmpc:`` section).
 NMPC_NAMES: tuple[str, ...] = tuple(row.name for row in METHOD_TABLE if row.nmpc_solver is not None)
+#: The method compare takes time and memory ratios against: the paper's headline method (eq. 11-18).
+RATIO_REFERENCE: str = "id-vmc-vi"
 #: The NLP/QP schemes an NMPC can use (``nmpc.solver``).
 NMPC_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop", "sqp_rti")
 #: The QP plugins of CasADi the real-time iteration can use (``nmpc.qp_solver``); the first is the default.

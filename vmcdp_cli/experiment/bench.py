@@ -305,17 +305,17 @@ def plot_scaling(rows: list[dict], slopes: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from vmcdp_cli.plots.run import METHOD_STYLE
+    from vmcdp_cli.plots.style import METHOD_LABEL, METHOD_STYLE
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for s in slopes:
         m = s["method"]
         sub = [r for r in rows if r["method"] == m]
         d = [r["nodes_per_axis"] for r in sub]
-        style = METHOD_STYLE.get(m, {})
-        axes[0].loglog(d, [r["plan_s_median"] for r in sub], marker="o", label=f"{m} (slope {s['time_slope']:.2f})", **style)
-        axes[1].loglog(d, [r["table_bytes"] for r in sub], marker="o", label=f"{m} table, formula (slope {s['table_bytes_slope']:.2f})", **style)
-        axes[1].loglog(d, [r["peak_bytes"] for r in sub], marker="x", alpha=0.5, label=f"{m} peak, measured (slope {s['peak_bytes_slope']:.2f})", **style)
+        style, label = METHOD_STYLE.get(m, {}), METHOD_LABEL.get(m, m)
+        axes[0].loglog(d, [r["plan_s_median"] for r in sub], marker="o", label=f"{label} (slope {s['time_slope']:.2f})", **style)
+        axes[1].loglog(d, [r["table_bytes"] for r in sub], marker="o", label=f"{label} table, formula (slope {s['table_bytes_slope']:.2f})", **style)
+        axes[1].loglog(d, [r["peak_bytes"] for r in sub], marker="x", alpha=0.5, label=f"{label} peak, measured (slope {s['peak_bytes_slope']:.2f})", **style)
     axes[0].set_xlabel("nodes per axis D")
     axes[0].set_ylabel("median planning time per step (s)")
     axes[1].set_xlabel("nodes per axis D")

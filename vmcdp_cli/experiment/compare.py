@@ -23,7 +23,8 @@ it. ``--out`` may not be, contain or lie inside a ``--from`` directory.
 
 A method run here that does not reach the command is compared too (its status is
 in the table); only a method that failed or was interrupted stops the compare.
-Time and memory ratios are taken against ID-VMC-VI only when it ended ``complete``.
+Time and memory ratios are taken against ID-VMC-VI (the registry's ``RATIO_REFERENCE``) only when it ended
+``complete``.
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
 from vmcdp_cli.experiment.paper import load_paper, parse_bytes
 from vmcdp_cli.formatting import human_bytes, human_seconds
-from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES
-from vmcdp_cli.planning import BASELINES, planner_class
+from vmcdp_cli.methods import BASELINE_NAMES, METHOD_LABELS, METHOD_NAMES, RATIO_REFERENCE
+from vmcdp_cli.planning import planner_class
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 #: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
@@ -56,6 +57,9 @@ RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
 #: baselines outside the paper (no paper column).
 LABEL = METHOD_LABELS
 ORDER = METHOD_NAMES
+#: The ratio rows' metric names and the table's label of the method they are taken against (the registry's).
+_TIME_RATIO, _MEMORY_RATIO, _PEAK_RATIO = (f"{what}_ratio_to_{RATIO_REFERENCE}" for what in ("time", "memory", "peak"))
+_REFERENCE_LABEL = METHOD_LABELS[RATIO_REFERENCE]
 #: The summary.csv columns a compare table is built from (a run of an older vmcdp may lack newer ones).
 _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first",
                  "table_bytes", "peak_bytes", "search_space_nodes")  # fmt: skip
@@ -249,7 +253,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
                 {"method": m, "metric": "performance_index", "source": "paper", "value": pm["performance_index"],
                  "unit": ""},
             ]  # fmt: skip
-    ref = "id-vmc-vi" if "id-vmc-vi" in methods else None
+    ref = RATIO_REFERENCE if RATIO_REFERENCE in methods else None
     # a time or memory ratio is taken only against a method that did its task (issue 24): a method
     # that did not reach the command, or reached it on the fallback, is no reference
     unreached_ref = ref is not None and not _achieved(by[ref])
@@ -259,16 +263,16 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         for m in methods:
             if m == ref:
                 continue
-            for metric, col in (("time_ratio_to_id-vmc-vi", "plan_s_mean"), ("memory_ratio_to_id-vmc-vi", "table_bytes")):
+            for metric, col in ((_TIME_RATIO, "plan_s_mean"), (_MEMORY_RATIO, "table_bytes")):
                 rows.append({"method": m, "metric": metric, "source": "vmcdp",
                              "value": by[m][col] / by[ref][col], "unit": "x"})  # fmt: skip
-            rows.append({"method": m, "metric": "peak_ratio_to_id-vmc-vi", "source": "vmcdp",
+            rows.append({"method": m, "metric": _PEAK_RATIO, "source": "vmcdp",
                          "value": by[m]["peak_bytes"] / by[ref]["peak_bytes"], "unit": "x"})  # fmt: skip
             if paper and m in paper["methods"] and ref in paper["methods"]:
                 pm, pr = paper["methods"][m], paper["methods"][ref]
-                rows.append({"method": m, "metric": "time_ratio_to_id-vmc-vi", "source": "paper",
+                rows.append({"method": m, "metric": _TIME_RATIO, "source": "paper",
                              "value": pm["cpu_time_per_step"] / pr["cpu_time_per_step"], "unit": "x"})  # fmt: skip
-                rows.append({"method": m, "metric": "memory_ratio_to_id-vmc-vi", "source": "paper",
+                rows.append({"method": m, "metric": _MEMORY_RATIO, "source": "paper",
                              "value": parse_bytes(pm["memory"]) / parse_bytes(pr["memory"]), "unit": "x"})  # fmt: skip
     table = pd.DataFrame(rows)
 
@@ -277,7 +281,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         return float(sel["value"].iloc[0]) if len(sel) else None
 
     def has_paper(m):  # a paper column for the paper's methods, when the config reproduces a paper table
-        return paper is not None and m not in BASELINES
+        return paper is not None and m not in BASELINE_NAMES
 
     header = ["", *[f"{_label(m)} {src}".strip() for m in methods
                     for src in (("(vmcdp)", "(paper)") if has_paper(m) else ("",) if paper is None else ("(vmcdp)",))]]
@@ -329,27 +333,27 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     line("Steps on the fallback", lambda v: f"{v:.0f}", "fallback_steps", paper_metric=False)
     line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
     if ref:
-        line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
-        line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
-        line("Memory ratio to ID-VMC-VI (peak)", lambda v: f"{v:,.4g}x", "peak_ratio_to_id-vmc-vi", paper_metric=False)
+        line(f"Time ratio to {_REFERENCE_LABEL}", lambda v: f"{v:,.4g}x", _TIME_RATIO)
+        line(f"Memory ratio to {_REFERENCE_LABEL} (tables)", lambda v: f"{v:,.4g}x", _MEMORY_RATIO)
+        line(f"Memory ratio to {_REFERENCE_LABEL} (peak)", lambda v: f"{v:,.4g}x", _PEAK_RATIO, paper_metric=False)
     notes = [f"- {_label(m)}: {sources[m]}" for m in methods]
     if paper:
         tr = paper.get("text_ratios", {})
         stated = [f"{v:,}x faster than {_label(m)}" for m, v in tr.get("time", {}).items()]
         stated += [f"{v:,}x less memory than {_label(m)}" for m, v in tr.get("memory", {}).items()]
         if stated:
-            notes.append("- The paper's text states that ID-VMC-VI is " + "; ".join(stated) + ".")
+            notes.append(f"- The paper's text states that {_REFERENCE_LABEL} is " + "; ".join(stated) + ".")
         notes += [f"- {f}" for f in paper.get("footnotes", [])]
     notes.append(
         "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps "
         "(step 0 included; JIT compilation is warmed up before it). "
         "Memory (tables) counts the arrays that scale with the search space; the measured peak is the "
-        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI, "
-        "taken only when ID-VMC-VI reached the command (status complete)."
+        f"tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / {_REFERENCE_LABEL}, "
+        f"taken only when {_REFERENCE_LABEL} reached the command (status complete)."
     )
     if unreached_ref:
         notes.append(
-            f"- No ratios: ID-VMC-VI did not do its task (status {by['id-vmc-vi'].get('status', 'unknown')}), "
+            f"- No ratios: {_REFERENCE_LABEL} did not do its task (status {by[RATIO_REFERENCE].get('status', 'unknown')}), "
             "so it is no reference for the others' time or memory."
         )
     return table, lines, notes
@@ -429,7 +433,7 @@ def _run_space(cfg: dict, method: str) -> str | None:
 
 def _space(scenario: Scenario, method: str) -> str:
     p = scenario.problem
-    if method in BASELINES:
+    if method in BASELINE_NAMES:
         return planner_class(method, p).estimate(p)["search_space"]
     if method == "id-vmc-vi":
         return f"{p.pcp_nodes} PCP nodes"

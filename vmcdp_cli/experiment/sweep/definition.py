@@ -46,7 +46,7 @@ from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.experiment.estimate import check_memory, estimate_method
 from vmcdp_cli.spec.inputs import MAX_YAML_BYTES, read_text_file
 from vmcdp_cli.spec.safe_yaml import describe_yaml_error
-from vmcdp_cli.planning import METHODS
+from vmcdp_cli.methods import METHOD_NAMES
 from vmcdp_cli.spec.yamlnum import load_yaml_text, load_yaml_value
 
 
@@ -283,9 +283,9 @@ def define_sweep(
     if not dists and not grid_values:
         raise ConfigError.single("--grid", "a sweep needs at least one --grid or --random key")
     chosen = list(methods) if methods else list(spec.methods)
-    bad = [m for m in chosen if m not in METHODS]
+    bad = [m for m in chosen if m not in METHOD_NAMES]
     if bad:
-        raise ConfigError.single("--method", f"unknown method {bad[0]!r}; choose from {', '.join(METHODS)}")
+        raise ConfigError.single("--method", f"unknown method {bad[0]!r}; choose from {', '.join(METHOD_NAMES)}")
     if not chosen:
         chosen = list(parse_config(base).methods)
     return SweepDefinition(
