@@ -597,6 +597,24 @@ def test_plot_refuses_what_compare_from_refuses(name, finished_run, tmp_path):
     assert not (d / "plots").exists()
 
 
+@pytest.mark.parametrize("which", ["run", "compare"])
+def test_run_and_compare_write_what_plot_needs_so_plot_builds_nothing(which, finished_run, tmp_path, monkeypatch):
+    """Issue 25: the manifest holds the problem's facts; plot draws from them with every builder made to raise."""
+    import vmcdp_cli.spec.build
+
+    d = _copy(finished_run[1 if which == "run" else 2], tmp_path / "D")
+    assert set(json.loads((d / "manifest.json").read_text())["problem"]) >= {"state_names", "plan_dims", "kind"}
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("plot built a scenario")
+
+    for name in ("build_scenario", "parse_config", "make_system", "check_consistency"):
+        monkeypatch.setattr(vmcdp_cli.spec.build, name, refuse)
+    result = runner.invoke(app, ["plot", str(d)])
+    assert result.exit_code == 0, result.output
+    assert "warning" not in result.output and (d / "plots" / "fig1_states.png").stat().st_size > 2000
+
+
 def test_plot_draws_a_failed_run(finished_run, tmp_path):
     d = _copy(finished_run[1], tmp_path / "R")
     _manifest_status(d, "failed")

@@ -123,19 +123,25 @@ def test_the_facts_plot_reads_are_the_scenarios():
     assert np.array_equal(facts.reference_point, scenario.reference_point)  # bit for bit through the JSON
 
 
-def test_a_directory_without_the_facts_is_refused_not_rebuilt(tmp_path, monkeypatch):
+@pytest.mark.parametrize("without", ["the facts", "a manifest"])
+def test_a_directory_of_an_older_vmcdp_is_drawn_by_building_its_scenario_once(without, tmp_path, monkeypatch):
+    """A manifest without the facts (an older vmcdp, or files written by hand) is the one case plot builds: once,
+    saying so; the figures are those of a directory with the facts."""
     run = tmp_path / "run"
     _write_run(run, _planar_point_mass())
-    manifest = json.loads((run / "manifest.json").read_text())
-    del manifest[MANIFEST_KEY]
-    (run / "manifest.json").write_text(json.dumps(manifest))
-    _refuse_to_build(monkeypatch)
-    with pytest.raises(ConfigError, match="has no 'problem' field: plot draws from what the run wrote"):
-        plot_directory(run)
-    (run / "manifest.json").unlink()
-    with pytest.raises(ConfigError, match="manifest.json: does not exist"):
-        plot_directory(run)
-    assert not (run / "plots").exists()
+    if without == "a manifest":
+        (run / "manifest.json").unlink()
+    else:
+        manifest = json.loads((run / "manifest.json").read_text())
+        del manifest[MANIFEST_KEY]
+        (run / "manifest.json").write_text(json.dumps(manifest))
+    builds = []
+    real = vmcdp_cli.spec.build.build_scenario
+    monkeypatch.setattr(vmcdp_cli.spec.build, "build_scenario", lambda spec: builds.append(spec) or real(spec))
+    with pytest.warns(UserWarning, match="holds no facts of the problem .* built once from config.yaml"):
+        written = sorted(p.name for p in plot_directory(run))
+    assert written == ["fig1_states.png", "fig2_controls.png", "fig4_path.png"]
+    assert len(builds) == 1
 
 
 @pytest.mark.parametrize(

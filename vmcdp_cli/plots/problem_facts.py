@@ -6,8 +6,9 @@ step), and what a figure needs beyond it (the names of the states, controls and 
 built-in system, the control box, the planning coordinates, the angle states, the reference point
 of the PCP line, computed when the scenario was built) the run writes into ``manifest.json`` under
 :data:`MANIFEST_KEY`: :func:`problem_facts` when the run starts, :func:`read_problem_facts` when a
-directory is plotted. A directory whose manifest lacks them (a run of a vmcdp before this field) is
-refused with the way out (run it again), never rebuilt.
+directory is plotted. A directory whose manifest lacks them (a run of a vmcdp before this field, or
+files written by hand) is the one case where plot builds the scenario, once, to learn them
+(:func:`vmcdp_cli.plots.run.legacy_facts`, with a warning saying so).
 """
 
 from __future__ import annotations
@@ -141,6 +142,11 @@ def _indices(data: dict, field: str, where: str, n: int) -> tuple[int, ...]:
     return tuple(value)
 
 
+def has_problem_facts(manifest: dict | None) -> bool:
+    """Whether a parsed manifest holds the facts (a run of this vmcdp); malformed ones count, and are refused on reading."""
+    return manifest is not None and MANIFEST_KEY in manifest
+
+
 def read_problem_facts(manifest: dict | None, path: Path) -> ProblemFacts:
     """The facts a run wrote into its manifest, each field checked.
 
@@ -154,15 +160,12 @@ def read_problem_facts(manifest: dict | None, path: Path) -> ProblemFacts:
     Raises
     ------
     ConfigError
-        Naming ``manifest.json`` (and the field) when the facts are missing (a run of an older vmcdp,
-        or a directory written by hand) or malformed.
+        Naming ``manifest.json`` (and the field) when the facts are missing (see :func:`has_problem_facts`)
+        or malformed.
     """
-    if manifest is None or MANIFEST_KEY not in manifest:
+    if not has_problem_facts(manifest):
         what = "does not exist" if manifest is None else f"has no {MANIFEST_KEY!r} field"
-        raise ConfigError.single(
-            str(path), f"{what}: plot draws from what the run wrote and builds no scenario; run the config again "
-            "with this vmcdp to write it"
-        )  # fmt: skip
+        raise ConfigError.single(str(path), f"{what} (the facts of the problem a run writes for plot)")
     data = manifest[MANIFEST_KEY]
     where = f"{path}: {MANIFEST_KEY}"
     if not isinstance(data, dict):

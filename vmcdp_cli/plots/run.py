@@ -33,7 +33,7 @@ import pandas as pd  # noqa: E402
 
 from vmcdp_cli.errors import ConfigError  # noqa: E402
 from vmcdp_cli.methods import METHOD_NAMES  # noqa: E402
-from vmcdp_cli.plots.problem_facts import ProblemFacts, read_problem_facts  # noqa: E402
+from vmcdp_cli.plots.problem_facts import ProblemFacts, has_problem_facts, read_problem_facts  # noqa: E402
 
 #: Line styles, labels and order from the registry (vmcdp_cli.methods).
 from vmcdp_cli.plots.style import COMMAND_STYLE, METHOD_LABEL, METHOD_ORDER, METHOD_STYLE  # noqa: E402,F401
@@ -43,9 +43,10 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     """trajectory.csv, config.yaml and the manifest's problem facts of a result directory, each checked.
 
     Every refusal is a :class:`ConfigError` naming the file (exit 2). The config must pass the schema
-    (it is read as data, nothing is built); the manifest must hold the facts the run wrote, of the
+    (it is read as data, nothing is built); the manifest's facts (the run wrote them) must be of the
     config's system; the trajectory must have the state, command, control and estimation-error
-    columns those facts imply, and no more. A last line cut off mid-write is dropped with a warning;
+    columns those facts imply, and no more. Only a directory without the facts (an older vmcdp's)
+    has its scenario built, once (:func:`legacy_facts`). A last line cut off mid-write is dropped with a warning;
     rows with an empty method, step or time, or a method vmcdp does not know, are refused.
     """
     import warnings
@@ -71,8 +72,9 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
         ConfigSpec.model_validate(config)  # the schema only: the fields drawn below have their shapes
     except ValidationError as exc:
         raise ConfigError([(f"{cfg}: {p}" if p else str(cfg), m) for p, m in schema_problems(exc)]) from None
-    facts = read_problem_facts(manifest, run_dir / "manifest.json")
-    _check_same_run(config, facts, cfg)
+    if has_problem_facts(manifest):
+        facts = read_problem_facts(manifest, run_dir / "manifest.json")
+        _check_same_run(config, facts, cfg)
     data = read_csv_file(traj, ["method", "step", "t"], numeric=["step", "t"])
     if data.attrs.get("dropped_partial_line"):
         warnings.warn(f"{traj}: the last line is incomplete (the run was cut off); it is ignored", ConfigWarning)
@@ -84,6 +86,8 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     unknown = sorted(set(data["method"].astype(str)) - set(METHOD_NAMES))
     if unknown:
         raise ConfigError.single(str(traj), f"holds rows of unknown method {unknown[0]!r}")
+    if not has_problem_facts(manifest):
+        facts = legacy_facts(config, cfg, list(dict.fromkeys(data["method"].astype(str))))
     drawn = facts.columns()
     missing = [c for c in drawn if c not in data.columns]
     if missing:
@@ -99,6 +103,27 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
             str(traj), f"has the column {extra[0]}, more than {cfg.name} implies; the two files come from different runs"
         )
     return data, config, facts
+
+
+def legacy_facts(config: dict, cfg: Path, methods: list[str]) -> ProblemFacts:
+    """The facts of a directory whose manifest lacks them (written by a vmcdp before issue 25, or by hand).
+
+    The one case where plot builds the scenario: once, from ``config.yaml`` with the cross-field
+    checks for the ``methods`` of the trajectory, warning that it does (run again to plot without).
+    """
+    import warnings
+
+    from vmcdp_cli.errors import ConfigWarning
+    from vmcdp_cli.plots.problem_facts import MANIFEST_KEY, problem_facts
+    from vmcdp_cli.spec.build import build_scenario, parse_config
+
+    warnings.warn(f"{cfg.parent / 'manifest.json'} holds no facts of the problem (a run of an older vmcdp): the "
+                  "scenario is built once from config.yaml to draw it; run it again to plot without", ConfigWarning)
+    try:
+        scenario = build_scenario(parse_config(config, methods=methods))
+    except ConfigError as exc:
+        raise ConfigError([(f"{cfg}: {p}" if p else str(cfg), m) for p, m in exc.problems]) from None
+    return read_problem_facts({MANIFEST_KEY: problem_facts(scenario)}, cfg.parent / "manifest.json")
 
 
 def _check_same_run(config: dict, facts: ProblemFacts, cfg: Path) -> None:
