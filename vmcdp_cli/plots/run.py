@@ -46,8 +46,9 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     (it is read as data, nothing is built); the manifest's facts (the run wrote them) must be of the
     config's system; the trajectory must have the state, command, control and estimation-error
     columns those facts imply, and no more. Only a directory without the facts (an older vmcdp's)
-    has its scenario built, once (:func:`legacy_facts`). A last line cut off mid-write is dropped with a warning;
-    rows with an empty method, step or time, or a method vmcdp does not know, are refused.
+    has its scenario built, once (:func:`legacy_facts`). A last line cut off mid-write is dropped
+    with a warning; rows with an empty method, step or time, or a method vmcdp does not know, are
+    refused.
     """
     import warnings
 
@@ -92,7 +93,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     missing = [c for c in drawn if c not in data.columns]
     if missing:
         raise ConfigError.single(
-            str(traj), f"lacks the column(s) {', '.join(missing[:6])} that {cfg.name} implies; "
+            str(traj), f"lacks the column(s) {', '.join(missing[:6])} that {cfg.name} and manifest.json imply; "
             "the two files come from different runs"
         )  # fmt: skip
     require_numeric(data, drawn, str(traj))
@@ -100,7 +101,7 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     extra = [c for c in facts.beyond_columns() if c in data.columns]
     if extra:
         raise ConfigError.single(
-            str(traj), f"has the column {extra[0]}, more than {cfg.name} implies; the two files come from different runs"
+            str(traj), f"has the column {extra[0]}, more than {cfg.name} and manifest.json imply; the files come from different runs"
         )
     return data, config, facts
 
