@@ -23,7 +23,8 @@ it. ``--out`` may not be, contain or lie inside a ``--from`` directory.
 
 A method run here that does not reach the command is compared too (its status is
 in the table); only a method that failed or was interrupted stops the compare.
-Time and memory ratios are taken against ID-VMC-VI only when it ended ``complete``.
+Time and memory ratios are taken against ID-VMC-VI (the registry's ``RATIO_REFERENCE``) only when it ended
+``complete``.
 """
 
 from __future__ import annotations
@@ -31,12 +32,11 @@ from __future__ import annotations
 import csv
 import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import ValidationError
 
 from vmcdp_cli._version import __version__
 from vmcdp_cli.spec.build import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
@@ -44,8 +44,11 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError, Vm
 from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
-from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES
-from vmcdp_cli.planning import BASELINES, planner_class
+from vmcdp_cli.experiment.paper import load_paper, parse_bytes
+from vmcdp_cli.formatting import human_bytes, human_seconds
+from vmcdp_cli.methods import BASELINE_NAMES, METHOD_LABELS, METHOD_NAMES, RATIO_REFERENCE
+from vmcdp_cli.planning import planner_class
+from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 #: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
 #: status (a method that did not reach the command is compared, never used as the ratios' reference).
@@ -54,81 +57,9 @@ RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
 #: baselines outside the paper (no paper column).
 LABEL = METHOD_LABELS
 ORDER = METHOD_NAMES
-_UNITS = {"B": 1, "KiB": 2**10, "MiB": 2**20, "GiB": 2**30}
-
-
-def parse_bytes(text: str | float) -> float:
-    """``"3.15 MiB"`` -> bytes."""
-    if isinstance(text, (int, float)):
-        return float(text)
-    m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*(B|KiB|MiB|GiB)\s*", str(text))
-    if not m:
-        raise ConfigError.single("paper_tables", f"cannot read the memory value {text!r}")
-    return float(m.group(1)) * _UNITS[m.group(2)]
-
-
-def human_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.0f} B" if unit == "B" else f"{n:.3g} {unit}"
-        n /= 1024
-    return f"{n:.3g} GiB"
-
-
-def human_seconds(s: float) -> str:
-    if s != s:  # NaN
-        return "n/a"
-    if s < 1e-3:
-        return f"{s * 1e6:.3g} µs"
-    if s < 1:
-        return f"{s * 1e3:.3g} ms"
-    return f"{s:.3g} s"
-
-
-class _PaperMethod(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    search_space: str
-    cpu_time_per_step: float = Field(gt=0)
-    memory: str | float
-    performance_index: float
-
-
-class _PaperTable(BaseModel):
-    """One table of ``paper_tables.yaml``: the paper's numbers per method."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    title: str
-    methods: dict[str, _PaperMethod] = Field(min_length=1)
-    text_ratios: dict[str, dict[str, int | float]] = {}
-    footnotes: list[str] = []
-
-
-def load_paper(config_path: Path, key: str | None) -> dict | None:
-    """The paper's table ``key`` from ``paper_tables.yaml`` beside the config (or in ./configs), checked."""
-    if not key:
-        return None
-    for folder in (config_path.parent, Path("configs")):
-        f = folder / "paper_tables.yaml"
-        if f.is_file():
-            tables = read_yaml_file(f)
-            if not isinstance(tables, dict):
-                raise ConfigError.single(str(f), "must be a mapping of table names to tables")
-            if key not in tables:
-                raise ConfigError.single("paper_reference", f"{key!r} is not a table in {f}")
-            try:
-                table = _PaperTable.model_validate(tables[key]).model_dump()
-            except ValidationError as exc:
-                raise ConfigError([(f"{f}: {key}.{p}" if p else f"{f}: {key}", m) for p, m in schema_problems(exc)]) from None
-            for m, entry in table["methods"].items():
-                try:
-                    parse_bytes(entry["memory"])
-                except ConfigError:
-                    raise ConfigError.single(f"{f}: {key}.methods.{m}.memory", f"cannot read {entry['memory']!r} "
-                                             "(write e.g. '3.15 MiB')") from None  # fmt: skip
-            return table
-    raise ConfigError.single("paper_reference", "paper_tables.yaml not found beside the config or in configs/")
-
-
+#: The ratio rows' metric names and the table's label of the method they are taken against (the registry's).
+_TIME_RATIO, _MEMORY_RATIO, _PEAK_RATIO = (f"{what}_ratio_to_{RATIO_REFERENCE}" for what in ("time", "memory", "peak"))
+_REFERENCE_LABEL = METHOD_LABELS[RATIO_REFERENCE]
 #: The summary.csv columns a compare table is built from (a run of an older vmcdp may lack newer ones).
 _SUMMARY_USED = ("method", "steps", "performance_index", "plan_s_mean", "plan_s_median", "plan_s_first",
                  "table_bytes", "peak_bytes", "search_space_nodes")  # fmt: skip
@@ -322,7 +253,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
                 {"method": m, "metric": "performance_index", "source": "paper", "value": pm["performance_index"],
                  "unit": ""},
             ]  # fmt: skip
-    ref = "id-vmc-vi" if "id-vmc-vi" in methods else None
+    ref = RATIO_REFERENCE if RATIO_REFERENCE in methods else None
     # a time or memory ratio is taken only against a method that did its task (issue 24): a method
     # that did not reach the command, or reached it on the fallback, is no reference
     unreached_ref = ref is not None and not _achieved(by[ref])
@@ -332,16 +263,16 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         for m in methods:
             if m == ref:
                 continue
-            for metric, col in (("time_ratio_to_id-vmc-vi", "plan_s_mean"), ("memory_ratio_to_id-vmc-vi", "table_bytes")):
+            for metric, col in ((_TIME_RATIO, "plan_s_mean"), (_MEMORY_RATIO, "table_bytes")):
                 rows.append({"method": m, "metric": metric, "source": "vmcdp",
                              "value": by[m][col] / by[ref][col], "unit": "x"})  # fmt: skip
-            rows.append({"method": m, "metric": "peak_ratio_to_id-vmc-vi", "source": "vmcdp",
+            rows.append({"method": m, "metric": _PEAK_RATIO, "source": "vmcdp",
                          "value": by[m]["peak_bytes"] / by[ref]["peak_bytes"], "unit": "x"})  # fmt: skip
             if paper and m in paper["methods"] and ref in paper["methods"]:
                 pm, pr = paper["methods"][m], paper["methods"][ref]
-                rows.append({"method": m, "metric": "time_ratio_to_id-vmc-vi", "source": "paper",
+                rows.append({"method": m, "metric": _TIME_RATIO, "source": "paper",
                              "value": pm["cpu_time_per_step"] / pr["cpu_time_per_step"], "unit": "x"})  # fmt: skip
-                rows.append({"method": m, "metric": "memory_ratio_to_id-vmc-vi", "source": "paper",
+                rows.append({"method": m, "metric": _MEMORY_RATIO, "source": "paper",
                              "value": parse_bytes(pm["memory"]) / parse_bytes(pr["memory"]), "unit": "x"})  # fmt: skip
     table = pd.DataFrame(rows)
 
@@ -350,7 +281,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         return float(sel["value"].iloc[0]) if len(sel) else None
 
     def has_paper(m):  # a paper column for the paper's methods, when the config reproduces a paper table
-        return paper is not None and m not in BASELINES
+        return paper is not None and m not in BASELINE_NAMES
 
     header = ["", *[f"{_label(m)} {src}".strip() for m in methods
                     for src in (("(vmcdp)", "(paper)") if has_paper(m) else ("",) if paper is None else ("(vmcdp)",))]]
@@ -402,27 +333,27 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     line("Steps on the fallback", lambda v: f"{v:.0f}", "fallback_steps", paper_metric=False)
     line("Executed steps violating a constraint", lambda v: f"{v:.0f}", "violating_steps", paper_metric=False)
     if ref:
-        line("Time ratio to ID-VMC-VI", lambda v: f"{v:,.4g}x", "time_ratio_to_id-vmc-vi")
-        line("Memory ratio to ID-VMC-VI (tables)", lambda v: f"{v:,.4g}x", "memory_ratio_to_id-vmc-vi")
-        line("Memory ratio to ID-VMC-VI (peak)", lambda v: f"{v:,.4g}x", "peak_ratio_to_id-vmc-vi", paper_metric=False)
+        line(f"Time ratio to {_REFERENCE_LABEL}", lambda v: f"{v:,.4g}x", _TIME_RATIO)
+        line(f"Memory ratio to {_REFERENCE_LABEL} (tables)", lambda v: f"{v:,.4g}x", _MEMORY_RATIO)
+        line(f"Memory ratio to {_REFERENCE_LABEL} (peak)", lambda v: f"{v:,.4g}x", _PEAK_RATIO, paper_metric=False)
     notes = [f"- {_label(m)}: {sources[m]}" for m in methods]
     if paper:
         tr = paper.get("text_ratios", {})
         stated = [f"{v:,}x faster than {_label(m)}" for m, v in tr.get("time", {}).items()]
         stated += [f"{v:,}x less memory than {_label(m)}" for m, v in tr.get("memory", {}).items()]
         if stated:
-            notes.append("- The paper's text states that ID-VMC-VI is " + "; ".join(stated) + ".")
+            notes.append(f"- The paper's text states that {_REFERENCE_LABEL} is " + "; ".join(stated) + ".")
         notes += [f"- {f}" for f in paper.get("footnotes", [])]
     notes.append(
         "- CPU time is `time.perf_counter` around the planner only, averaged over the timed steps "
         "(step 0 included; JIT compilation is warmed up before it). "
         "Memory (tables) counts the arrays that scale with the search space; the measured peak is the "
-        "tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / ID-VMC-VI, "
-        "taken only when ID-VMC-VI reached the command (status complete)."
+        f"tracemalloc peak of a separate, untimed call on step 0's inputs. Ratios are method / {_REFERENCE_LABEL}, "
+        f"taken only when {_REFERENCE_LABEL} reached the command (status complete)."
     )
     if unreached_ref:
         notes.append(
-            f"- No ratios: ID-VMC-VI did not do its task (status {by['id-vmc-vi'].get('status', 'unknown')}), "
+            f"- No ratios: {_REFERENCE_LABEL} did not do its task (status {by[RATIO_REFERENCE].get('status', 'unknown')}), "
             "so it is no reference for the others' time or memory."
         )
     return table, lines, notes
@@ -502,7 +433,7 @@ def _run_space(cfg: dict, method: str) -> str | None:
 
 def _space(scenario: Scenario, method: str) -> str:
     p = scenario.problem
-    if method in BASELINES:
+    if method in BASELINE_NAMES:
         return planner_class(method, p).estimate(p)["search_space"]
     if method == "id-vmc-vi":
         return f"{p.pcp_nodes} PCP nodes"
@@ -579,6 +510,7 @@ def compare(
         "config_mismatches": mismatches,
         "paper_reference": scenario.spec.paper_reference,
         "status": "running",
+        FACTS_KEY: problem_facts(scenario),  # what plot needs that only the built scenario knows
     }
     published = False
     try:
