@@ -97,7 +97,7 @@ def test_quadratic_cost_wraps_the_heading_error():
     assert cost.state_part(x, z_d)[0] == pytest.approx(hand, rel=1e-12)
     u = np.array([[0.5, -1.0]])
     stage_hand = 0.1 * (hand + 0.1 * (0.25 + 1.0))
-    assert cost.stage(x, u, z_d)[0] == pytest.approx(stage_hand, rel=1e-12)
+    assert cost.stage(x, u, z_d, sc.problem.system.dt)[0] == pytest.approx(stage_hand, rel=1e-12)
     compiled = CompiledModel(sc.problem).module.stage(x[0], u[0], z_d, cost.q, cost.r, 0.1)
     assert compiled == pytest.approx(stage_hand, rel=1e-12)
     plain = _unicycle(system__angles=[]).problem.cost  # without angles: the long way, 5 pi / 3
@@ -118,7 +118,7 @@ def test_expression_cost_reads_the_angle_in_the_branch_nearest_the_command():
     assert cost.state_part(x, z_d)[0] == pytest.approx(hand, rel=1e-12)
     u = np.array([[0.5, -1.0]])
     compiled = CompiledModel(sc.problem).module.stage(x[0], u[0], z_d, np.zeros((3, 3)), np.zeros((2, 2)), 0.1)
-    assert compiled == pytest.approx(cost.stage(x, u, z_d)[0], rel=1e-14)
+    assert compiled == pytest.approx(cost.stage(x, u, z_d, sc.problem.system.dt)[0], rel=1e-14)
     assert compiled == pytest.approx(0.1 * (hand + 0.1), rel=1e-12)
 
 

@@ -15,8 +15,9 @@ from vmcdp_cli.model.costs import ExpressionCost
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.experiment.simulate import simulate
 from vmcdp_cli.planning import make_planner
-from vmcdp_cli.planning.baselines.symbolic import Linearisation, symbolic_model, to_casadi
+from vmcdp_cli.planning.baselines.symbolic import Linearisation, to_casadi
 from vmcdp_cli.model.systems.expression import ExpressionSystem
+from vmcdp_cli.model.systems.linear import LinearSystem
 
 from .conftest import coarse_uav, load_yaml
 
@@ -206,9 +207,10 @@ def test_expression_cost_translation_equals_numpy(rng):
         "v**2 + 0.5 * abs(w) ** 3 + cosh(w) - log(1 + v**2)", 0.1, (0,), ["p", "h"], ["v", "w"], {"c": 2.0},
     )  # fmt: skip
     xs, zs, us = casadi.SX.sym("x", 2), casadi.SX.sym("z", 1), casadi.SX.sym("u", 2)
-    mapping = {s: xs[i] for i, s in enumerate(cost._x)} | {cost._zd[0]: zs[0]}
-    lx = casadi.Function("lx", [xs, zs], [to_casadi(cost._lx, mapping)])
-    lu = casadi.Function("lu", [us], [to_casadi(cost._lu, {s: us[j] for j, s in enumerate(cost._u)})])
+    sym = cost.symbolic_cost()
+    mapping = {s: xs[i] for i, s in enumerate(sym.x)} | {sym.z_d[0]: zs[0]}
+    lx = casadi.Function("lx", [xs, zs], [to_casadi(sym.state_part, mapping)])
+    lu = casadi.Function("lu", [us], [to_casadi(sym.control_part, {s: us[j] for j, s in enumerate(sym.u)})])
     x = rng.uniform(-3, 3, (50, 2))
     z = rng.uniform(-3, 3, 50)
     u = rng.uniform(-3, 3, (50, 2))
@@ -225,9 +227,10 @@ def test_symbolic_models_equal_the_numpy_systems(rng, uav_scenario):
         (uav_scenario.problem.system, np.array([0.09, 0.05, 0.3, 0.01, 0.01, -0.02])),
         (skid, np.array([-0.05])),
         (_expression_system(), np.array([0.7])),
+        (LinearSystem([[1.0, 0.1], [-0.2, 0.9]], [[0.005], [0.1]], [-1.0], [1.0], 0.1), np.zeros(0)),
     ]
     for system, theta in cases:
-        model = symbolic_model(system)
+        model = system.symbolic_model()
         xs, us, ts = casadi.SX.sym("x", system.n), casadi.SX.sym("u", system.m), casadi.SX.sym("t", system.p)
         mapping = {s: xs[i] for i, s in enumerate(model.x)} | {s: us[j] for j, s in enumerate(model.u)}
         mapping |= {s: ts[k] for k, s in enumerate(model.theta)}
@@ -242,7 +245,7 @@ def test_symbolic_models_equal_the_numpy_systems(rng, uav_scenario):
 def test_linearisation_backends_agree_with_finite_differences(rng, uav_scenario):
     for system, theta in ((uav_scenario.problem.system, uav_scenario.theta_true), (_expression_system(), [0.7])):
         theta = np.asarray(theta, dtype=float)
-        model = symbolic_model(system)
+        model = system.symbolic_model()
         by_casadi, by_sympy = Linearisation(model, "casadi"), Linearisation(model, "sympy")
         for _ in range(12):  # both sides of the min/max kinks of the expression system
             x, u = rng.uniform(-1.5, 2.5, system.n), rng.uniform(-1, 1, system.m)

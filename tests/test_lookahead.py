@@ -15,7 +15,7 @@ def _brute_rollout(problem, x0, z_d, theta, cand, value):
     for _ in range(problem.settings.lookahead_max_steps):
         u, _ = s.id_control(x[None], cand, theta)
         xn = s.step(x[None], u, theta)[0]
-        total += cost.stage(x[None], u, z_d)[0]
+        total += cost.stage(x[None], u, z_d, s.dt)[0]
         if problem.constraints and problem.constraints.segment_violated(x[None], xn[None])[0]:
             return np.inf
         x = xn

@@ -37,7 +37,7 @@ def test_the_minimum_time_bound_keeps_the_exhaustive_winner_and_skips_rollouts(r
     sc = _skid()
     prob = sc.problem
     model = CompiledModel(prob)
-    assert model._bound == (pytest.approx(prob.system.dt), pytest.approx(prob.system.dt * prob.system.u_upper[0]))
+    assert model.prune_bound == (pytest.approx(prob.system.dt), pytest.approx(prob.system.dt * prob.system.u_upper[0]))
     z_d = sc.command(0.0)
     theta = sc.theta_initial
     steps_with, steps_without = 0, 0
@@ -47,9 +47,9 @@ def test_the_minimum_time_bound_keeps_the_exhaustive_winner_and_skips_rollouts(r
         pts, v, _, _ = fast_pcp_values(model, prob, ref_state, z_d, theta, prob.pcp_values(), np.zeros(prob.pcp_nodes))
         full, _ = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=False)
         with_bound, steps_bound = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=True)
-        model._bound = (0.0, np.inf)  # V alone, the bound of a cost with no known floor
+        model.prune_bound = (0.0, np.inf)  # V alone, the bound of a cost with no known floor
         v_only, steps_v = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=True)
-        model._bound = (prob.system.dt, prob.system.dt * prob.system.u_upper[0])
+        model.prune_bound = (prob.system.dt, prob.system.dt * prob.system.u_upper[0])
         if np.isfinite(full).any():
             assert np.argmin(with_bound) == np.argmin(full) == np.argmin(v_only)
             assert with_bound.min() == full.min()

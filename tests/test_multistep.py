@@ -260,7 +260,7 @@ def _lqr_saturated(sc) -> float:
     z = sc.command(0.0)
     for _ in range(sc.steps):
         u = np.clip(-k @ (x - z), sysm.u_lower, sysm.u_upper)
-        total += float(cost.stage(x[None], u[None], z)[0])
+        total += float(cost.stage(x[None], u[None], z, sysm.dt)[0])
         x = a @ x + b @ u
     return total
 

@@ -72,7 +72,7 @@ def test_a_yaml_minimum_time_problem_prunes_with_the_bound_and_keeps_the_exhaust
     sc = _point_minimum_time()
     prob = sc.problem
     model = CompiledModel(prob)
-    assert model._bound == (pytest.approx(0.1), pytest.approx(0.1 * math.sqrt(2.0)))
+    assert model.prune_bound == (pytest.approx(0.1), pytest.approx(0.1 * math.sqrt(2.0)))
     z_d = sc.command(0.0)
     theta = sc.theta_initial
     steps_with, steps_without, compared = 0, 0, 0
@@ -82,10 +82,10 @@ def test_a_yaml_minimum_time_problem_prunes_with_the_bound_and_keeps_the_exhaust
         pts, v, _, _ = fast_pcp_values(model, prob, ref_state, z_d, theta, prob.pcp_values(), np.zeros(prob.pcp_nodes))
         full, _ = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=False)
         with_bound, steps_bound = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=True)
-        bound = model._bound
-        model._bound = (0.0, np.inf)  # V alone
+        bound = model.prune_bound
+        model.prune_bound = (0.0, np.inf)  # V alone
         v_only, steps_v = fast_lookahead(model, prob, x0, z_d, theta, pts, v, prune=True)
-        model._bound = bound
+        model.prune_bound = bound
         if np.isfinite(full).any():
             compared += 1
             assert np.argmin(with_bound) == np.argmin(full) == np.argmin(v_only)

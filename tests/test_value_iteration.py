@@ -23,7 +23,7 @@ def _scalar_problem(nodes: int, action_nodes: int) -> tuple[Problem, np.ndarray]
     q, r = np.eye(1), 0.1 * np.eye(1)
     system = LinearSystem(a, b, [-6.0], [6.0], T)
     prob = Problem(
-        system, QuadraticTrackingCost(q, r, T, (0,)), ConstraintSet(), Grid.uniform([-2.0], [2.0], nodes),
+        system, QuadraticTrackingCost(q, r, (0,)), ConstraintSet(), Grid.uniform([-2.0], [2.0], nodes),
         Grid.uniform([-6.0], [6.0], action_nodes), 11, 1.0, ReferenceRule("current_state"),
         SolverSettings(tol=1e-10, max_sweeps=5000, reach_tol=1e-9),
     )  # fmt: skip
@@ -62,7 +62,7 @@ def test_vi_greedy_control_matches_lqr_gain_sign_and_size():
 
 def _uav_problem(nodes: int, chunk_bytes: int) -> Problem:
     return Problem(
-        UAVRates(), QuadraticTrackingCost(np.eye(3), 0.01 * np.eye(3), T, (0, 1, 2)), ConstraintSet(),
+        UAVRates(), QuadraticTrackingCost(np.eye(3), 0.01 * np.eye(3), (0, 1, 2)), ConstraintSet(),
         Grid.uniform([-1] * 3, [3] * 3, nodes), Grid.uniform([-0.8] * 3, [0.8] * 3, nodes), 41, 1.0,
         ReferenceRule("current_state"), SolverSettings(max_sweeps=1, chunk_bytes=chunk_bytes),
     )  # fmt: skip

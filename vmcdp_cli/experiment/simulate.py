@@ -245,7 +245,7 @@ def simulate(
         u = np.asarray(u, dtype=float)
         x_pred = system.step(x[None], u[None], theta_hat)[0]
         x_next = system.step(x[None], u[None], theta_true)[0]
-        stage = float(cost.stage(x[None], u[None], z_d)[0])
+        stage = float(cost.stage(x[None], u[None], z_d, system.dt)[0])
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x_next)) and np.isfinite(stage)):
             raise fail(f"non-finite state or control at step {step} (t = {t:.3f} s)")
         total += stage

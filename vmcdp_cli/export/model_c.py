@@ -36,14 +36,10 @@ def saturation_c(saturation: str, m: int) -> str:
 
 
 def expression_system_c(system, adaptation: bool) -> str:
-    """C model of an expression or linear system (printed from its trees)."""
-    from vmcdp_cli.model.systems.expression import ExpressionSystem
-
-    if isinstance(system, ExpressionSystem):
-        f, g, df, dg, xs, thetas = system._f, system._g, system._df, system._dg, system._x, system._theta
-    else:  # LinearSystem: F = A x, G = B, no parameters
-        xs, f, g = system._expressions()
-        thetas, df, dg = [], [[] for _ in f], [[[] for _ in row] for row in g]
+    """C model of an expression or linear system (printed from its :meth:`expression_trees`)."""
+    trees = system.expression_trees()
+    f, g, df, dg = trees.drift, trees.input_matrix, trees.drift_param_derivatives, trees.input_param_derivatives
+    xs, thetas = trees.x, trees.theta
     n, m, p = len(f), system.m, len(thetas)
     names = {s: f"x[{i}]" for i, s in enumerate(xs)} | {t: f"aux[{k}]" for k, t in enumerate(thetas)}
     pr = MirroredC99Printer(names)
@@ -587,16 +583,19 @@ static double vmcdp_stage(const double x[], const double u[], const double zd[])
 '''
 
 
-def expression_cost_c(cost) -> str:
-    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.codegen.expression_cost_source`)."""
-    names = {s: f"x[{i}]" for i, s in enumerate(cost._x)} | {s: f"zd[{i}]" for i, s in enumerate(cost._zd)}
-    names |= {s: f"u[{j}]" for j, s in enumerate(cost._u)}
+def expression_cost_c(sym) -> str:
+    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.codegen.expression_cost_source`).
+
+    ``sym`` is the cost's :class:`~vmcdp_cli.model.costs.SymbolicCost`.
+    """
+    names = {s: f"x[{i}]" for i, s in enumerate(sym.x)} | {s: f"zd[{i}]" for i, s in enumerate(sym.z_d)}
+    names |= {s: f"u[{j}]" for j, s in enumerate(sym.u)}
     lines = []
-    for j, (a, i) in enumerate(cost.angle_pairs, start=1):
+    for j, (a, i) in enumerate(sym.angle_pairs, start=1):
         lines.append(f"double c_{j} = (zd[{int(a)}] - vmcdp_wrap((zd[{int(a)}] - x[{int(i)}])));")
-        names[cost._x[int(i)]] = f"c_{j}"
+        names[sym.x[int(i)]] = f"c_{j}"
     pr = MirroredC99Printer(names)
-    lines.append(f"return VMCDP_DT * ({pr.expr(cost._lx)} + {pr.expr(cost._lu)});")
+    lines.append(f"return VMCDP_DT * ({pr.expr(sym.state_part)} + {pr.expr(sym.control_part)});")
     return f'''
 /* expression cost T (l_x + l_u) */
 static double vmcdp_stage(const double x[], const double u[], const double zd[])

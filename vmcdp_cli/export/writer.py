@@ -37,7 +37,7 @@ class ExportError(ConfigError):
 def export_refusal(scenario, method: str) -> tuple[str, str] | None:
     """``(field path, sentence)`` when ``method`` on ``scenario`` cannot be exported, else None."""
     from vmcdp_cli.model.constraints import CircleObstacle, StateBox
-    from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
+    from vmcdp_cli.model.costs import COST_KINDS
     from vmcdp_cli.model.systems.expression import ExpressionSystem
     from vmcdp_cli.model.systems.linear import LinearSystem
     from vmcdp_cli.model.systems.skid_steer import SkidSteer
@@ -56,7 +56,7 @@ def export_refusal(scenario, method: str) -> tuple[str, str] | None:
     system, cost = prob.system, prob.cost
     if not isinstance(system, (UAVRates, SkidSteer, ExpressionSystem, LinearSystem)):
         return "system", f"a {type(system).__name__} system has no C model; define it with kind: expression"
-    if not isinstance(cost, (QuadraticTrackingCost, MinimumTimeCost, ExpressionCost)):
+    if getattr(cost, "kind", None) not in COST_KINDS:
         return "cost", f"a {type(cost).__name__} cost has no C form"
     for c in prob.constraints.items:
         if not isinstance(c, (CircleObstacle, StateBox)):
@@ -98,7 +98,6 @@ def _num(v) -> str:
 def _settings(scenario) -> dict:
     """Every number of the problem the C code needs, in the compiled Python path's reading (fastpath.CompiledModel)."""
     from vmcdp_cli.model.constraints import CircleObstacle, StateBox
-    from vmcdp_cli.model.costs import QuadraticTrackingCost
     from vmcdp_cli.model.pcp import DEGENERATE_LENGTH
     from vmcdp_cli.model.reference import BLOCK_TOL
     from vmcdp_cli.planning.fallback import MAX_ACTIONS, box_actions
@@ -107,8 +106,8 @@ def _settings(scenario) -> dict:
     prob = scenario.problem
     system, cost, st = prob.system, prob.cost, prob.settings
     k, m = len(system.plan_dims), system.m
-    nonnegative = bool(getattr(cost, "nonnegative", False))
-    floor = float(getattr(cost, "stage_floor", 0.0))
+    nonnegative = bool(cost.nonnegative)
+    floor = float(cost.stage_floor(system.dt))
     circles = [c for c in prob.constraints.items if isinstance(c, CircleObstacle)]
     boxes = [c for c in prob.constraints.items if isinstance(c, StateBox)]
     rows = [(d, lo, hi, bi) for bi, b in enumerate(boxes) for d, lo, hi in zip(b.dims, b.lower, b.upper)]
@@ -127,7 +126,7 @@ def _settings(scenario) -> dict:
         grid=sg, angles=angles, tracked=cost_tracked_dims(cost, k),
         prune=bool(st.lookahead_prune and nonnegative), floor=floor,
         step_reach=float(system.max_plan_step()) if floor > 0.0 else float("inf"),
-        quadratic=isinstance(cost, QuadraticTrackingCost), degenerate=DEGENERATE_LENGTH, block_tol=BLOCK_TOL,
+        quadratic=cost.kind == "quadratic", degenerate=DEGENERATE_LENGTH, block_tol=BLOCK_TOL,
     )
 
 
@@ -335,8 +334,9 @@ def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -
     else:
         lines.append(f"static const double vmcdp_consts[{len(system.kernel_spec().consts)}] = {_arr(system.kernel_spec().consts)};")
     if s["quadratic"]:
-        lines.append(f"static const double vmcdp_q[VMCDP_K][VMCDP_K] = {_arr(np.asarray(cost.q, float))};")
-        lines.append(f"static const double vmcdp_r[VMCDP_M][VMCDP_M] = {_arr(np.asarray(cost.r, float))};")
+        q, r = cost.weights()
+        lines.append(f"static const double vmcdp_q[VMCDP_K][VMCDP_K] = {_arr(np.asarray(q, float))};")
+        lines.append(f"static const double vmcdp_r[VMCDP_M][VMCDP_M] = {_arr(np.asarray(r, float))};")
     if adaptation:
         ad = scenario.adaptation
         lines.append(f"#define VMCDP_HAS_LOWER {int(ad.lower is not None)}")
@@ -349,7 +349,6 @@ def _constants(scenario, s: dict, adaptation: bool, method: str = "id-vmc-vi") -
 
 
 def _model(scenario, adaptation: bool) -> str:
-    from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost
     from vmcdp_cli.model.systems.skid_steer import SkidSteer
     from vmcdp_cli.model.systems.uav import UAVRates
 
@@ -361,10 +360,10 @@ def _model(scenario, adaptation: bool) -> str:
         text = model_c.SKID_C
     else:
         text = model_c.expression_system_c(system, adaptation)
-    if isinstance(cost, MinimumTimeCost):
+    if cost.kind == "minimum_time":
         text += model_c.MINIMUM_TIME_C
-    elif isinstance(cost, ExpressionCost):
-        text += model_c.expression_cost_c(cost)
+    elif cost.kind == "expression":
+        text += model_c.expression_cost_c(cost.symbolic_cost())
     else:
         text += model_c.QUADRATIC_C
     return text

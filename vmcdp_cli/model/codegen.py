@@ -133,9 +133,12 @@ class ExpressionPrinter:
         Slot text of the hoist symbols inside ``make_aux`` (``theta[k]``).
     hoist_first : int
         Index in ``aux`` of the first hoisted value.
+    locals_taken : int
+        Local names ``c_1`` .. ``c_<locals_taken>`` already used by lines the caller prints itself;
+        the printer's own locals start after them.
     """
 
-    def __init__(self, names: dict, hoist=frozenset(), hoist_names=None, hoist_first: int = 0):
+    def __init__(self, names: dict, hoist=frozenset(), hoist_names=None, hoist_first: int = 0, locals_taken: int = 0):
         self.names = dict(names)
         self.hoist = frozenset(hoist)
         self.hoist_names = dict(hoist_names or {})
@@ -146,7 +149,12 @@ class ExpressionPrinter:
         self._local: dict = {}
         self._aux: dict = {}
         self._aux_locals: dict = {}
-        self._counter = [0]  # local names c_1, c_2, ... (shared with the make_aux printer)
+        self._counter = [int(locals_taken)]  # local names c_1, c_2, ... (shared with the make_aux printer)
+
+    @property
+    def hoisted_count(self) -> int:
+        """How many values :attr:`hoisted` puts into ``aux`` (after ``aux[hoist_first - 1]``)."""
+        return len(self._aux)
 
     def count(self, exprs) -> None:
         """Register trees (before printing) so that repeated sub-trees are shared."""
@@ -392,7 +400,7 @@ def expression_system_source(
     body = [f"f[{i}] = {_checked(pr.expr(e))}" for i, e in enumerate(f)]
     body += [f"g[{i}, {j}] = {_checked(pr.expr(e))}" for i, row in enumerate(g) for j, e in enumerate(row)]
     fg_lines = pr.lines + body
-    n_aux = p + len(pr._aux)
+    n_aux = p + pr.hoisted_count
     aux_lines = [f"aux = np.empty({n_aux})"] + [f"aux[{k}] = theta[{k}]" for k in range(p)] + pr.hoisted
     dnames = {s: f"x[{i}]" for i, s in enumerate(x_syms)} | {t: f"theta[{k}]" for k, t in enumerate(theta_syms)}
     dpr = ExpressionPrinter(dnames)
@@ -735,8 +743,7 @@ def expression_cost_source(lx, lu, x_syms, zd_syms, u_syms, angle_pairs=()) -> s
     for j, (a, i) in enumerate(angle_pairs, start=1):
         branch.append(f"c_{j} = " + _checked(f"(zd[{int(a)}] - _wrap((zd[{int(a)}] - x[{int(i)}])))"))
         names[x_syms[int(i)]] = f"c_{j}"
-    pr = ExpressionPrinter(names)
-    pr._counter[0] = len(branch)
+    pr = ExpressionPrinter(names, locals_taken=len(branch))
     pr.count([lx, lu])
     a, b = _checked(pr.expr(lx)), _checked(pr.expr(lu))
     lines = branch + pr.lines + [f"return dt * ({a} + {b})"]

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vmcdp_cli.model.constraints import ConstraintSet
+from vmcdp_cli.model.costs import Cost
 from vmcdp_cli.model.grid import Grid
 from vmcdp_cli.model.reference import ReferenceRule
 from vmcdp_cli.model.systems.base import ControlAffineSystem
@@ -107,7 +108,8 @@ class Problem:
     Attributes
     ----------
     system : ControlAffineSystem
-    cost : object with ``state_part``, ``control_part`` and ``stage``
+    cost : Cost
+        The stage cost (:class:`vmcdp_cli.model.costs.Cost`); it takes T from ``system.dt``.
     constraints : ConstraintSet
     state_grid : Grid
         Grid over the planning coordinates (VI, ID-VI).
@@ -124,7 +126,7 @@ class Problem:
     """
 
     system: ControlAffineSystem
-    cost: object
+    cost: Cost
     constraints: ConstraintSet
     state_grid: Grid
     action_grid: Grid | None

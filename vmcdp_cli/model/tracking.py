@@ -13,17 +13,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from vmcdp_cli.model.costs import Cost
 from vmcdp_cli.model.systems.base import ControlAffineSystem, wrap_angle
 
 
-def cost_tracked_dims(cost, k: int) -> tuple[int, ...]:
+def cost_tracked_dims(cost: Cost, k: int) -> tuple[int, ...]:
     """Indices (into the k planning coordinates) of the command components ``cost`` penalises.
 
     Parameters
     ----------
-    cost : stage cost
-        A cost exposing ``tracked_dims`` is taken at its word; otherwise a quadratic cost's
-        nonzero diagonal of Q, or the command symbols an expression cost's state part uses.
+    cost : Cost
+        Its :meth:`~vmcdp_cli.model.costs.Cost.tracked_plan_dims`: a quadratic cost's nonzero
+        diagonal of Q, the command symbols an expression cost's state part uses.
     k : int
         Number of planning coordinates.
 
@@ -32,16 +33,8 @@ def cost_tracked_dims(cost, k: int) -> tuple[int, ...]:
     tuple of int
         Every coordinate when the cost tracks none.
     """
-    dims: list[int] | None = None
-    given = getattr(cost, "tracked_dims", None)
-    if given is not None:
-        dims = [int(d) for d in given]
-    elif hasattr(cost, "q"):
-        dims = [int(i) for i in np.flatnonzero(np.abs(np.diag(np.asarray(cost.q, dtype=float))) > 0)]
-    elif hasattr(cost, "_lx") and hasattr(cost, "_zd"):
-        used = cost._lx.free_symbols
-        dims = [i for i, s in enumerate(cost._zd) if s in used]
-    return tuple(dims) if dims else tuple(range(k))
+    dims = tuple(int(d) for d in cost.tracked_plan_dims())
+    return dims if dims else tuple(range(k))
 
 
 def plan_angles(system: ControlAffineSystem) -> tuple[int, ...]:

@@ -141,7 +141,7 @@ def lookahead(
     k = candidates.shape[0]
     if prune is None:
         prune = settings.lookahead_prune
-    prune = prune and getattr(cost, "nonnegative", False) and bool(np.all(candidate_values >= 0))
+    prune = prune and cost.nonnegative and bool(np.all(candidate_values >= 0))
     score = np.zeros(k)
     steps = np.zeros(k, dtype=np.int64)
     reached = np.zeros(k, dtype=bool)
@@ -158,7 +158,7 @@ def lookahead(
             za = candidates[active]
             u, _ = system.id_control(xa, za, theta_hat)
             xn = system.step(xa, u, theta_hat)
-            score[active] += cost.stage(xa, u, z_d)
+            score[active] += cost.stage(xa, u, z_d, system.dt)
             steps[active] = step
             # a rollout that blows up (a saturated policy can diverge) is unreachable
             hit = ~np.all(np.isfinite(xn), axis=-1)
@@ -215,7 +215,7 @@ def id_policy_step(problem: Problem, node_z: np.ndarray, z_d: np.ndarray, theta_
         step_bad = cons.segment_violated(x_nodes, x_next)
     else:
         node_bad = step_bad = np.zeros(len(node_z), dtype=bool)
-    return IDPolicyStep(problem.cost.stage(x_nodes, u, z_d), next_z, terminal, node_bad, step_bad)
+    return IDPolicyStep(problem.cost.stage(x_nodes, u, z_d, system.dt), next_z, terminal, node_bad, step_bad)
 
 
 def evaluate_id_policy(

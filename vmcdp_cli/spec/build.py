@@ -1129,14 +1129,14 @@ def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     k = len(system.plan_dims)
     angles = plan_angles(system)  # wrapped in the cost (issue 19)
     if isinstance(c, QuadraticCostSpec):
-        return QuadraticTrackingCost(_matrix(c.Q), _matrix(c.R), system.dt, system.plan_dims, angle_plan=angles)
+        return QuadraticTrackingCost(_matrix(c.Q), _matrix(c.R), system.plan_dims, angle_plan=angles)
     if isinstance(c, ExpressionCostSpec):
         consts = spec.system.constants if isinstance(spec.system, ExpressionSystemSpec) else {}
         return ExpressionCost(
             c.state, c.control, system.dt, system.plan_dims, system.state_names, system.control_names, consts,
             angle_plan=angles,
         )
-    return MinimumTimeCost(system.dt, system.plan_dims)
+    return MinimumTimeCost(system.plan_dims)
 
 
 @dataclass(frozen=True)

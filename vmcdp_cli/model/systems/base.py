@@ -32,8 +32,12 @@ and ``linear`` do. A subclass without one uses the numpy reference path.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vmcdp_cli.model.systems.symbolic import SymbolicModel
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -251,6 +255,24 @@ class ControlAffineSystem(ABC):
     def state_control_jacobian(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """``dx+/du = G(x, theta)``, shape (n, m)."""
         return self.input_matrix(np.atleast_2d(x), theta)[0]
+
+    # ---------------------------------------------------- symbolic form
+    def symbolic_model(self) -> SymbolicModel:
+        """F and G as sympy expressions (:class:`~vmcdp_cli.model.systems.symbolic.SymbolicModel`).
+
+        The built-in, linear and expression systems give theirs; LQR and NMPC need it.
+
+        Raises
+        ------
+        ConfigError
+            The system has no symbolic form (a Python subclass written outside vmcdp).
+        """
+        from vmcdp_cli.errors import ConfigError
+
+        raise ConfigError.single(
+            "system", f"{type(self).__name__} has no symbolic model, which lqr and nmpc need; "
+            "define the system with kind: expression instead"
+        )  # fmt: skip
 
     def params_admissible(self, theta: np.ndarray) -> tuple[bool, str]:
         """Physical admissibility of a parameter vector; ``(ok, reason)``."""

@@ -102,6 +102,18 @@ class ExpressionSystem(ControlAffineSystem):
             )
         return bound
 
+    def expression_trees(self):
+        """The validated trees of F and G and their parameter derivatives
+        (:class:`~vmcdp_cli.model.systems.symbolic.SystemTrees`: what the numba kernels and the C export print)."""
+        from vmcdp_cli.model.systems.symbolic import SystemTrees
+
+        return SystemTrees(self._x, self._theta, self._f, self._g, self._df, self._dg)
+
+    def symbolic_model(self):
+        """F and G as sympy matrices: the validated trees moved onto the real symbols of
+        :class:`~vmcdp_cli.model.systems.symbolic.SymbolicModel`."""
+        return self.expression_trees().symbolic_model(self.m)
+
     def kernel_spec(self) -> KernelSpec:
         """The compiled path's view of the system (printed from the sympy trees)."""
         return KernelSpec(self._source, self._dependencies, np.zeros(0))

@@ -28,32 +28,45 @@ class LinearSystem(ControlAffineSystem):
         self.dt = float(dt)
         self.saturation = saturation
 
-    def _expressions(self):
-        """``(states, F = A x, G = B)`` as sympy trees."""
+    def expression_trees(self):
+        """``F = A x`` and ``G = B`` as sympy trees, with no parameters (:class:`~vmcdp_cli.model.systems.symbolic.SystemTrees`)."""
         import sympy as sp
+
+        from vmcdp_cli.model.systems.symbolic import SystemTrees
 
         n, m = self.b.shape
         xs = [sp.Symbol(f"x_{i}", real=True) for i in range(n)]
         f = [sp.Add(*[sp.Float(float(self.a[i, j])) * xs[j] for j in range(n)]) for i in range(n)]
         g = [[sp.Float(float(self.b[i, j])) for j in range(m)] for i in range(n)]
-        return xs, f, g
+        return SystemTrees(xs, [], f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)])
+
+    def symbolic_model(self):
+        """``F = A x``, ``G = B`` as sympy matrices (:class:`~vmcdp_cli.model.systems.symbolic.SymbolicModel`)."""
+        import sympy as sp
+
+        from vmcdp_cli.model.systems.symbolic import SymbolicModel, real_symbols
+
+        n, m, p = self.n, self.m, self.p
+        x, u, theta = real_symbols("x", n), real_symbols("u", m), real_symbols("theta", p)
+        drift = sp.Matrix(self.a.tolist()).applyfunc(sp.Float) * sp.Matrix(x)
+        g = sp.Matrix(self.b.tolist()).applyfunc(sp.Float)
+        return SymbolicModel(x, u, theta, sp.Matrix(drift).reshape(n, 1), sp.Matrix(g).reshape(n, m))
 
     def max_plan_step(self) -> float:
         """``sum_j |B_pj| max|u_j|`` per planning row where that row of A is the identity's, else inf."""
         from vmcdp_cli.expr.step_reach import plan_step_bound
 
-        xs, f, g = self._expressions()
-        return plan_step_bound(f, g, xs, self.plan_dims, self.u_lower, self.u_upper)
+        trees = self.expression_trees()
+        return plan_step_bound(trees.drift, trees.input_matrix, trees.x, self.plan_dims, self.u_lower, self.u_upper)
 
     def kernel_spec(self):
         """The compiled path's view: F = A x and G = B printed as expressions (no parameters)."""
         from vmcdp_cli.model.codegen import KernelSpec, expression_system_source
         from vmcdp_cli.model.saturation import kernel_dependencies
 
-        n, m = self.b.shape
-        xs, f, g = self._expressions()
-        src = expression_system_source(f, g, [[] for _ in range(n)], [[[] for _ in range(m)] for _ in range(n)], xs,
-                                       [], self.u_lower, self.u_upper, (), self.dt, self.saturation,
+        t = self.expression_trees()
+        src = expression_system_source(t.drift, t.input_matrix, t.drift_param_derivatives, t.input_param_derivatives,
+                                       t.x, t.theta, self.u_lower, self.u_upper, (), self.dt, self.saturation,
                                        self.id_steps)  # fmt: skip
         return KernelSpec(src, kernel_dependencies(self.saturation), np.zeros(0))
 

@@ -135,6 +135,19 @@ class SkidSteer(ControlAffineSystem):
         consts = np.array([self.dt, self.u_upper[0], self.u_upper[1], scale])
         return KernelSpec(src, (__file__, saturation.__file__), consts)
 
+    def symbolic_model(self):
+        """Eq. 50 as sympy: ``x+ = x + T V cos h``, ``y+ = y + T V sin h``, ``h+ = h + T (omega + b_c)``."""
+        import sympy as sp
+
+        from vmcdp_cli.model.systems.symbolic import SymbolicModel, real_symbols
+
+        n, m, p, dt = self.n, self.m, self.p, sp.Float(self.dt)
+        x, u, theta = real_symbols("x", n), real_symbols("u", m), real_symbols("theta", p)
+        px, py, h = x
+        drift = sp.Matrix([px, py, h + dt * theta[0]])
+        g = sp.Matrix([[dt * sp.cos(h), 0], [dt * sp.sin(h), 0], [0, dt]])
+        return SymbolicModel(x, u, theta, sp.Matrix(drift).reshape(n, 1), sp.Matrix(g).reshape(n, m))
+
     def control_param_jacobian(self, x, z, theta):
         # V does not depend on b_c; omega = wrap(bearing - h - T b_c) / T, so d omega / d b_c = -1.
         return np.array([[0.0], [-1.0]])

@@ -158,6 +158,22 @@ class UAVRates(ControlAffineSystem):
         scale = float(self.saturation == "scale")
         return KernelSpec(src, (__file__, saturation.__file__), np.array([self.dt, *self.u_upper, scale]))
 
+    def symbolic_model(self):
+        """Eq. 47 as sympy: ``w+ = w - T I^-1 (w x I w) + T I^-1 u``, I symmetric from (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)."""
+        import sympy as sp
+
+        from vmcdp_cli.model.systems.symbolic import SymbolicModel, real_symbols
+
+        n, m, p, dt = self.n, self.m, self.p, sp.Float(self.dt)
+        x, u, theta = real_symbols("x", n), real_symbols("u", m), real_symbols("theta", p)
+        ixx, iyy, izz, ixy, ixz, iyz = theta
+        inertia = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        inv = inertia.adjugate() / inertia.det()
+        w = sp.Matrix(x)
+        drift = w - dt * inv * w.cross(inertia * w)
+        g = dt * inv
+        return SymbolicModel(x, u, theta, sp.Matrix(drift).reshape(n, 1), sp.Matrix(g).reshape(n, m))
+
     def params_admissible(self, theta):
         ok, why = super().params_admissible(theta)
         if not ok:

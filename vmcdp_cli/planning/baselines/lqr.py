@@ -36,13 +36,13 @@ import numpy as np
 import scipy.linalg
 
 from vmcdp_cli.expr._lazy import sympy as sp
-from vmcdp_cli.model.costs import ExpressionCost, QuadraticTrackingCost
+from vmcdp_cli.model.costs import Cost
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.model.problem import Problem
 from vmcdp_cli.planning.base import PlanInfo, Planner
 
 
-def quadratic_weights(cost, system) -> tuple[np.ndarray | None, np.ndarray | None, str | None]:
+def quadratic_weights(cost: Cost, system) -> tuple[np.ndarray | None, np.ndarray | None, str | None]:
     """The weights ``Q`` (n, n) and ``R`` (m, m) of ``l = (x_d - x)^T Q (x_d - x) + u^T R u``.
 
     A quadratic cost gives them directly. An expression cost qualifies when ``l_x`` is a
@@ -56,20 +56,22 @@ def quadratic_weights(cost, system) -> tuple[np.ndarray | None, np.ndarray | Non
     reason : str or None
         Why the cost has no such weights (then q and r are None).
     """
-    if isinstance(cost, QuadraticTrackingCost):
+    weights = cost.weights()
+    if weights is not None:
         dims = list(system.plan_dims)
         q = np.zeros((system.n, system.n))
-        q[np.ix_(dims, dims)] = cost.q
-        return q, np.asarray(cost.r, dtype=float), None
-    if not isinstance(cost, ExpressionCost):
+        q[np.ix_(dims, dims)] = weights[0]
+        return q, np.asarray(weights[1], dtype=float), None
+    sym = cost.symbolic_cost()
+    if sym is None:
         return None, None, (
             "lqr needs a quadratic cost (cost.kind: quadratic); a minimum-time cost has no quadratic weights "
             "to put in the Riccati equation (nmpc handles it)"
         )
-    at_command = {x: cost._zd[list(cost.plan_dims).index(i)] for i, x in enumerate(cost._x)}
-    weights = []
+    at_command = {x: sym.z_d[list(cost.plan_dims).index(i)] for i, x in enumerate(sym.x)}
+    halves = []  # half the constant Hessians of l_x and l_u
     for expr, variables, where, what in (
-        (cost._lx, cost._x, at_command, "state"), (cost._lu, cost._u, {u: 0 for u in cost._u}, "control"),
+        (sym.state_part, sym.x, at_command, "state"), (sym.control_part, sym.u, {u: 0 for u in sym.u}, "control"),
     ):  # fmt: skip
         try:
             degree = sp.Poly(expr, *variables).total_degree() if expr.free_symbols & set(variables) else 0
@@ -81,17 +83,17 @@ def quadratic_weights(cost, system) -> tuple[np.ndarray | None, np.ndarray | Non
                 f"lqr needs a cost quadratic in the state error and the control; the {what} part of this "
                 f"expression cost is not of the form (x_d - x)^T Q (x_d - x) + u^T R u (nmpc handles it)"
             )
-        weights.append(np.array([[float(sp.diff(g, v)) / 2 for v in variables] for g in gradient], dtype=float))
-    return weights[0], weights[1], None
+        halves.append(np.array([[float(sp.diff(g, v)) / 2 for v in variables] for g in gradient], dtype=float))
+    return halves[0], halves[1], None
 
 
 class LQRPlanner(Planner):
     name = "lqr"
 
     @staticmethod
-    def unavailable(system, cost, constraints) -> str | None:
+    def unavailable(system, cost: Cost, constraints) -> str | None:
         """Why LQR cannot be used on this problem, or None."""
-        if not isinstance(cost, (QuadraticTrackingCost, ExpressionCost)):
+        if cost.weights() is None and cost.symbolic_cost() is None:
             return quadratic_weights(cost, system)[2]
         if len(system.plan_dims) != system.n:
             return (
@@ -118,9 +120,9 @@ class LQRPlanner(Planner):
         why = self.unavailable(system, problem.cost, problem.constraints)
         if why:
             raise ConfigError.single("methods", why)
-        from vmcdp_cli.planning.baselines.symbolic import Linearisation, symbolic_model  # sympy: imported only when LQR runs
+        from vmcdp_cli.planning.baselines.symbolic import Linearisation  # sympy: imported only when LQR runs
 
-        self.linearisation = Linearisation(symbolic_model(system))
+        self.linearisation = Linearisation(system.symbolic_model())
         q, r, _ = quadratic_weights(problem.cost, system)
         self.q = system.dt * q
         self.r = system.dt * r

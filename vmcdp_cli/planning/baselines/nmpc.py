@@ -11,7 +11,7 @@ parameters are the current state ``x0``, the estimate ``theta_hat`` and the comm
           state bounds on X_1 .. X_N
 
 with N = ``nmpc.horizon`` and w_N = ``nmpc.terminal_weight``. F and G come from
-:func:`vmcdp_cli.planning.baselines.symbolic.symbolic_model` translated by
+each system's :meth:`~vmcdp_cli.model.systems.base.ControlAffineSystem.symbolic_model` translated by
 :func:`vmcdp_cli.planning.baselines.symbolic.to_casadi` (the same formulas the simulator steps).
 
 Stage cost: the problem's own. A quadratic cost is written directly; an expression
@@ -54,7 +54,7 @@ from __future__ import annotations
 import numpy as np
 
 from vmcdp_cli.model.constraints import CircleObstacle, StateBox
-from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
+from vmcdp_cli.model.costs import COST_KINDS, Cost
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.model.problem import Problem
 from vmcdp_cli.model.tracking import plan_angles
@@ -95,13 +95,13 @@ class NMPCPlanner(Planner):
     solver_label = "IPOPT"
 
     @staticmethod
-    def unavailable(system, cost, constraints) -> str | None:
+    def unavailable(system, cost: Cost, constraints) -> str | None:
         """Why NMPC cannot be used on this problem, or None."""
         try:
             import casadi  # noqa: F401
         except ImportError:
             return f"nmpc needs CasADi, which is not installed: {INSTALL_HINT}"
-        if not isinstance(cost, (QuadraticTrackingCost, MinimumTimeCost, ExpressionCost)):
+        if getattr(cost, "kind", None) not in COST_KINDS:
             return f"nmpc cannot express a {type(cost).__name__} in CasADi"
         for c in constraints.items if constraints else ():
             if not isinstance(c, (CircleObstacle, StateBox)):
@@ -134,9 +134,9 @@ class NMPCPlanner(Planner):
         st = problem.nmpc
         n, m, p, k, horizon = system.n, system.m, system.p, len(system.plan_dims), st.horizon
         self.horizon = horizon
-        from vmcdp_cli.planning.baselines.symbolic import symbolic_model, to_casadi  # sympy: imported only when NMPC runs
+        from vmcdp_cli.planning.baselines.symbolic import to_casadi  # sympy: imported only when NMPC runs
 
-        model = symbolic_model(system)
+        model = system.symbolic_model()
         xs, us, ts = ca.SX.sym("x", n), ca.SX.sym("u", m), ca.SX.sym("theta", p)
         zs = ca.SX.sym("z_d", k)
         mapping = {s: xs[i] for i, s in enumerate(model.x)} | {s: us[j] for j, s in enumerate(model.u)}
@@ -205,16 +205,18 @@ class NMPCPlanner(Planner):
             ca.atan2(ca.sin(zs[a] - z[a]), ca.cos(zs[a] - z[a])) if a in angles else zs[a] - z[a]
             for a in range(len(dims))
         ])  # fmt: skip
-        if isinstance(cost, QuadraticTrackingCost):
-            return ca.mtimes([e.T, ca.DM(cost.q), e]), ca.mtimes([us.T, ca.DM(cost.r), us])
-        if isinstance(cost, MinimumTimeCost):
+        if cost.kind == "quadratic":
+            q, r = cost.weights()
+            return ca.mtimes([e.T, ca.DM(q), e]), ca.mtimes([us.T, ca.DM(r), us])
+        if cost.kind == "minimum_time":
             return ca.sqrt(ca.sumsqr(e) + PROXY_EPS**2), ca.SX(0)
-        mapping = {s: xs[i] for i, s in enumerate(cost._x)} | {s: zs[i] for i, s in enumerate(cost._zd)}
-        for a, i in getattr(cost, "angle_pairs", ()):  # the branch nearest the command, as ExpressionCost
-            mapping[cost._x[i]] = zs[a] - e[a]
+        sym = cost.symbolic_cost()
+        mapping = {s: xs[i] for i, s in enumerate(sym.x)} | {s: zs[i] for i, s in enumerate(sym.z_d)}
+        for a, i in sym.angle_pairs:  # the branch nearest the command, as ExpressionCost
+            mapping[sym.x[i]] = zs[a] - e[a]
         from vmcdp_cli.planning.baselines.symbolic import to_casadi
 
-        return to_casadi(cost._lx, mapping), to_casadi(cost._lu, {s: us[j] for j, s in enumerate(cost._u)})
+        return to_casadi(sym.state_part, mapping), to_casadi(sym.control_part, {s: us[j] for j, s in enumerate(sym.u)})
 
     @property
     def search_space_nodes(self) -> int:

@@ -54,7 +54,6 @@ from contextlib import contextmanager, redirect_stdout
 
 import numpy as np
 
-from vmcdp_cli.model.costs import ExpressionCost
 from vmcdp_cli.errors import SimulationError
 from vmcdp_cli.planning.baselines.nmpc_stagewise import StagewiseNMPCPlanner
 
@@ -138,7 +137,7 @@ class RTINMPCPlanner(StagewiseNMPCPlanner):
             "rti_linearise", [prog.w, prog.p], [prog.g, jacobian, ca.gradient(prog.f, prog.w), hessian]
         )
         self._constraints = ca.Function("rti_constraints", [prog.w, prog.p], [prog.g])
-        self._convexify = isinstance(self.problem.cost, ExpressionCost)
+        self._convexify = self.problem.cost.kind == "expression"  # its Hessian may be indefinite
         self.lbg, self.ubg = prog.lbg, prog.ubg
         self.stage_constraints = prog.ng
         plugin = st.qp_solver

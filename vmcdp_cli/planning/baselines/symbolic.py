@@ -1,13 +1,12 @@
-"""Symbolic models ``x+ = F(x, theta) + G(x, theta) u`` for every system, and their translation to CasADi.
+"""The symbolic baselines' tools: evaluating sympy trees, and translating them to CasADi.
 
 The baselines (``lqr``, ``nmpc``) need the model as formulas rather than as numpy
 callables: LQR differentiates it (analytic Jacobians by sympy), NMPC hands it to
-CasADi and IPOPT.
+CasADi and IPOPT. Each system gives its own formulas,
+:meth:`~vmcdp_cli.model.systems.base.ControlAffineSystem.symbolic_model` (a
+:class:`~vmcdp_cli.model.systems.symbolic.SymbolicModel` over real symbols ``x_i``, ``u_j``,
+``theta_k``); this module works on them.
 
-* :func:`symbolic_model` gives F and G as sympy expressions over real symbols
-  ``x_i``, ``u_j``, ``theta_k``. Expression systems already hold them (their
-  validated expression trees); the built-in systems are written here once, by type:
-  the UAV (paper eq. 47), the skid-steer vehicle (eq. 50) and the linear system.
 * :class:`ExpressionBatch` evaluates a list of sympy expressions at one point with
   :func:`vmcdp_cli.expr.expressions.evaluate` after common-subexpression elimination;
   nothing is compiled from text.
@@ -15,100 +14,20 @@ CasADi and IPOPT.
   symbols. Only allow-listed node types are accepted (numbers, symbols, ``+ * **``
   and the functions of :data:`vmcdp_cli.expr.expressions.FUNCTIONS`); anything else is
   refused with :class:`TranslationError`.
+* :class:`Linearisation` evaluates ``A = d(F + G u)/dx`` and ``B = G`` of a model.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import sympy as sp
 
-from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.expr.expressions import evaluate
-from vmcdp_cli.model.systems.base import ControlAffineSystem
-from vmcdp_cli.model.systems.expression import ExpressionSystem
-from vmcdp_cli.model.systems.linear import LinearSystem
-from vmcdp_cli.model.systems.skid_steer import SkidSteer
-from vmcdp_cli.model.systems.uav import UAVRates
+from vmcdp_cli.model.systems.symbolic import SymbolicModel
 
 
 class TranslationError(ValueError):
     """A sympy node that has no allow-listed CasADi counterpart; the message names it."""
-
-
-@dataclass(frozen=True)
-class SymbolicModel:
-    """``x+ = F(x, theta) + G(x, theta) u`` as sympy expressions.
-
-    Attributes
-    ----------
-    x : tuple of sympy.Symbol, length n
-    u : tuple of sympy.Symbol, length m
-    theta : tuple of sympy.Symbol, length p
-    drift : sympy.Matrix, shape (n, 1)
-        F(x, theta).
-    input_matrix : sympy.Matrix, shape (n, m)
-        G(x, theta).
-    """
-
-    x: tuple
-    u: tuple
-    theta: tuple
-    drift: sp.Matrix
-    input_matrix: sp.Matrix
-
-    @property
-    def next_state(self) -> sp.Matrix:
-        """F + G u, shape (n, 1)."""
-        return self.drift + self.input_matrix * sp.Matrix(self.u)
-
-    def state_jacobian(self) -> sp.Matrix:
-        """d(F + G u)/dx, shape (n, n), analytic."""
-        return self.next_state.jacobian(sp.Matrix(self.x))
-
-
-def _symbols(prefix: str, count: int) -> tuple:
-    return tuple(sp.Symbol(f"{prefix}_{i}", real=True) for i in range(count))
-
-
-def symbolic_model(system: ControlAffineSystem) -> SymbolicModel:
-    """F and G of ``system`` as sympy expressions.
-
-    Raises
-    ------
-    ConfigError
-        The system type has no symbolic form (a Python subclass written outside vmcdp).
-    """
-    n, m, p, dt = system.n, system.m, system.p, sp.Float(system.dt)
-    x, u, theta = _symbols("x", n), _symbols("u", m), _symbols("theta", p)
-    if isinstance(system, ExpressionSystem):
-        # the validated expression trees, moved onto real symbols (so that |.| differentiates to sign)
-        swap = dict(zip(system._x, x)) | dict(zip(system._theta, theta))
-        drift = sp.Matrix([sp.sympify(f).xreplace(swap) for f in system._f])
-        g = sp.Matrix([[sp.sympify(e).xreplace(swap) for e in row] for row in system._g])
-    elif isinstance(system, UAVRates):
-        # eq. 47: w+ = w - T I^-1 (w x I w) + T I^-1 u, I symmetric from (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
-        ixx, iyy, izz, ixy, ixz, iyz = theta
-        inertia = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        inv = inertia.adjugate() / inertia.det()
-        w = sp.Matrix(x)
-        drift = w - dt * inv * w.cross(inertia * w)
-        g = dt * inv
-    elif isinstance(system, SkidSteer):
-        # eq. 50: x+ = x + T V cos h, y+ = y + T V sin h, h+ = h + T (omega + b_c)
-        px, py, h = x
-        drift = sp.Matrix([px, py, h + dt * theta[0]])
-        g = sp.Matrix([[dt * sp.cos(h), 0], [dt * sp.sin(h), 0], [0, dt]])
-    elif isinstance(system, LinearSystem):
-        drift = sp.Matrix(system.a.tolist()).applyfunc(sp.Float) * sp.Matrix(x)
-        g = sp.Matrix(system.b.tolist()).applyfunc(sp.Float)
-    else:
-        raise ConfigError.single(
-            "system", f"{type(system).__name__} has no symbolic model, which lqr and nmpc need; "
-            "define the system with kind: expression instead"
-        )  # fmt: skip
-    return SymbolicModel(x, u, theta, sp.Matrix(drift).reshape(n, 1), sp.Matrix(g).reshape(n, m))
 
 
 class ExpressionBatch:

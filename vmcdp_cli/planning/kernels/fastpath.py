@@ -31,7 +31,7 @@ from vmcdp_cli.model.codegen import (
     header_dependencies,
 )
 from vmcdp_cli.model.constraints import CircleObstacle, StateBox
-from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
+from vmcdp_cli.model.costs import COST_KINDS, Cost
 from vmcdp_cli.expr.jit_cache import load_kernel_module, warn_once
 from vmcdp_cli.model.grid import FULL_TURN_TOL
 from vmcdp_cli.model.pcp import DEGENERATE_LENGTH
@@ -58,12 +58,14 @@ def kernel_module_source(system_source: str, cost_source: str, plan_dims, angle_
     return system_source + consts + cost_source + "\n" + template
 
 
-def _cost_source(cost) -> str:
-    if isinstance(cost, QuadraticTrackingCost):
+def _cost_source(cost: Cost) -> str:
+    """The kernel module's ``stage`` for ``cost``: the fixed quadratic or minimum-time one, or printed from its trees."""
+    if cost.kind == "quadratic":
         return QUADRATIC_COST
-    if isinstance(cost, MinimumTimeCost):
+    if cost.kind == "minimum_time":
         return MINIMUM_TIME_COST
-    return expression_cost_source(cost._lx, cost._lu, cost._x, cost._zd, cost._u, getattr(cost, "angle_pairs", ()))
+    sym = cost.symbolic_cost()
+    return expression_cost_source(sym.state_part, sym.control_part, sym.x, sym.z_d, sym.u, sym.angle_pairs)
 
 
 class CompiledModel:
@@ -75,6 +77,17 @@ class CompiledModel:
         ``"compiled"``: which path the planners take (tests assert it).
     module : module
         The generated kernel module.
+    q, r : ndarray, shape (k, k) and (m, m)
+        A quadratic cost's weights (zeros for any other cost; its stage function ignores them).
+    dt : float
+        The time step T, read from the system (its one owner) whenever a kernel is called.
+    constraint_arrays : tuple of ndarray
+        ``(centers (c, 2), radii (c,), cdims (c, 2), bdim (b,), blo (b,), bhi (b,))``: the circle obstacles
+        and the state-box rows, in the order the kernels take them.
+    prune_bound : tuple of (float, float)
+        ``(stage_floor, step_reach)`` of the lookahead's pruning bound: every stage costs at least
+        ``stage_floor``, and one step moves the planning coordinates by at most ``step_reach`` (inf where
+        the system does not bound it, or where the floor is 0 and the reach is not needed).
     """
 
     path = "compiled"
@@ -88,11 +101,12 @@ class CompiledModel:
         self.consts = np.asarray(spec.consts, dtype=float)
         self.plan_dims = np.asarray(system.plan_dims, dtype=np.int64)
         k, m = len(system.plan_dims), system.m
-        if isinstance(cost, QuadraticTrackingCost):
-            self.q, self.r = np.asarray(cost.q, float), np.asarray(cost.r, float)
+        weights = cost.weights()
+        if weights is not None:
+            self.q, self.r = np.asarray(weights[0], float), np.asarray(weights[1], float)
         else:
             self.q, self.r = np.zeros((k, k)), np.zeros((m, m))
-        self.nonnegative = bool(getattr(cost, "nonnegative", False))
+        self.nonnegative = bool(cost.nonnegative)
         obs = [c for c in cons.items if isinstance(c, CircleObstacle)]
         self.centers = np.array([o.center for o in obs], dtype=float).reshape(-1, 2)
         self.radii = np.array([o.radius for o in obs], dtype=float)
@@ -105,14 +119,19 @@ class CompiledModel:
         self.n, self.m = system.n, m
         _check_periodic_axes(problem.state_grid, system)
         st = problem.settings
-        self.dt = float(system.dt)
-        self._cons = (self.centers, self.radii, self.cdims, self.bdim, self.blo, self.bhi)
+        self._system = system
+        self.constraint_arrays = (self.centers, self.radii, self.cdims, self.bdim, self.blo, self.bhi)
         self._settings = (float(st.tol), int(st.max_sweeps), float(st.penalty), float(st.reach_tol))
         self._lookahead = (int(st.lookahead_max_steps), bool(st.lookahead_prune and self.nonnegative))
         # the pruning bound of the lookahead: every stage costs at least stage_floor, and a step moves the
         # planning coordinates by at most step_reach (inf where the system does not bound it)
-        floor = float(getattr(cost, "stage_floor", 0.0))
-        self._bound = (floor, float(system.max_plan_step()) if floor > 0.0 else float("inf"))
+        floor = float(cost.stage_floor(system.dt))
+        self.prune_bound = (floor, float(system.max_plan_step()) if floor > 0.0 else float("inf"))
+
+    @property
+    def dt(self) -> float:
+        """The time step T of the system (read, not copied, so that nothing can make the two differ)."""
+        return float(self._system.dt)
 
     def aux(self, theta: np.ndarray) -> np.ndarray:
         """The system's per-step array for parameters ``theta``."""
@@ -124,7 +143,7 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.vmc_plan(
             x, z_d, z_ref, theta, self.consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-            max_steps, prune, *self._bound, self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
+            max_steps, prune, *self.prune_bound, self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays, self.n, self.m,
         )  # fmt: skip
 
     def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
@@ -137,7 +156,7 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.id_vi_plan(
             x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
-            reach_tol, max_steps, prune, *self._bound, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self._cons, self.n, self.m,
+            reach_tol, max_steps, prune, *self.prune_bound, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays, self.n, self.m,
         )  # fmt: skip
 
 
@@ -174,7 +193,7 @@ def supports_fast_path(problem) -> bool:
     system, cost, cons = problem.system, problem.cost, problem.constraints
     if problem.settings.backend != "numba" or not hasattr(system, "kernel_spec"):
         return False
-    if not isinstance(cost, (QuadraticTrackingCost, MinimumTimeCost, ExpressionCost)):
+    if getattr(cost, "kind", None) not in COST_KINDS:
         return False
     return all(isinstance(c, (CircleObstacle, StateBox)) for c in cons.items)
 
@@ -191,7 +210,7 @@ def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates
     return model.module.lookahead_kernel(
         np.asarray(x0, float), np.asarray(z_d, float), aux, np.ascontiguousarray(candidates, dtype=float),
         np.asarray(values, float), st.lookahead_max_steps, st.reach_tol, model.plan_dims, model.q, model.r,
-        model.dt, *model._cons, model.n, model.m, prune, *model._bound,
+        model.dt, *model.constraint_arrays, model.n, model.m, prune, *model.prune_bound,
     )  # fmt: skip
 
 
@@ -202,7 +221,7 @@ def fast_pcp_values(model: CompiledModel, problem, reference_state, z_d, theta_h
     return model.module.pcp_value_kernel(
         np.asarray(reference_state, float), np.asarray(z_d, float), aux, np.asarray(v_nodes, float),
         float(problem.v_max), np.asarray(initial, float), st.tol, st.max_sweeps, st.penalty, st.reach_tol,
-        model.plan_dims, model.q, model.r, model.dt, *model._cons, model.n, model.m,
+        model.plan_dims, model.q, model.r, model.dt, *model.constraint_arrays, model.n, model.m,
     )  # fmt: skip
 
 
@@ -214,7 +233,7 @@ def fast_id_vi_values(model: CompiledModel, problem, z_d, theta_hat, initial, au
     return model.module.id_vi_values(
         np.ascontiguousarray(grid.points()), np.asarray(z_d, float), aux, *_grid_arrays(grid),
         np.asarray(initial, float), st.tol, st.max_sweeps, st.penalty, st.reach_tol, model.plan_dims, model.q,
-        model.r, model.dt, *model._cons, model.n, model.m,
+        model.r, model.dt, *model.constraint_arrays, model.n, model.m,
     )  # fmt: skip
 
 
