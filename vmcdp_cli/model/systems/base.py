@@ -27,6 +27,12 @@ A system that provides ``kernel_spec()`` (a :class:`vmcdp_cli.model.codegen.Kern
 ``make_aux``, ``id_step`` and ``node_state``, printed or imported by module path) runs every ID
 planner in compiled code (:mod:`vmcdp_cli.planning.kernels.fastpath`); the built-ins, expression systems
 and ``linear`` do. A subclass without one uses the numpy reference path.
+
+Symbolic form
+-------------
+:meth:`ControlAffineSystem.symbolic_model` gives F and G as sympy expressions (for the LQR and NMPC
+baselines); each built-in, linear and expression system writes its own, importing sympy only when it is
+called. The base class refuses with a ConfigError naming the ``system`` field.
 """
 
 from __future__ import annotations

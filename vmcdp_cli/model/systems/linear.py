@@ -29,7 +29,13 @@ class LinearSystem(ControlAffineSystem):
         self.saturation = saturation
 
     def expression_trees(self):
-        """``F = A x`` and ``G = B`` as sympy trees, with no parameters (:class:`~vmcdp_cli.model.systems.symbolic.SystemTrees`)."""
+        """``F = A x`` and ``G = B`` as sympy trees, with no parameters.
+
+        Returns
+        -------
+        SystemTrees
+            See :class:`vmcdp_cli.model.systems.symbolic.SystemTrees`; the numba kernels and the C export print them.
+        """
         import sympy as sp
 
         from vmcdp_cli.model.systems.symbolic import SystemTrees

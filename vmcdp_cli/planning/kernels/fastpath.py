@@ -80,7 +80,7 @@ class CompiledModel:
     q, r : ndarray, shape (k, k) and (m, m)
         A quadratic cost's weights (zeros for any other cost; its stage function ignores them).
     dt : float
-        The time step T, read from the system (its one owner) whenever a kernel is called.
+        The time step T, read from the system (its one owner) at every kernel call.
     constraint_arrays : tuple of ndarray
         ``(centers (c, 2), radii (c,), cdims (c, 2), bdim (b,), blo (b,), bhi (b,))``: the circle obstacles
         and the state-box rows, in the order the kernels take them.
@@ -130,7 +130,7 @@ class CompiledModel:
 
     @property
     def dt(self) -> float:
-        """The time step T of the system (read, not copied, so that nothing can make the two differ)."""
+        """The time step T, read from the system, its one owner (the cost holds none, :mod:`vmcdp_cli.model.costs`)."""
         return float(self._system.dt)
 
     def aux(self, theta: np.ndarray) -> np.ndarray:
@@ -143,7 +143,8 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.vmc_plan(
             x, z_d, z_ref, theta, self.consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-            max_steps, prune, *self.prune_bound, self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays, self.n, self.m,
+            max_steps, prune, *self.prune_bound, self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays,
+            self.n, self.m,
         )  # fmt: skip
 
     def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
@@ -156,7 +157,8 @@ class CompiledModel:
         max_steps, prune = self._lookahead
         return self.module.id_vi_plan(
             x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
-            reach_tol, max_steps, prune, *self.prune_bound, bool(command_candidate), self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays, self.n, self.m,
+            reach_tol, max_steps, prune, *self.prune_bound, bool(command_candidate), self.plan_dims, self.q, self.r,
+            self.dt, *self.constraint_arrays, self.n, self.m,
         )  # fmt: skip
 
 
