@@ -42,16 +42,19 @@ static double vmcdp_stage(const double x[], const double u[], const double zd[])
 '''
 
 
-def expression_cost_c(cost) -> str:
-    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.cost_source.expression_cost_source`)."""
-    names = {s: f"x[{i}]" for i, s in enumerate(cost._x)} | {s: f"zd[{i}]" for i, s in enumerate(cost._zd)}
-    names |= {s: f"u[{j}]" for j, s in enumerate(cost._u)}
+def expression_cost_c(sym) -> str:
+    """``vmcdp_stage`` printed from an expression cost's trees (as :func:`vmcdp_cli.model.cost_source.expression_cost_source`).
+
+    ``sym`` is the cost's :class:`~vmcdp_cli.model.costs.SymbolicCost`.
+    """
+    names = {s: f"x[{i}]" for i, s in enumerate(sym.x)} | {s: f"zd[{i}]" for i, s in enumerate(sym.z_d)}
+    names |= {s: f"u[{j}]" for j, s in enumerate(sym.u)}
     lines = []
-    for j, (a, i) in enumerate(cost.angle_pairs, start=1):
+    for j, (a, i) in enumerate(sym.angle_pairs, start=1):
         lines.append(f"double c_{j} = (zd[{int(a)}] - vmcdp_wrap((zd[{int(a)}] - x[{int(i)}])));")
-        names[cost._x[int(i)]] = f"c_{j}"
+        names[sym.x[int(i)]] = f"c_{j}"
     pr = MirroredC99Printer(names)
-    lines.append(f"return VMCDP_DT * ({pr.expr(cost._lx)} + {pr.expr(cost._lu)});")
+    lines.append(f"return VMCDP_DT * ({pr.expr(sym.state_part)} + {pr.expr(sym.control_part)});")
     return f'''
 /* expression cost T (l_x + l_u) */
 static double vmcdp_stage(const double x[], const double u[], const double zd[])

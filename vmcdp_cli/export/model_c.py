@@ -32,14 +32,10 @@ def saturation_c(saturation: str, m: int) -> str:
 
 
 def expression_system_c(system, adaptation: bool) -> str:
-    """C model of an expression or linear system (printed from its trees)."""
-    from vmcdp_cli.model.systems.expression import ExpressionSystem
-
-    if isinstance(system, ExpressionSystem):
-        f, g, df, dg, xs, thetas = system._f, system._g, system._df, system._dg, system._x, system._theta
-    else:  # LinearSystem: F = A x, G = B, no parameters
-        xs, f, g = system._expressions()
-        thetas, df, dg = [], [[] for _ in f], [[[] for _ in row] for row in g]
+    """C model of an expression or linear system (printed from its :meth:`expression_trees`)."""
+    trees = system.expression_trees()
+    f, g, df, dg = trees.drift, trees.input_matrix, trees.drift_param_derivatives, trees.input_param_derivatives
+    xs, thetas = trees.x, trees.theta
     n, m, p = len(f), system.m, len(thetas)
     names = {s: f"x[{i}]" for i, s in enumerate(xs)} | {t: f"aux[{k}]" for k, t in enumerate(thetas)}
     pr = MirroredC99Printer(names)

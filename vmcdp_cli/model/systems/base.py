@@ -27,13 +27,23 @@ A system that provides ``kernel_spec()`` (a :class:`vmcdp_cli.model.codegen.Kern
 ``make_aux``, ``id_step`` and ``node_state``, printed or imported by module path) runs every ID
 planner in compiled code (:mod:`vmcdp_cli.planning.kernels.fastpath`); the built-ins, expression systems
 and ``linear`` do. A subclass without one uses the numpy reference path.
+
+Symbolic form
+-------------
+:meth:`ControlAffineSystem.symbolic_model` gives F and G as sympy expressions (for the LQR and NMPC
+baselines); each built-in, linear and expression system writes its own, importing sympy only when it is
+called. The base class refuses with a ConfigError naming the ``system`` field.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vmcdp_cli.model.systems.symbolic import SymbolicModel
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -251,6 +261,24 @@ class ControlAffineSystem(ABC):
     def state_control_jacobian(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """``dx+/du = G(x, theta)``, shape (n, m)."""
         return self.input_matrix(np.atleast_2d(x), theta)[0]
+
+    # ---------------------------------------------------- symbolic form
+    def symbolic_model(self) -> SymbolicModel:
+        """F and G as sympy expressions (:class:`~vmcdp_cli.model.systems.symbolic.SymbolicModel`).
+
+        The built-in, linear and expression systems give theirs; LQR and NMPC need it.
+
+        Raises
+        ------
+        ConfigError
+            The system has no symbolic form (a Python subclass written outside vmcdp).
+        """
+        from vmcdp_cli.errors import ConfigError
+
+        raise ConfigError.single(
+            "system", f"{type(self).__name__} has no symbolic model, which lqr and nmpc need; "
+            "define the system with kind: expression instead"
+        )  # fmt: skip
 
     def params_admissible(self, theta: np.ndarray) -> tuple[bool, str]:
         """Physical admissibility of a parameter vector; ``(ok, reason)``."""
