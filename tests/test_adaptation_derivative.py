@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from vmcdp_cli.model.adaptation import AdaptationRule
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.systems import UAVRates, inertia_params
 
 from .conftest import load_yaml

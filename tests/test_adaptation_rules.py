@@ -22,7 +22,7 @@ T = 0.1
 
 
 def _system() -> ExpressionSystem:
-    return ExpressionSystem(
+    return ExpressionSystem.from_expressions(
         states=["v", "w"], controls=["f", "g"], parameters=["m", "k"], constants={},
         drift=["v", "w"], input_matrix=[["T * m", "0"], ["0", "T * k"]],
         u_lower=[-100.0, -100.0], u_upper=[100.0, 100.0], dt=T,

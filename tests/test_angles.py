@@ -7,7 +7,8 @@ compiled kernels with the numpy reference, and closed loops that must turn the s
 import numpy as np
 import pytest
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.grid import FULL_TURN_TOL, Grid
 from vmcdp_cli.model.pcp import pcp_parameter, pcp_point
 from vmcdp_cli.experiment.simulate import simulate

@@ -246,7 +246,8 @@ def test_validate_reports_every_problem_at_once(write_config):
 def test_catalogue_cases_are_distinct_changes_of_valid_configs():
     """Each case fails because of its own change: the configs the cases start from are valid, no two
     cases are the same config, and there are at least 30 kinds (cases, raw files and 3 file tests)."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     bases = [_uav(), _expr(), load_yaml("skid_steer.yaml")]
     for base in bases:
@@ -655,7 +656,8 @@ def test_bench_with_nothing_to_time_exits_2(tmp_path):
 
 def test_memory_estimates_are_exact_integers(write_config, tmp_path):
     """A million x a million x 2 ID-VI nodes: the estimate exceeds int64 and must not wrap (issue 18 item 8)."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.experiment.estimate import estimate_method
 
     data = _set(_uav(), "grid.nodes", [1_000_000, 1_000_000, 2])

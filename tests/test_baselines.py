@@ -10,7 +10,8 @@ import sympy as sp
 from typer.testing import CliRunner
 
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.costs import ExpressionCost
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.experiment.simulate import simulate
@@ -191,7 +192,7 @@ def test_example_1_known_model_nmpc_is_at_least_as_good_as_lqr():
 
 # ------------------------------------------------------------------ translation
 def _expression_system():
-    return ExpressionSystem(
+    return ExpressionSystem.from_expressions(
         ["p", "h"], ["v", "w"], ["k"], {"c": 0.5},
         ["p + T * c * sin(h) * k", "h + T * atan2(p, 1 + h**2)"],
         [["T * exp(-abs(h)) / (1 + k**2)", "0"], ["T * max(p, 0.1) * min(h, 2)", "T * sqrt(1 + p**2)"]],
@@ -381,7 +382,7 @@ def test_nmpc_failing_at_the_first_step_exits_1_without_a_traceback(write_config
 def test_every_registered_method_has_a_label_and_a_line_style():
     from vmcdp_cli.experiment import compare
     from vmcdp_cli.plots import run as plotting
-    from vmcdp_cli.spec.build import ConfigSpec
+    from vmcdp_cli.spec.schema import ConfigSpec
     from vmcdp_cli.planning import METHODS
 
     assert {"lqr", "nmpc"} <= set(METHODS)

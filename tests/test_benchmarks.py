@@ -17,7 +17,8 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.experiment import preflight as preflight_module
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, load_config, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import load_config, parse_config
 from vmcdp_cli.plots.run import bar_sources, wrapped_angle_line
 from vmcdp_cli.experiment.preflight import preflight_method
 from vmcdp_cli.experiment.simulate import FALLBACK_MAJORITY
@@ -143,7 +144,7 @@ def test_the_quadrotor_is_diagnosed_at_hover_not_at_zero_thrust():
     import warnings
 
     from vmcdp_cli.model import multistep
-    from vmcdp_cli.spec.build import id_law_diagnosis
+    from vmcdp_cli.spec.id_steps import id_law_diagnosis
     from vmcdp_cli.errors import ConfigWarning
     from vmcdp_cli.model.grid import Grid
 

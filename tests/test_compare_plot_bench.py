@@ -188,7 +188,8 @@ def test_bench_reports_vi_pairs_against_the_exhaustive_count():
     """The branch-and-bound VI visits fewer pairs than the exhaustive scan, whose count for the same
     sweeps is states x actions x (sweeps + 1); every step, step 0 included, is timed."""
     from vmcdp_cli.experiment.bench import bench_method
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     from .conftest import coarse_uav
 

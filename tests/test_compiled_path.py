@@ -9,7 +9,8 @@ lookahead score (pruning off), the same state-to-reach and control.
 import numpy as np
 import pytest
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.constraints import ConstraintSet, StateBox
 from vmcdp_cli.experiment.simulate import simulate
 from vmcdp_cli.planning import make_planner
@@ -186,7 +187,7 @@ def test_every_allow_listed_function_compiles_and_matches_the_interpreter(rng):
     ]
     gmat = [["T * (1 + abs(k))", "0"], ["0", "T"], ["T * min(k, 1)", "T * max(k, 0.2)"]]
     args = (["a", "b", "c"], ["u", "v"], ["k"], {}, drift, gmat, [-1.0, -1.0], [1.0, 1.0], 0.1)
-    fast, ref = ExpressionSystem(*args), ExpressionSystem(*args, compiled=False)
+    fast, ref = ExpressionSystem.from_expressions(*args), ExpressionSystem.from_expressions(*args, compiled=False)
     x = rng.uniform(-1, 1, (40, 3))
     for theta in (np.array([0.4]), np.array([0.6]), np.array([-0.3])):
         np.testing.assert_allclose(fast.drift(x, theta), ref.drift(x, theta), rtol=1e-13, atol=1e-14)

@@ -16,7 +16,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.export import ExportError, controller_sources, write_controller
 from vmcdp_cli.export.c_printer import check_c_tokens
 from vmcdp_cli.export.library import (

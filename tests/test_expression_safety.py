@@ -18,7 +18,7 @@ import sympy as sp
 import yaml
 
 from vmcdp_cli.model.codegen import CodegenError, ExpressionPrinter, check_tokens
-from vmcdp_cli.spec.build import parse_config
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.expr.expressions import ExpressionError, evaluate, parse
 from vmcdp_cli.model.systems.expression import ExpressionSystem
@@ -38,11 +38,13 @@ def test_hostile_names_never_reach_the_generated_source():
     consts = {HOSTILE_NAMES[5]: 1.5, HOSTILE_NAMES[6]: -0.25}
     drift = ["os + T * subprocess", "subprocess - T * open_file * os * globals_", "evil + system * builtins"]
     gmat = [["T"], ["T * open_file"], ["T * abs(os)"]]
-    s = ExpressionSystem(states, ["u"], params, consts, drift, gmat, [-1.0], [1.0], 0.1)
+    s = ExpressionSystem.from_expressions(states, ["u"], params, consts, drift, gmat, [-1.0], [1.0], 0.1)
     names = _name_tokens(s.kernel_spec().source)
     assert not names & set(HOSTILE_NAMES)
     # and the printed trees still compute the right thing (compiled against the interpreter)
-    ref = ExpressionSystem(states, ["u"], params, consts, drift, gmat, [-1.0], [1.0], 0.1, compiled=False)
+    ref = ExpressionSystem.from_expressions(
+        states, ["u"], params, consts, drift, gmat, [-1.0], [1.0], 0.1, compiled=False
+    )
     x, theta = np.random.default_rng(1).normal(size=(7, 3)), np.array([0.3, -0.7])
     np.testing.assert_allclose(s.drift(x, theta), ref.drift(x, theta), rtol=1e-14, atol=1e-15)
 
@@ -182,7 +184,7 @@ def test_an_undefined_parameter_derivative_is_a_config_error():
 def test_abs_of_a_parameter_adapts_without_crashing(rng):
     """Issue 19 item 2: d|theta|/dtheta is sign(theta) (real symbols), compiled and interpreted alike."""
     args = (["a"], ["u"], ["k"], {}, ["a - T * abs(k) * a"], [["T"]], [-5.0], [5.0], 0.1)
-    fast, ref = ExpressionSystem(*args), ExpressionSystem(*args, compiled=False)
+    fast, ref = ExpressionSystem.from_expressions(*args), ExpressionSystem.from_expressions(*args, compiled=False)
     x = np.array([[0.7]])
     for theta in (np.array([0.4]), np.array([-0.4])):
         jf = fast.control_param_jacobian(x, np.array([0.2]), theta)

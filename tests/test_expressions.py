@@ -62,7 +62,7 @@ def _uav_expressions():
 
 def test_expression_uav_reproduces_the_built_in_system(rng):
     drift, gmat = _uav_expressions()
-    expr = ExpressionSystem(
+    expr = ExpressionSystem.from_expressions(
         ["wx", "wy", "wz"], ["ux", "uy", "uz"], ["Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"], {}, drift, gmat,
         [-0.8] * 3, [0.8] * 3, 0.1,
     )  # fmt: skip
@@ -86,7 +86,7 @@ def test_expression_uav_reproduces_the_built_in_system(rng):
 
 def test_expression_jacobian_for_a_non_square_input_matrix(rng):
     """du/dtheta through the pseudo-inverse derivative, against central differences of u."""
-    s = ExpressionSystem(
+    s = ExpressionSystem.from_expressions(
         ["a", "b", "c"], ["u"], ["k"], {}, ["a + T*b", "b - T*k*a", "c"], [["T*k"], ["T"], ["T*sin(a)"]],
         [-10.0], [10.0], 0.1,
     )  # fmt: skip

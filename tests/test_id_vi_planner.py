@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from numba.core import types
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning import make_planner
 
 from .conftest import load_yaml

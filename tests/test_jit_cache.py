@@ -135,7 +135,8 @@ def test_generated_source_of_an_expression_system_is_the_same_in_every_process(t
     """The cache key must not depend on hash randomisation (sympy argument order, dict order)."""
     script = (
         "import yaml\n"
-        "from vmcdp_cli.spec.build import build_scenario, parse_config\n"
+        "from vmcdp_cli.spec.build import build_scenario\n"
+        "from vmcdp_cli.spec.load import parse_config\n"
         "from vmcdp_cli.planning.kernels.fastpath import kernel_module_source\n"
         "from vmcdp_cli.expr.jit_cache import source_key\n"
         "from vmcdp_cli.planning.kernels.fastpath import _cost_source\n"

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning.common import lookahead
 
 from .conftest import coarse_uav, load_yaml

@@ -9,7 +9,8 @@ must pick the exhaustive scan's winner with the same score.
 import numpy as np
 import pytest
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning.kernels.fastpath import CompiledModel, fast_lookahead, fast_pcp_values
 
 from .conftest import load_yaml

@@ -9,7 +9,8 @@
 
 import numpy as np
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning import make_planner
 from vmcdp_cli.planning.common import lookahead
 

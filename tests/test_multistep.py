@@ -18,7 +18,8 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.model import multistep
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.errors import ConfigError, ConfigWarning
 from vmcdp_cli.expr.jit_cache import load_kernel_module
 from vmcdp_cli.experiment.simulate import simulate
@@ -103,8 +104,7 @@ def test_the_r_step_law_of_a_linear_system_is_deadbeat(r, rng):
         a, b = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 1.0]], [[0.0], [0.0], [0.1]]
     n = len(a)
     for backend in ("numpy", "compiled"):
-        lin = LinearSystem(a, b, [-1e9], [1e9], 0.1)
-        lin.id_steps = r
+        lin = LinearSystem(a, b, [-1e9], [1e9], 0.1, id_steps=r)
         spec = lin.kernel_spec()
         module = load_kernel_module(spec.source, spec.dependencies)
         aux = module.make_aux(np.zeros(0), spec.consts)
@@ -128,9 +128,10 @@ def test_the_r_step_law_of_a_linear_system_is_deadbeat(r, rng):
 
 def _pendulum(compiled: bool, r: int) -> ExpressionSystem:
     data = load_yaml("pendulum.yaml")["system"]
-    return ExpressionSystem(data["states"], data["controls"], data["parameters"], data["constants"], data["drift"],
-                            data["input_matrix"], data["u_lower"], data["u_upper"], 0.05, data["angles"],
-                            compiled=compiled, id_steps=r)  # fmt: skip
+    return ExpressionSystem.from_expressions(
+        data["states"], data["controls"], data["parameters"], data["constants"], data["drift"], data["input_matrix"],
+        data["u_lower"], data["u_upper"], 0.05, data["angles"], compiled=compiled, id_steps=r,
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("r", [2, 6])
@@ -208,10 +209,11 @@ def test_the_r_step_adaptation_step_is_eq_34_35_at_the_applied_control(r):
     # the pendulum of configs/pendulum.yaml with its unknown parameter in G (the inverse inertia k = 1 / (m l^2)),
     # so that du_0/dtheta depends on where the law aims (with b in the drift alone it would not)
     data = load_yaml("pendulum.yaml")["system"]
-    sys_ = ExpressionSystem(data["states"], data["controls"], ["k"], {"g": 9.81, "l": 1.0, "b": 0.5},
-                            ["th + T * w + T**2 * (g / l * sin(th) - b * w)", "w + T * (g / l * sin(th) - b * w)"],
-                            [["T**2 * k"], ["T * k"]], data["u_lower"], data["u_upper"], 0.05, data["angles"],
-                            compiled=False, id_steps=r)  # fmt: skip
+    sys_ = ExpressionSystem.from_expressions(
+        data["states"], data["controls"], ["k"], {"g": 9.81, "l": 1.0, "b": 0.5},
+        ["th + T * w + T**2 * (g / l * sin(th) - b * w)", "w + T * (g / l * sin(th) - b * w)"],
+        [["T**2 * k"], ["T * k"]], data["u_lower"], data["u_upper"], 0.05, data["angles"], compiled=False, id_steps=r,
+    )  # fmt: skip
     theta_hat, theta_true = np.array([0.8]), np.array([1.0])
     x = np.array([0.6, -0.8])
     z = np.array([0.0, 0.0])

@@ -14,7 +14,8 @@ from scipy.linalg import solve_discrete_are
 from typer.testing import CliRunner
 
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.methods import METHOD_LABELS, METHOD_NAMES, NMPC_NAMES
 from vmcdp_cli.planning import make_planner

@@ -15,7 +15,8 @@ import pytest
 from typer.testing import CliRunner
 
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.constraints import CircleObstacle
 from vmcdp_cli.model.reference import blocking_obstacles, clear_reference, tangent_feet
 from vmcdp_cli.experiment.simulate import simulate

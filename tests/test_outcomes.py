@@ -16,7 +16,8 @@ from typer.testing import CliRunner
 
 from vmcdp_cli.experiment import simulate as simulate_module
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.experiment.simulate import FALLBACK_MAJORITY, MethodSummary, outcome_status, simulate
 
 from .conftest import coarse_uav, load_yaml

@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.formatting import format_bytes, format_seconds
 from vmcdp_cli.plots.run import command_steps, held, planar_axes, plot_directory, state_bounds
 

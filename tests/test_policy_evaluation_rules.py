@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning import make_planner
 
 from .test_policy_evaluation_reference import PENALTY, T, U_MAX, grid_nodes, integrator_config, rollout_value

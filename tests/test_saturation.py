@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from vmcdp_cli.model.adaptation import AdaptationRule
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.expr.jit_cache import load_kernel_module
 from vmcdp_cli.model.saturation import saturate, scale_center, scale_into_box
 from vmcdp_cli.experiment.simulate import simulate

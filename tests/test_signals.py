@@ -187,7 +187,8 @@ def test_a_signal_inside_a_deferred_block_is_raised_when_the_block_ends():
 def test_a_signal_right_after_a_row_is_written_still_counts_that_row(tmp_path, monkeypatch):
     """The CI race of issue 18: a signal between writing a row and counting it left the
     summary one step short of trajectory.csv. The signal is sent from inside the row write."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.store.results import CsvAppender
     from vmcdp_cli.experiment.runner import run_experiment
     from vmcdp_cli.signals import Interrupted, interruptible

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.planning.kernels.fastpath import CompiledModel, fast_lookahead, fast_pcp_values
 from vmcdp_cli.expr.step_reach import sup_abs
 from vmcdp_cli.model.systems.linear import LinearSystem

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from vmcdp_cli.model.codegen import diagonal_input
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.experiment.simulate import simulate
 
 from .conftest import coarse_uav, load_yaml

@@ -142,7 +142,8 @@ def test_resume_retries_failed_cells_and_skips_complete_ones(tiny, tmp_path):
 def test_a_cell_held_by_an_orphan_task_is_waited_for_and_not_recomputed(tiny, tmp_path):
     """An earlier driver's task still runs cell c0000 when a resumed driver submits it again: the new task
     waits for the cell, finds it complete and reports the orphan's worker as its executor."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.experiment.runner import run_experiment
 
     definition = define_sweep(str(tiny), grid=["pcp.nodes=[5]"])

@@ -14,7 +14,8 @@ import pytest
 from typer.testing import CliRunner
 
 from vmcdp_cli.cli.app import app
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.model.costs import ExpressionCost
 from vmcdp_cli.experiment.simulate import simulate
 from vmcdp_cli.planning.id_vi import IDVIPlanner
@@ -139,8 +140,9 @@ def test_tracking_error_wraps_angles_and_keeps_only_tracked_components():
     from vmcdp_cli.model.systems.expression import ExpressionSystem
     from vmcdp_cli.model.tracking import tracking_error
 
-    s = ExpressionSystem(["px", "th"], ["v", "w"], [], {}, ["px", "th"], [["T", 0], [0, "T"]], [-1, -1], [1, 1],
-                         0.1, ["th"])  # fmt: skip
+    s = ExpressionSystem.from_expressions(
+        ["px", "th"], ["v", "w"], [], {}, ["px", "th"], [["T", 0], [0, "T"]], [-1, -1], [1, 1], 0.1, ["th"]
+    )  # fmt: skip
     z = np.array([[1.0, np.pi - 0.1], [0.0, 0.0]])
     z_d = np.array([0.0, -np.pi + 0.1])
     np.testing.assert_allclose(tracking_error(s, z, z_d, (0, 1)), [np.hypot(1.0, 0.2), np.hypot(0.0, np.pi - 0.1)])

@@ -235,7 +235,8 @@ def _expression_config(drift, input_matrix, nodes=8, action_nodes=7):
     ],
 )  # fmt: skip
 def test_branch_and_bound_matches_exhaustive_on_expression_systems(drift, input_matrix, rng):
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     data = _expression_config(drift, input_matrix)
     if drift is None:

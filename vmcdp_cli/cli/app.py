@@ -26,7 +26,9 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from vmcdp_cli.spec.build import ConfigSpec, build_scenario, config_dict, dump_config, load_config, unique_methods
+from vmcdp_cli.spec.build import build_scenario, config_dict, dump_config
+from vmcdp_cli.spec.load import load_config
+from vmcdp_cli.spec.schema import ConfigSpec, unique_methods
 from vmcdp_cli.errors import ConfigError, ConfigWarning, ResultsNotWritten, SimulationError, VmcdpError
 from vmcdp_cli.experiment.estimate import check_memory, estimate_method
 from vmcdp_cli.formatting import format_bytes, format_seconds

@@ -39,7 +39,9 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from vmcdp_cli._version import __version__
-from vmcdp_cli.spec.build import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
+from vmcdp_cli.spec.build import Scenario, config_dict, dump_config
+from vmcdp_cli.spec.load import schema_problems
+from vmcdp_cli.spec.schema import ConfigSpec
 from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError, VmcdpError
 from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text

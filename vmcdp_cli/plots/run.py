@@ -45,7 +45,8 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict]:
     """
     import warnings
 
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.errors import ConfigWarning
     from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite, require_numeric
     from vmcdp_cli.store.outdir import check_result_manifest
@@ -100,7 +101,8 @@ def _quiet_system(config: dict):
     """The system of a config already loaded (and warned about) by :func:`_load`: its warnings are not repeated."""
     import warnings
 
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -375,7 +377,8 @@ def plot_path(data, config, out, fmt) -> Path:
 
 
 def _reference_point(config):
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     return build_scenario(parse_config(config)).reference_point
 

@@ -40,7 +40,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from vmcdp_cli.spec.build import apply_overrides, build_scenario, dump_config, parse_config, read_yaml
+from vmcdp_cli.spec.build import build_scenario, dump_config
+from vmcdp_cli.spec.load import apply_overrides, parse_config, read_yaml
 from vmcdp_cli.experiment.sweep.distributions import Distribution, parse_distribution, parse_random_option
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.experiment.estimate import check_memory, estimate_method

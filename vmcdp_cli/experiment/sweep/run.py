@@ -105,7 +105,8 @@ def run_cell(
         ``status`` (``complete`` or ``failed``), ``reason``, ``executor`` (``local`` or the address
         of the worker that wrote the files on disk) and ``reused`` (True when the cell was found complete).
     """
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.store.outdir import FileLock
     from vmcdp_cli.experiment.runner import run_experiment
 

@@ -12,7 +12,10 @@ Compiled path: the trees (and their derivatives) are printed to numba source by
 source) and imported through the kernel cache on first use. ``drift``, ``input_matrix``,
 ``step`` and the parameter derivatives then run compiled for batches; with ``compiled=False``
 (``solver.backend: numpy``) they use the numpy interpreter :func:`vmcdp_cli.expr.expressions.evaluate`,
-the reference. Symbols are declared real, so the derivative of ``abs`` is ``sign`` (and of
+the reference, which lives with the parsed trees in
+:class:`~vmcdp_cli.model.systems.expression_dynamics.ExpressionDynamics`. The system is constructed from
+those trees with its ID law's ``r`` (``solver.id_steps``, resolved before construction) and never
+changes afterwards. Symbols are declared real, so the derivative of ``abs`` is ``sign`` (and of
 ``sign``, ``min``, ``max`` a Dirac delta or a Heaviside step, evaluated as 0 and a step).
 """
 
@@ -20,22 +23,62 @@ from __future__ import annotations
 
 import numpy as np
 
-from vmcdp_cli.expr._lazy import sympy as sp
 from vmcdp_cli.model.codegen import KernelSpec, expression_system_source, header_dependencies
-from vmcdp_cli.expr.expressions import ExpressionError, evaluate, parse
 from vmcdp_cli.expr.jit_cache import load_kernel_module
 from vmcdp_cli.model.saturation import kernel_dependencies
 from vmcdp_cli.expr.step_reach import plan_step_bound
 from vmcdp_cli.model.systems.base import ControlAffineSystem
+from vmcdp_cli.model.systems.expression_dynamics import ExpressionDynamics
 
 _NO_CONSTS = np.zeros(0)
 
 
 class ExpressionSystem(ControlAffineSystem):
-    """``x+ = F(x, theta) + G(x, theta) u`` from expression strings."""
+    """``x+ = F(x, theta) + G(x, theta) u`` from expression strings, with its ID law and backend fixed at construction.
+
+    Parameters
+    ----------
+    dynamics : ExpressionDynamics
+        The parsed F and G (:mod:`vmcdp_cli.model.systems.expression_dynamics`).
+    compiled : bool
+        Evaluate through the generated numba kernels (``solver.backend: numba``), else the interpreter.
+    saturation : {"per_axis", "scale"}
+        How the ID law brings its control into the box.
+    id_steps : int
+        Steps r of the ID law (``solver.id_steps`` resolved; 1 is eq. 7). The kernel source is printed
+        once, here, for this r: nothing changes it afterwards.
+
+    See Also
+    --------
+    from_expressions : the same from the expression strings.
+    """
 
     def __init__(
-        self,
+        self, dynamics: ExpressionDynamics, compiled: bool = True, saturation: str = "per_axis", id_steps: int = 1
+    ):
+        self.dynamics = dynamics
+        self.state_names = dynamics.state_names
+        self.control_names = dynamics.control_names
+        self.param_names = dynamics.param_names
+        self.dt = dynamics.dt
+        self.u_lower = dynamics.u_lower
+        self.u_upper = dynamics.u_upper
+        self.angle_dims = dynamics.angle_dims
+        self._x, self._theta, self._u = dynamics.x_symbols, dynamics.theta_symbols, dynamics.u_symbols
+        self._f, self._g, self._df, self._dg = dynamics.f, dynamics.g, dynamics.df, dynamics.dg
+        self.compiled = bool(compiled)
+        self.saturation = saturation
+        self.id_steps = int(id_steps)
+        self._dependencies = kernel_dependencies(saturation)
+        self._source = expression_system_source(
+            self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
+            self.dt, self.saturation, self.id_steps,
+        )  # fmt: skip
+        self._kernels = None
+
+    @classmethod
+    def from_expressions(
+        cls,
         states: list[str],
         controls: list[str],
         parameters: list[str],
@@ -49,49 +92,11 @@ class ExpressionSystem(ControlAffineSystem):
         compiled: bool = True,
         saturation: str = "per_axis",
         id_steps: int = 1,
-    ):
-        self.state_names = tuple(states)
-        self.control_names = tuple(controls)
-        self.param_names = tuple(parameters)
-        self.dt = float(dt)
-        self.u_lower = np.asarray(u_lower, dtype=float)
-        self.u_upper = np.asarray(u_upper, dtype=float)
-        self.angle_dims = tuple(states.index(a) for a in angles)
-        self._x = [sp.Symbol(f"x_{i}", real=True) for i in range(len(states))]
-        self._theta = [sp.Symbol(f"theta_{k}", real=True) for k in range(len(parameters))]
-        symbols: dict[str, object] = {name: s for name, s in zip(states, self._x)}
-        symbols.update({name: s for name, s in zip(parameters, self._theta)})
-        symbols.update({name: sp.Float(v) for name, v in constants.items()})
-        symbols["T"] = sp.Float(self.dt)
-        self._f = [parse(e, symbols) for e in drift]
-        self._g = [[parse(e, symbols) for e in row] for row in input_matrix]
-        self._df = [[sp.diff(f, t) for t in self._theta] for f in self._f]
-        self._dg = [[[sp.diff(g, t) for t in self._theta] for g in row] for row in self._g]
-        bad = (sp.nan, sp.zoo, sp.oo, -sp.oo)
-        for i, row in enumerate(self._df):
-            for k, d in enumerate(row):
-                if d.has(*bad):
-                    raise ExpressionError(f"drift.{i}: its derivative by {parameters[k]!r} is undefined")
-        for i, row in enumerate(self._dg):
-            for j, col in enumerate(row):
-                for k, d in enumerate(col):
-                    if d.has(*bad):
-                        raise ExpressionError(f"input_matrix.{i}.{j}: its derivative by {parameters[k]!r} is undefined")
-        self.compiled = bool(compiled)
-        self.saturation = saturation
-        self._jac = None
-        self._u = [sp.Symbol(f"u_{j}", real=True) for j in range(len(controls))]
-        self._dependencies = kernel_dependencies(saturation)
-        self.set_id_steps(id_steps)
-
-    def set_id_steps(self, r: int) -> None:
-        """Use the r-step ID law (:mod:`vmcdp_cli.model.multistep`; 1 is eq. 7) and print its kernels; before any run."""
-        self.id_steps = int(r)
-        self._source = expression_system_source(
-            self._f, self._g, self._df, self._dg, self._x, self._theta, self.u_lower, self.u_upper, self.angle_dims,
-            self.dt, self.saturation, self.id_steps,
-        )  # fmt: skip
-        self._kernels = None
+    ) -> "ExpressionSystem":
+        """The system of these expressions (parameters as in :class:`ExpressionDynamics`, then as the constructor)."""
+        dynamics = ExpressionDynamics(states, controls, parameters, constants, drift, input_matrix, u_lower, u_upper,
+                                      dt, angles)  # fmt: skip
+        return cls(dynamics, compiled=compiled, saturation=saturation, id_steps=id_steps)
 
     def max_plan_step(self) -> float:
         """The one-step reach of the planning coordinates, derived from F and G (:mod:`vmcdp_cli.expr.step_reach`)."""
@@ -111,25 +116,17 @@ class ExpressionSystem(ControlAffineSystem):
             self._kernels = load_kernel_module(self._source, (*self._dependencies, *header_dependencies()))
         return self._kernels
 
-    def _values(self, x: np.ndarray, theta: np.ndarray) -> dict:
-        vals = {s: x[:, i] for i, s in enumerate(self._x)}
-        vals.update({s: float(theta[k]) for k, s in enumerate(self._theta)})
-        return vals
-
     def drift(self, x, theta):
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if self.compiled:
             return self._module().drift_batch(np.ascontiguousarray(x), np.asarray(theta, float), _NO_CONSTS)
-        vals = self._values(x, np.asarray(theta, dtype=float))
-        return np.stack([evaluate(f, vals, (x.shape[0],)) for f in self._f], axis=-1)
+        return self.dynamics.drift(x, theta)
 
     def input_matrix(self, x, theta):
         x = np.atleast_2d(np.asarray(x, dtype=float))
         if self.compiled:
             return self._module().input_matrix_batch(np.ascontiguousarray(x), np.asarray(theta, float), _NO_CONSTS)
-        vals = self._values(x, np.asarray(theta, dtype=float))
-        shape = (x.shape[0],)
-        return np.stack([np.stack([evaluate(g, vals, shape) for g in row], axis=-1) for row in self._g], axis=-2)
+        return self.dynamics.input_matrix(x, theta)
 
     def step(self, x, u, theta):
         if not self.compiled:
@@ -144,10 +141,7 @@ class ExpressionSystem(ControlAffineSystem):
             df, dg = np.zeros((self.n, self.p)), np.zeros((self.n, self.m, self.p))
             self._module().param_derivatives(np.asarray(x, float)[0], np.asarray(theta, float), df, dg)
             return df, dg
-        vals = self._values(x, theta)
-        df = np.array([[evaluate(d, vals, (1,))[0] for d in row] for row in self._df]).reshape(self.n, self.p)
-        dg = np.array([[[evaluate(d, vals, (1,))[0] for d in col] for col in row] for row in self._dg])
-        return df, dg.reshape(self.n, self.m, self.p)
+        return self.dynamics.param_derivatives(x, theta)
 
     def param_derivatives(self, x, theta):
         return self._param_derivatives(np.atleast_2d(np.asarray(x, dtype=float))[:1], np.asarray(theta, float))
@@ -159,14 +153,7 @@ class ExpressionSystem(ControlAffineSystem):
         theta = np.asarray(theta, dtype=float)
         if self.compiled and self.id_steps > 1:
             return self._module().state_jacobian_batch(x, u, theta, _NO_CONSTS)
-        if self._jac is None:
-            from vmcdp_cli.model.codegen import state_jacobian_trees
-
-            self._jac = state_jacobian_trees(self._f, self._g, self._x, self._u)
-        vals = self._values(x, theta)
-        vals.update({s: u[:, j] for j, s in enumerate(self._u)})
-        shape = (x.shape[0],)
-        return np.stack([np.stack([evaluate(e, vals, shape) for e in row], axis=-1) for row in self._jac], axis=-2)
+        return self.dynamics.state_jacobian(x, u, theta)
 
     def control_param_jacobian(self, x, z, theta):
         if self.id_steps > 1:

@@ -11,22 +11,86 @@ import numpy as np
 from vmcdp_cli.model.systems.base import ControlAffineSystem
 
 
+class LinearDynamics:
+    """``F(x) = A x`` and ``G = B`` with the control box: the linear system before its ID law is chosen.
+
+    What the ID-law diagnosis (``solver.id_steps: auto``, :func:`vmcdp_cli.model.multistep.diagnose`)
+    evaluates before the :class:`LinearSystem` is constructed with the ``r`` it gives.
+
+    Parameters
+    ----------
+    a : array_like, shape (n, n)
+    b : array_like, shape (n, m)
+    u_lower, u_upper : array_like, shape (m,) or scalar
+    """
+
+    angle_dims: tuple[int, ...] = ()
+    param_names: tuple[str, ...] = ()
+
+    def __init__(self, a, b, u_lower, u_upper):
+        self.a = np.atleast_2d(np.asarray(a, dtype=float))
+        self.b = np.atleast_2d(np.asarray(b, dtype=float))
+        m = self.b.shape[1]
+        self.u_lower = np.broadcast_to(np.asarray(u_lower, dtype=float), (m,)).copy()
+        self.u_upper = np.broadcast_to(np.asarray(u_upper, dtype=float), (m,)).copy()
+
+    @property
+    def n(self) -> int:
+        return self.b.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.b.shape[1]
+
+    @property
+    def p(self) -> int:
+        return 0
+
+    # The same eq. 1 step and difference as every system, over this class's F and G.
+    step = ControlAffineSystem.step
+    state_difference = ControlAffineSystem.state_difference
+
+    def drift(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """``A x``; x (N, n) -> (N, n)."""
+        return np.atleast_2d(x) @ self.a.T
+
+    def input_matrix(self, x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """``B`` at each state, shape (N, n, m)."""
+        return np.broadcast_to(self.b, (np.atleast_2d(x).shape[0],) + self.b.shape)
+
+    def state_jacobian(self, x: np.ndarray, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """``A`` at each state, shape (N, n, n)."""
+        return np.broadcast_to(self.a, (np.atleast_2d(x).shape[0],) + self.a.shape)
+
+
 class LinearSystem(ControlAffineSystem):
-    """``x+ = A x + B u`` with a box on u."""
+    """``x+ = A x + B u`` with a box on u.
+
+    Parameters
+    ----------
+    a : array_like, shape (n, n)
+    b : array_like, shape (n, m)
+    u_lower, u_upper : array_like, shape (m,) or scalar
+    dt : float
+    state_names, control_names : sequence of str, optional
+    saturation : {"per_axis", "scale"}
+    id_steps : int
+        Steps r of the ID law (``solver.id_steps`` resolved before construction; 1 is eq. 7).
+    """
 
     param_names: tuple[str, ...] = ()
 
     def __init__(self, a, b, u_lower, u_upper, dt: float, state_names=None, control_names=None,
-                 saturation: str = "per_axis"):  # fmt: skip
-        self.a = np.atleast_2d(np.asarray(a, dtype=float))
-        self.b = np.atleast_2d(np.asarray(b, dtype=float))
+                 saturation: str = "per_axis", id_steps: int = 1):  # fmt: skip
+        self.dynamics = LinearDynamics(a, b, u_lower, u_upper)
+        self.a, self.b = self.dynamics.a, self.dynamics.b
         n, m = self.b.shape
         self.state_names = tuple(state_names or (f"x{i}" for i in range(n)))
         self.control_names = tuple(control_names or (f"u{i}" for i in range(m)))
-        self.u_lower = np.broadcast_to(np.asarray(u_lower, dtype=float), (m,)).copy()
-        self.u_upper = np.broadcast_to(np.asarray(u_upper, dtype=float), (m,)).copy()
+        self.u_lower, self.u_upper = self.dynamics.u_lower, self.dynamics.u_upper
         self.dt = float(dt)
         self.saturation = saturation
+        self.id_steps = int(id_steps)
 
     def _expressions(self):
         """``(states, F = A x, G = B)`` as sympy trees."""
@@ -58,10 +122,10 @@ class LinearSystem(ControlAffineSystem):
         return KernelSpec(src, kernel_dependencies(self.saturation), np.zeros(0))
 
     def drift(self, x, theta):
-        return np.atleast_2d(x) @ self.a.T
+        return self.dynamics.drift(x, theta)
 
     def input_matrix(self, x, theta):
-        return np.broadcast_to(self.b, (np.atleast_2d(x).shape[0],) + self.b.shape)
+        return self.dynamics.input_matrix(x, theta)
 
     def state_jacobian(self, x, u, theta):
-        return np.broadcast_to(self.a, (np.atleast_2d(x).shape[0],) + self.a.shape)
+        return self.dynamics.state_jacobian(x, u, theta)
