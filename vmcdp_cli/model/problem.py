@@ -1,7 +1,7 @@
 """A fully built optimal-control problem: what every solver and the simulator take.
 
 :class:`Problem` is immutable. It is built from a validated config by
-:func:`vmcdp_cli.spec.build.build_problem`, or directly in Python.
+:func:`vmcdp_cli.spec.build.build_scenario`, or directly in Python.
 """
 
 from __future__ import annotations

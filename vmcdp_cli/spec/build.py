@@ -70,7 +70,7 @@ def make_dynamics(spec: ConfigSpec) -> ExpressionDynamics | LinearDynamics | Non
 
 
 def make_system(
-    spec: ConfigSpec, id_steps: int = 1, dynamics: ExpressionDynamics | LinearDynamics | None = None
+    spec: ConfigSpec, id_steps: int, dynamics: ExpressionDynamics | LinearDynamics | None = None
 ) -> ControlAffineSystem:
     """Construct the system of ``spec`` with the ID law's ``id_steps`` (resolved: an integer).
 
@@ -119,8 +119,6 @@ def make_cost(spec: ConfigSpec, system: ControlAffineSystem):
             angle_plan=angles,
         )
     return MinimumTimeCost(system.dt, system.plan_dims)
-
-
 
 
 # -------------------------------------------------------------- the scenario
