@@ -135,3 +135,19 @@ def test_one_load_refuses_what_parse_config_refuses_with_the_same_paths(change):
     with pytest.raises(ConfigError) as by_load:
         scenario_from_mapping(data)
     assert by_load.value.problems == by_parse.value.problems
+
+
+@pytest.mark.parametrize("name", ["pendulum_swingup", "cartpole", "planar_quadrotor", "dubins_disc"])
+def test_the_diagnosis_on_the_dynamics_is_the_one_on_the_compiled_system(name):
+    """``auto`` is resolved on the interpreted dynamics before construction; the compiled system it is then
+    constructed as diagnoses the same ranks and index, so the r (and every number after it) is unchanged."""
+    import warnings
+
+    from vmcdp_cli.spec.id_steps import id_law_diagnosis
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scenario = scenario_from_mapping(load_yaml(f"benchmarks/{name}.yaml"))
+    system = scenario.problem.system
+    assert system.compiled and scenario.spec.solver.id_steps == "auto"
+    assert id_law_diagnosis(scenario.spec, system.dynamics) == id_law_diagnosis(scenario.spec, system)
