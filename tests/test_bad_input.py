@@ -246,7 +246,8 @@ def test_validate_reports_every_problem_at_once(write_config):
 def test_catalogue_cases_are_distinct_changes_of_valid_configs():
     """Each case fails because of its own change: the configs the cases start from are valid, no two
     cases are the same config, and there are at least 30 kinds (cases, raw files and 3 file tests)."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     bases = [_uav(), _expr(), load_yaml("skid_steer.yaml")]
     for base in bases:
@@ -608,8 +609,14 @@ def test_run_and_compare_write_what_plot_needs_so_plot_builds_nothing(which, fin
     def refuse(*args, **kwargs):
         raise AssertionError("plot built a scenario")
 
-    for name in ("build_scenario", "parse_config", "make_system", "check_consistency"):
-        monkeypatch.setattr(vmcdp_cli.spec.build, name, refuse)
+    import vmcdp_cli.spec.checks
+    import vmcdp_cli.spec.load
+
+    for module, names in ((vmcdp_cli.spec.build, ("build_scenario", "build_system", "make_system")),
+                          (vmcdp_cli.spec.load, ("parse_config", "load_config", "check_and_build", "load_scenario")),
+                          (vmcdp_cli.spec.checks, ("check_consistency",))):
+        for name in names:
+            monkeypatch.setattr(module, name, refuse)
     result = runner.invoke(app, ["plot", str(d)])
     assert result.exit_code == 0, result.output
     assert "warning" not in result.output and (d / "plots" / "fig1_states.png").stat().st_size > 2000
@@ -673,7 +680,8 @@ def test_bench_with_nothing_to_time_exits_2(tmp_path):
 
 def test_memory_estimates_are_exact_integers(write_config, tmp_path):
     """A million x a million x 2 ID-VI nodes: the estimate exceeds int64 and must not wrap (issue 18 item 8)."""
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
     from vmcdp_cli.experiment.estimate import estimate_method
 
     data = _set(_uav(), "grid.nodes", [1_000_000, 1_000_000, 2])

@@ -12,7 +12,8 @@ from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.model.costs import COST_KINDS, Cost, CostKind, ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from vmcdp_cli.model.systems.base import ControlAffineSystem
 from vmcdp_cli.model.tracking import cost_tracked_dims
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 
 from .conftest import load_yaml
 

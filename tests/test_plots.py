@@ -16,7 +16,8 @@ import yaml
 
 import vmcdp_cli.spec.build
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.spec.build import build_scenario, parse_config
+from vmcdp_cli.spec.build import build_scenario
+from vmcdp_cli.spec.load import parse_config
 from vmcdp_cli.formatting import format_bytes, format_seconds
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY, ProblemFacts, problem_facts, read_problem_facts
 from vmcdp_cli.plots.run import command_steps, held, planar_axes, plot_directory, state_bounds
@@ -87,8 +88,14 @@ def _refuse_to_build(monkeypatch) -> None:
     def refuse(*args, **kwargs):
         raise AssertionError("plotting built a scenario")
 
-    for name in ("build_scenario", "parse_config", "load_config", "make_system", "check_consistency"):
-        monkeypatch.setattr(vmcdp_cli.spec.build, name, refuse)
+    import vmcdp_cli.spec.checks
+    import vmcdp_cli.spec.load
+
+    for module, names in ((vmcdp_cli.spec.build, ("build_scenario", "build_system", "make_system")),
+                          (vmcdp_cli.spec.load, ("parse_config", "load_config", "check_and_build", "load_scenario")),
+                          (vmcdp_cli.spec.checks, ("check_consistency",))):
+        for name in names:
+            monkeypatch.setattr(module, name, refuse)
 
 
 @pytest.mark.parametrize(

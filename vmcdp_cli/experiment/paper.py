@@ -15,7 +15,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.spec.build import schema_problems
+from vmcdp_cli.spec.load import schema_problems
 from vmcdp_cli.spec.inputs import read_yaml_file
 
 #: Bytes per unit of a memory value in the paper's tables.

@@ -55,7 +55,8 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
     from pydantic import ValidationError
 
     from vmcdp_cli.errors import ConfigWarning
-    from vmcdp_cli.spec.build import ConfigSpec, schema_problems
+    from vmcdp_cli.spec.load import schema_problems
+    from vmcdp_cli.spec.schema import ConfigSpec
     from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite, require_numeric
     from vmcdp_cli.store.outdir import check_result_manifest
 
@@ -116,7 +117,8 @@ def legacy_facts(config: dict, cfg: Path, methods: list[str]) -> ProblemFacts:
 
     from vmcdp_cli.errors import ConfigWarning
     from vmcdp_cli.plots.problem_facts import MANIFEST_KEY, problem_facts
-    from vmcdp_cli.spec.build import build_scenario, parse_config
+    from vmcdp_cli.spec.build import build_scenario
+    from vmcdp_cli.spec.load import parse_config
 
     warnings.warn(f"{cfg.parent / 'manifest.json'} holds no facts of the problem (a run of an older vmcdp): the "
                   "scenario is built once from config.yaml to draw it; run it again to plot without", ConfigWarning)
