@@ -16,7 +16,7 @@ def runs():
     data["adaptation"]["step_size"] = [5e-3, 5e-3, 5e-3, 5e-4, 5e-4, 5e-4]
     sc = build_scenario(parse_config(data))
     out = {}
-    for method in sc.spec.methods:
+    for method in sc.methods:
         rows: list[dict] = []
         out[method] = (simulate(sc, method, rows.append), rows)
     return sc, out

@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vmcdp_cli.spec.build import ConfigSpec, Scenario, build_scenario, config_dict, dump_config
+from vmcdp_cli.control.scenario import Scenario
+from vmcdp_cli.spec.build import ConfigSpec, build_scenario, config_dict, dump_config
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.store.results import Manifest, cpu_model
 from vmcdp_cli.experiment.simulate import simulate

@@ -39,7 +39,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from vmcdp_cli._version import __version__
-from vmcdp_cli.spec.build import ConfigSpec, Scenario, config_dict, dump_config, schema_problems
+from vmcdp_cli.control.scenario import Scenario
+from vmcdp_cli.spec.build import ConfigSpec, config_dict, schema_problems
 from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError, VmcdpError
 from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
@@ -219,7 +220,7 @@ def _read_run(run_dir: Path, scenario: Scenario | None = None, allow_mismatch: b
         from vmcdp_cli.store.outdir import read_manifest
 
         overridden = named_overrides(read_manifest(run_dir) or {})
-        found = config_differences(config_dict(scenario.spec), theirs)
+        found = config_differences(scenario.config, theirs)
         differences = [text for path, text in found if not _covered(path, overridden)]
         # what the run's own --set changed is accepted, never hidden: it is reported as a mismatch too
         own_overrides = [f"{text} [the run's own --set]" for path, text in found if _covered(path, overridden)]
@@ -381,7 +382,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     for m in methods:
         v = val(m, "performance_index", "vmcdp")
         steps = int(by[m]["steps"])
-        partial = steps < scenario.steps and not scenario.spec.simulation.stop_at_target
+        partial = steps < scenario.steps and not scenario.simulation.stop_at_target
         pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
         if has_paper(m):
             p = val(m, "performance_index", "paper")
@@ -539,7 +540,7 @@ def compare(
     from vmcdp_cli.experiment.runner import RunIncomplete, run_experiment
 
     out_dir = Path(out_dir)
-    paper = load_paper(config_path, scenario.spec.paper_reference)
+    paper = load_paper(config_path, scenario.paper_reference)
     _check_sources(out_dir, sources)
     trajectories, summaries, described, mismatches = [], [], {}, {}
     spaces: dict[str, str] = {}  # a reused run's search space, from its own config (its --set included)
@@ -577,7 +578,7 @@ def compare(
         "methods": methods,
         "sources": described,
         "config_mismatches": mismatches,
-        "paper_reference": scenario.spec.paper_reference,
+        "paper_reference": scenario.paper_reference,
         "status": "running",
     }
     published = False
@@ -614,11 +615,11 @@ def compare(
         summary = pd.concat(summaries, ignore_index=True).sort_values("method", key=lambda s: s.map(order))
         trajectory.to_csv(stage / "trajectory.csv", index=False)
         summary.to_csv(stage / "summary.csv", index=False)
-        atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
+        atomic_write_text(stage / "config.yaml", scenario.config_yaml())
         table, lines, notes = build_table(summary, described, paper, scenario, spaces)
         table.to_csv(stage / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)
         commit = git_commit() or "unknown"
-        title = paper["title"] if paper else f"{scenario.spec.name}: vmcdp"
+        title = paper["title"] if paper else f"{scenario.name}: vmcdp"
         md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {manifest['machine']}.", "",
               *lines, "", *notes, ""]  # fmt: skip
         atomic_write_text(stage / "table.md", "\n".join(md))

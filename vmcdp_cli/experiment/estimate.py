@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from vmcdp_cli.spec.build import Scenario
+from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.model.problem import Problem
 from vmcdp_cli.planning import BASELINES, method_unavailable, planner_class

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vmcdp_cli.spec.build import Scenario
+from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import SimulationError
 from vmcdp_cli.formatting import format_seconds
 from vmcdp_cli.planning import make_planner
@@ -200,7 +200,7 @@ def _warnings(scenario: Scenario, r: MethodPreflight) -> list[str]:
 def _on_course(scenario: Scenario, r: MethodPreflight) -> bool:
     """Whether the pre-flight's nominal steps, continued at the rate of their later half, arrive within
     ``simulation.target_tol`` of the command before the run ends (linear extrapolation of the distance to go)."""
-    tol = scenario.spec.simulation.target_tol
+    tol = scenario.simulation.target_tol
     if r.distance_end <= tol:
         return True
     # the rate of the later half of the steps: a system starting at rest gains speed (a double integrator's

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vmcdp_cli.spec.build import Scenario, dump_config
+from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
@@ -151,7 +151,7 @@ def run_experiment(
     trajectory = summaries = manifest = None
     write_error: OSError | None = None
     try:
-        atomic_write_text(stage / "config.yaml", dump_config(scenario.spec))
+        atomic_write_text(stage / "config.yaml", scenario.config_yaml())
         manifest = Manifest(stage / "manifest.json", command_line or [], config_path, list(methods))
         if manifest_extra:
             manifest.data.update(manifest_extra)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vmcdp_cli.spec.build import Scenario
+from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import SimulationError
 from vmcdp_cli.planning import make_planner
 from vmcdp_cli.planning.fallback import NoSafeControlError
@@ -186,7 +186,7 @@ def simulate(
     problem = scenario.problem
     system, cost = problem.system, problem.cost
     planner = make_planner(method, problem) if planner is None else planner
-    spec = scenario.spec.simulation
+    spec = scenario.simulation
     constraints = problem.constraints
     obstacles = constraints.obstacles
     summary = MethodSummary(method=method, search_space_nodes=planner.search_space_nodes)
@@ -206,7 +206,7 @@ def simulate(
     total = 0.0
     off_grid = 0
     rejected_run = 0
-    max_rejections = scenario.spec.adaptation.max_consecutive_rejections
+    max_rejections = scenario.max_consecutive_rejections
     for o in obstacles:
         summary.min_clearance[o.name] = float(o.clearance(x[None])[0])
 

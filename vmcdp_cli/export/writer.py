@@ -1,6 +1,6 @@
 """Assemble an exported controller: ``vmcdp_controller.h``, ``vmcdp_controller.c``, ``main.c`` and a Makefile.
 
-:func:`controller_sources` turns a built :class:`~vmcdp_cli.spec.build.Scenario` into C text: the
+:func:`controller_sources` turns a built :class:`~vmcdp_cli.control.scenario.Scenario` into C text: the
 sizes and every number of the problem as compile-time constants (fixed-size arrays, no
 allocation), the model (:mod:`.model_c`), the helpers it uses (:mod:`.helpers_c`) and the
 algorithm (``controller_template.c``). :func:`export_refusal` says, in one sentence, why a
@@ -148,7 +148,7 @@ def _header(scenario, method: str, s: dict, state_fields: str, adaptation: bool)
         " *     1 non-finite, 2 below a bound, 3 above a bound, 4 not physically admissible.\n"
         if adaptation else " * (no vmcdp_observe: adaptation.enabled is false in the exported config)\n"
     )
-    return f'''/* vmcdp_controller.h: {method} controller exported by vmcdp from the config "{scenario.spec.name}".
+    return f'''/* vmcdp_controller.h: {method} controller exported by vmcdp from the config "{scenario.name}".
  * Generated; do not edit (re-export instead). C99, math.h only, no allocation, no mutable globals:
  * all that changes between calls lives in the caller-owned vmcdp_state.
  *

@@ -35,6 +35,7 @@ from vmcdp_cli.model.systems.base import ControlAffineSystem
 from vmcdp_cli.methods import BASELINE_NAMES, NMPC_SOLVERS, QP_SOLVERS, method_row, nmpc_solver_of
 from vmcdp_cli.planning import METHODS, method_unavailable
 from vmcdp_cli.model.systems.expression import ExpressionSystem
+from vmcdp_cli.control.scenario import Scenario, SimulationSettings
 
 #: Larger config files are refused before parsing.
 MAX_CONFIG_BYTES = MAX_YAML_BYTES
@@ -1139,28 +1140,6 @@ def _make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     return MinimumTimeCost(system.dt, system.plan_dims)
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A problem plus the closed-loop settings the simulator needs."""
-
-    spec: ConfigSpec
-    problem: Problem
-    theta_true: np.ndarray
-    theta_initial: np.ndarray
-    adaptation: AdaptationRule
-    command_times: np.ndarray
-    command_values: np.ndarray  # (J, k)
-    initial_state: np.ndarray
-    steps: int
-    reference_point: np.ndarray | None
-    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (W, k) states-to-go, in order
-    error_dims: tuple[int, ...] = ()  # tracked planning coordinates (errors, arrival); empty means all
-
-    def command(self, t: float) -> np.ndarray:
-        j = int(np.searchsorted(self.command_times, t + 1e-12, side="right") - 1)
-        return self.command_values[max(j, 0)]
-
-
 def build_scenario(spec: ConfigSpec) -> Scenario:
     """Turn a validated config into numerical objects."""
     system = make_system(spec)
@@ -1249,7 +1228,10 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         raise ConfigError.single("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps")
     steps = int(round(ratio))
     return Scenario(
-        spec=spec,
+        name=spec.name,
+        paper_reference=spec.paper_reference,
+        methods=tuple(spec.methods),
+        config=spec.model_dump(mode="json"),
         problem=problem,
         theta_true=theta_true,
         theta_initial=theta0,
@@ -1261,6 +1243,8 @@ def build_scenario(spec: ConfigSpec) -> Scenario:
         reference_point=ref_point,
         waypoints=np.asarray(spec.command.waypoints, dtype=float).reshape(-1, len(system.plan_dims)),
         error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
+        simulation=SimulationSettings(sim.target_tol, sim.stop_at_target, sim.max_off_grid_steps),
+        max_consecutive_rejections=ad.max_consecutive_rejections,
     )
 
 
