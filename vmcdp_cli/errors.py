@@ -51,5 +51,9 @@ class ResultsNotWritten(SimulationError):
         self.kept = kept
 
 
+class ControllerStateError(VmcdpError):
+    """A :class:`~vmcdp_cli.control.controller.Controller` called out of order (``observe`` without ``act``)."""
+
+
 class ConfigWarning(UserWarning):
     """A config that runs but not quite as written (e.g. a method listed twice); the CLI prints it."""
