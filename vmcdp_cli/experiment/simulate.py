@@ -1,9 +1,11 @@
 """The closed loop of Algorithm 1: plan on the estimate, step the true plant, adapt, repeat.
 
+The simulator is a client of :class:`vmcdp_cli.control.controller.Controller` (the same object a user
+puts in their own loop); it adds the true plant, the constraint checks, the rows and the totals.
 At every step ``t_i``:
 
-1. ``u, info = planner.plan(x, z_d(t_i), theta_hat)`` (timed with ``perf_counter``
-   around the planner only), with ``z_d`` the first waypoint not yet reached
+1. ``u = controller.act(x, t=t_i)``: ``planner.plan(x, z_d(t_i), theta_hat)`` (timed with
+   ``perf_counter`` around the planner only), with ``z_d`` the first waypoint not yet reached
    (``command.waypoints``), then the command;
 2. ``x_pred = F(x, theta_hat) + G(x, theta_hat) u`` and ``x_next`` from the true
    parameters;
@@ -11,7 +13,8 @@ At every step ``t_i``:
    constraint: a crossing sets the status ``constraint_violated`` (the run goes
    on, is never ``reached``, and the CLI exits 1);
 4. ``L = T l(x, u)`` is added to the performance index;
-5. ``theta_hat`` takes one guarded eq. 40 step.
+5. ``controller.observe(x, u, x_next)``: ``theta_hat`` takes one guarded eq. 40 step and the
+   waypoint reached is passed.
 
 The status says whether the method achieved its task (:func:`outcome_status`): ``complete``
 only when the command was reached (``reached``: within ``simulation.target_tol`` at the end,
@@ -39,7 +42,7 @@ import numpy as np
 
 from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import SimulationError
-from vmcdp_cli.planning import make_planner
+from vmcdp_cli.control.controller import Controller
 from vmcdp_cli.planning.fallback import NoSafeControlError
 from vmcdp_cli.model.tracking import tracking_error
 
@@ -185,7 +188,8 @@ def simulate(
     """
     problem = scenario.problem
     system, cost = problem.system, problem.cost
-    planner = make_planner(method, problem) if planner is None else planner
+    controller = Controller(scenario, method, planner)
+    planner = controller.planner
     spec = scenario.simulation
     constraints = problem.constraints
     obstacles = constraints.obstacles
@@ -193,16 +197,14 @@ def simulate(
     summary.warm_start = problem.settings.warm_start
     summary.min_clearance = {o.name: float("inf") for o in obstacles}
     x = scenario.initial_state.copy()
-    theta_hat = scenario.theta_initial.copy()
-    theta_hat.flags.writeable = False
     theta_true = scenario.theta_true
     has_params = system.p > 0
     k = len(system.plan_dims)
     dims = scenario.error_dims or tuple(range(k))
-    waypoints = scenario.waypoints.reshape(-1, k)
-    next_waypoint = 0
     last_command_time = float(scenario.command_times[-1])
-    summary.param_error_initial = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
+    summary.param_error_initial = (
+        float(np.linalg.norm(controller.theta_hat - theta_true)) if has_params else float("nan")
+    )
     total = 0.0
     off_grid = 0
     rejected_run = 0
@@ -215,41 +217,36 @@ def simulate(
         summary.performance_index = total
         return SimulationError(f"{method}: {message}", summary)
 
-    def goal(step_time: float) -> np.ndarray:
-        return waypoints[next_waypoint] if next_waypoint < len(waypoints) else scenario.command(step_time)
-
-    z_first = goal(0.0)
-    planner.warm_up(x, z_first, theta_hat)  # JIT compilation stays out of timed/traced steps
-    # peak memory of one planning step, measured untimed; reset() returns the planner to its fresh state
+    controller.warm_up(x, t=0.0)  # JIT compilation stays out of timed/traced steps
+    # peak memory of one planning step, measured untimed; reset() returns the controller to its fresh state
     tracemalloc.start()
     tracemalloc.reset_peak()
     try:
-        planner.plan(x, z_first, theta_hat)
+        controller.act(x, t=0.0)
         summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
     except NoSafeControlError:
         summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
     finally:
         tracemalloc.stop()
-    planner.reset()
+    controller.reset()
     for step in range(scenario.steps):
         t = step * system.dt
-        z_d = goal(t)
-        start = time.perf_counter()
+        theta_hat = controller.theta_hat
+        waypoint = controller.waypoint
         try:
-            u, info = planner.plan(x, z_d, theta_hat)
+            u = controller.act(x, t=t)
         except NoSafeControlError as exc:
             raise fail(f"step {step} (t = {t:.3f} s): {exc}; the run stops before executing a violating step") from None
-        elapsed = time.perf_counter() - start
+        step_info = controller.last_info
+        info, z_d, elapsed = step_info.plan, step_info.command, step_info.plan_s
         summary.plan_times.append(elapsed)
         summary.table_bytes = max(summary.table_bytes, planner.table_bytes)
-        u = np.asarray(u, dtype=float)
-        x_pred = system.step(x[None], u[None], theta_hat)[0]
         x_next = system.step(x[None], u[None], theta_true)[0]
         stage = float(cost.stage(x[None], u[None], z_d)[0])
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x_next)) and np.isfinite(stage)):
             raise fail(f"non-finite state or control at step {step} (t = {t:.3f} s)")
         total += stage
-        theta_new, rejected = scenario.adaptation.update(system, theta_hat, x, info.target, x_next, x_pred)
+        rejected = controller.observe(x, u, x_next)  # one guarded eq. 40 step, and the waypoint progress
         violated = [c.name for c in constraints.items if c.segment_violated(x[None], x_next[None])[0]]
         if violated:
             summary.violating_steps += 1
@@ -266,7 +263,7 @@ def simulate(
         row.update({f"theta_err{i}": v for i, v in enumerate(theta_hat - theta_true)})
         # which fallback chose the control: the ID methods name theirs; any other infeasible plan
         # (NMPC: IPOPT found none) applied its planner's own substitute
-        fallback = str(info.extra.get("fallback", "") or ("" if info.feasible else "no feasible plan"))
+        fallback = step_info.fallback
         target = info.target if info.target is not None else np.full(len(z_d), np.nan)
         row.update({f"target{i}": v for i, v in enumerate(target)})
         reference = info.reference if info.reference is not None else np.full(k, np.nan)
@@ -284,7 +281,7 @@ def simulate(
             error_norm=error,
             param_error=float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan"),
             adapt_rejected=rejected,
-            waypoint=next_waypoint if next_waypoint < len(waypoints) else -1,
+            waypoint=waypoint,
             fallback=fallback,
             violated=";".join(violated),
             plan_violation=info.extra.get("plan_violation", float("nan")),
@@ -308,7 +305,6 @@ def simulate(
         summary.rejected_updates += 1 if rejected else 0
         summary.infeasible_steps += 0 if info.feasible else 1
         summary.fallback_steps += 1 if fallback else 0
-        theta_hat = theta_new
         x = x_next
         rejected_run = rejected_run + 1 if rejected else 0
         if rejected_run >= max_rejections:
@@ -327,11 +323,9 @@ def simulate(
                     f"the state left the grid at step {step + 2 - off_grid} and did not come back "
                     f"within {spec.max_off_grid_steps} steps"
                 )
+        # the controller passes the waypoints (observe); arrival counts at the final command only
         within = float(tracking_error(system, system.project(x), z_d, dims)) <= spec.target_tol
-        if next_waypoint < len(waypoints):
-            if within:
-                next_waypoint += 1
-        elif within and t + 1e-12 >= last_command_time and np.isnan(summary.arrival_time):
+        if waypoint < 0 and within and t + 1e-12 >= last_command_time and np.isnan(summary.arrival_time):
             # first arrival at the final command, recorded whether or not the run stops there
             summary.arrival_time = (step + 1) * system.dt
             if spec.stop_at_target:
@@ -346,7 +340,7 @@ def simulate(
         summary.reached = arrived and summary.final_error <= spec.target_tol
     if summary.status == "constraint_violated":
         summary.reached = False
-    summary.param_error_final = float(np.linalg.norm(theta_hat - theta_true)) if has_params else float("nan")
+    summary.param_error_final = float(np.linalg.norm(controller.theta_hat - theta_true)) if has_params else float("nan")
     summary.status, summary.reason = outcome_status(summary, spec.target_tol, spec.stop_at_target,
                                                     last_command_time, system.dt)  # fmt: skip
     if summary.status == "constraint_violated":
