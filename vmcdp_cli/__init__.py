@@ -27,7 +27,28 @@ for _blas_threads in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from vmcdp_cli._version import __version__  # noqa: E402
 
-__all__ = ["__version__"]
+#: The public API (:mod:`vmcdp_cli.api`), imported on first use (PEP 562) so that ``import vmcdp_cli``
+#: stays cheap: ``vmcdp_cli.load``, ``vmcdp_cli.simulate``, ``vmcdp_cli.Controller``, ...
+_API_NAMES = (
+    "BenchResult", "Controller", "RunResult", "Scenario", "SimulationSettings", "StepInfo", "SweepPlan",
+    "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep", "sweep_summary",
+)  # fmt: skip
+__all__ = ["__version__", *_API_NAMES]
+
+
+def __getattr__(name: str):
+    """Resolve a public API name on first access (``vmcdp_cli.load`` imports :mod:`vmcdp_cli.api`)."""
+    if name in _API_NAMES:
+        from vmcdp_cli import api
+
+        value = getattr(api, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
 
 # Before anything imports numba: its cache goes to a user-writable directory and cannot crash a run.
 from vmcdp_cli.expr.jit_cache import configure_numba_cache as _configure_numba_cache  # noqa: E402

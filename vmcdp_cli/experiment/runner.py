@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from vmcdp_cli.control.scenario import Scenario
-from vmcdp_cli.errors import ResultsNotWritten, SimulationError
+from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
@@ -146,6 +146,60 @@ def run_experiment(
         A signal stopped the run (:class:`vmcdp_cli.signals.Interrupted`); rows,
         the interrupted method's summary row and the manifest are on disk.
     """
+
+    def execute(method: str, write: Callable[[dict], None]) -> MethodSummary:
+        on_step = progress(method) if progress else None
+        if planner_factory is None:
+            return simulate(scenario, method, write, on_step)
+        return simulate(scenario, method, write, on_step, planner=planner_factory(method))
+
+    rows, problems = write_run_directory(
+        scenario, methods, out_dir, execute, overwrite, command_line, config_path, manifest_extra, keep_going
+    )
+    if problems:
+        raise RunIncomplete("; ".join(problems), rows)
+    return rows
+
+
+def summary_row_of(method: str, summary: MethodSummary | None, error: SimulationError | None,
+                   written: list[dict]) -> dict:  # fmt: skip
+    """The summary.csv row of a method that returned ``summary`` or raised ``error``.
+
+    A failure keeps the status its partial totals carry unless that says ``complete`` (then ``failed``);
+    a failure without totals is summarised from its trajectory rows (:func:`partial_summary_row`).
+    """
+    if error is None:
+        return summary.row()
+    row = error.summary.row() if error.summary is not None else partial_summary_row(method, "failed", written)
+    row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
+    return row
+
+
+def write_run_directory(
+    scenario: Scenario,
+    methods: list[str],
+    out_dir: str | Path,
+    execute: Callable[[str, Callable[[dict], None]], MethodSummary],
+    overwrite: bool = False,
+    command_line: list[str] | None = None,
+    config_path: str | None = None,
+    manifest_extra: dict | None = None,
+    keep_going: bool = True,
+) -> tuple[list[dict], list[str]]:
+    """Write the run directory of ``methods``, each produced by ``execute(method, write_row)``.
+
+    ``execute`` runs (or, for :meth:`vmcdp_cli.api.RunResult.save`, replays) one method's closed
+    loop, passing each trajectory row to ``write_row``, and returns its totals or raises
+    :class:`SimulationError`. Everything :func:`run_experiment` promises about the directory holds
+    (atomic publication, a summary row and a manifest status for every method that started).
+
+    Returns
+    -------
+    rows : list of dict
+        One summary row per method that ran.
+    problems : list of str
+        One line per method that did not end ``complete`` (the manifest says ``failed`` when any).
+    """
     target = OutputDirectory(Path(out_dir), overwrite)
     stage = target.open()
     trajectory = summaries = manifest = None
@@ -161,7 +215,6 @@ def run_experiment(
         rows: list[dict] = []
         problems: list[str] = []
         for method in methods:
-            on_step = progress(method) if progress else None
             written: list[dict] = []
 
             def write(row: dict, _written=written) -> None:
@@ -169,15 +222,12 @@ def run_experiment(
                     trajectory.write(row)
                     _written.append(row)
 
+            summary: MethodSummary | None = None
             try:
-                if planner_factory is None:
-                    summary: MethodSummary = simulate(scenario, method, write, on_step)
-                else:
-                    summary = simulate(scenario, method, write, on_step, planner=planner_factory(method))
-                row = summary.row()
+                summary = execute(method, write)
+                row = summary_row_of(method, summary, None, written)
             except SimulationError as exc:
-                row = exc.summary.row() if exc.summary is not None else partial_summary_row(method, "failed", written)
-                row["status"] = row.get("status") if row.get("status") not in (None, "complete") else "failed"
+                row = summary_row_of(method, None, exc, written)
                 text = str(exc)  # simulate's own failures already name the method
                 problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
             except KeyboardInterrupt as exc:
@@ -203,9 +253,9 @@ def run_experiment(
                 break
         if problems:
             manifest.finish("failed", "; ".join(problems))
-            raise RunIncomplete("; ".join(problems), rows)
-        manifest.finish("complete")
-        return rows
+        else:
+            manifest.finish("complete")
+        return rows, problems
     except OSError as exc:  # a file could not be written (a full disk): the outcome is decided in finally
         write_error = exc
         raise
@@ -243,3 +293,23 @@ def _not_written(target: OutputDirectory, manifest: Manifest | None, error: OSEr
     previous = "keeps its previous results" if os.path.lexists(target.target) else "was not created"
     kept = target.keep()
     return ResultsNotWritten(f"{reason}; nothing was published: {target.target} {previous}", kept)
+
+
+def backend_planners(backend: str, scenario: Scenario, methods: list[str]) -> Callable[[str], object] | None:
+    """The planner factory of a backend: None for ``"python"`` (each method's own planner); for ``"c"``,
+    planners through the exported C controller (exported and compiled once per method).
+
+    Raises
+    ------
+    ConfigError
+        An unknown backend (field ``--backend``), or a method the C export does not cover.
+    CompilerNotFoundError
+        ``"c"`` without a C compiler.
+    """
+    if backend not in ("python", "c"):
+        raise ConfigError.single("--backend", f"unknown backend {backend!r}; choose python or c")
+    if backend == "python":
+        return None
+    from vmcdp_cli.export.library import c_planner_factory
+
+    return c_planner_factory(scenario, methods)
