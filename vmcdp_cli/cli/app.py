@@ -26,9 +26,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from vmcdp_cli.spec.build import ConfigSpec, build_scenario, config_dict, dump_config, load_config, unique_methods
+from vmcdp_cli import api
 from vmcdp_cli.errors import ConfigError, ConfigWarning, ResultsNotWritten, SimulationError, VmcdpError
-from vmcdp_cli.experiment.estimate import check_memory, estimate_method
 from vmcdp_cli.formatting import format_bytes, format_seconds
 from vmcdp_cli.store.results import command_as_typed
 from vmcdp_cli.signals import exit_code, ignore_signals, interruptible, interruption_of, signal_name
@@ -215,12 +214,11 @@ def run(
     target: Path | None = None
     with _exit_codes(lambda: target):
         requested = _requested_methods(method)
-        spec = load_config(config, overrides or [], methods=requested)
-        methods = requested or list(spec.methods)
-        scenario = build_scenario(spec)
-        estimates = {m: estimate_method(scenario, m) for m in methods}
+        scenario = api.load(config, overrides or [], methods=requested)
+        methods = requested or list(scenario.methods)
+        estimates = api.estimate(scenario, methods, check=False)
         if dry_run:
-            out.print(dump_config(spec), markup=False)
+            out.print(scenario.config_yaml(), markup=False)
             out.print(_id_law_line(scenario), markup=False)
             for m, e in estimates.items():
                 out.print(
@@ -230,33 +228,19 @@ def run(
                     markup=False,
                 )
             if not no_preflight:
-                check_memory(estimates)
+                api.estimate(scenario, methods)  # refuses a method that does not fit in memory
                 _print_preflight(scenario, methods)
             return
-        check_memory(estimates)
-        factory = _c_backend(backend, scenario, methods)
+        api.estimate(scenario, methods)
         target = out_dir or _default_out("runs", config)
-        from vmcdp_cli.experiment.runner import run_experiment
-
-        extra = {"overrides": list(overrides or [])} | ({"backend": "c"} if factory else {})
         with _bar() as bar:
-            rows = run_experiment(
-                scenario, methods, target, overwrite=overwrite, command_line=command_as_typed(), config_path=str(config),
-                progress=_progress_factory(bar, scenario.steps), manifest_extra=extra, planner_factory=factory,
+            rows = api.run(
+                scenario, methods, target, overwrite=overwrite, backend=backend, command_line=command_as_typed(),
+                config_path=str(config), progress=_progress_factory(bar, scenario.steps),
+                manifest_extra={"overrides": list(overrides or [])},
             )  # fmt: skip
     _print_summary(rows)
     out.print(f"results written to {target}", markup=False)
-
-
-def _c_backend(backend: str, scenario, methods: list[str]):
-    """None for ``--backend python``; for ``c``, the factory of planners through the exported C controller."""
-    if backend not in ("python", "c"):
-        raise ConfigError.single("--backend", f"unknown backend {backend!r}; choose python or c")
-    if backend == "python":
-        return None
-    from vmcdp_cli.export.library import c_planner_factory
-
-    return c_planner_factory(scenario, methods)
 
 
 @app.command("export")
@@ -273,8 +257,7 @@ def export_controller(
     with _exit_codes():
         if method in ("vi", "lqr", "nmpc"):  # refused whatever the config holds
             raise ExportError.single(*export_refusal(None, method))
-        spec = load_config(config, overrides or [], methods=[method])
-        scenario = build_scenario(spec)
+        scenario = api.load(config, overrides or [], methods=[method])
         paths = write_controller(scenario, method, out_dir, overwrite=overwrite)
     for path in paths:
         out.print(f"wrote {path}", markup=False)
@@ -306,20 +289,17 @@ def compare(
     ),
 ) -> None:
     """Run (or reuse) several methods and write the paper's table beside vmcdp's."""
-    from vmcdp_cli.experiment.compare import compare as run_compare
-
     target: Path | None = None
     with _exit_codes(lambda: target):
         chosen = _requested_methods([m.strip() for m in methods.split(",") if m.strip()], "--methods")
         if not chosen:
             raise ConfigError.single("--methods", "names no method")
-        spec = load_config(config, overrides or [], methods=chosen)
-        scenario = build_scenario(spec)
-        check_memory({m: estimate_method(scenario, m) for m in chosen})
+        scenario = api.load(config, overrides or [], methods=chosen)
+        api.estimate(scenario, chosen)
         target = out_dir or _default_out("compare", config)
         with _bar() as bar:
-            result = run_compare(
-                scenario, Path(config), chosen, target, list(sources or []), overwrite, command_as_typed(),
+            result = api.compare(
+                scenario, config, chosen, target, list(sources or []), overwrite, command_as_typed(),
                 progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
@@ -367,74 +347,18 @@ def bench(
                                 "(id-vmc-vi, id-vi) next to the compiled Python step, with its object-file and state sizes"),
 ) -> None:
     """Time planning steps along the closed loop (or run the scaling study, or time whole runs cold and warm)."""
-    import pandas as pd
-
-    from vmcdp_cli.experiment.bench import (
-        bench_manifest, bench_method, plot_scaling, relative_to_first_config, scaling_study, write_bench_markdown,
-        write_scaling_markdown,
-    )  # fmt: skip
-    from vmcdp_cli.store.outdir import OutputDirectory
-    from vmcdp_cli.experiment.startup_bench import startup_rows, write_startup_markdown
-
     with _exit_codes():
         requested = _requested_methods(method)
-        spec = load_config(config, overrides or [], methods=requested)
-        chosen = requested or list(spec.methods)
-        scenario = build_scenario(spec)
-        check_memory({m: estimate_method(scenario, m) for m in chosen})
-        if also and scaling:
-            raise ConfigError.single("--also", "times configs back to back; it does not combine with --scaling")
-        if startup and (scaling or also):
+        if startup and scaling:
             raise ConfigError.single("--startup", "times whole runs of one config; it does not combine with "
                                      "--scaling or --also")  # fmt: skip
-        others = []
-        for path in also or []:  # every config is checked before anything is timed
-            other = load_config(path, overrides or [], methods=chosen)
-            other_scenario = build_scenario(other)
-            check_memory({m: estimate_method(other_scenario, m) for m in chosen})
-            others.append((path, other, other_scenario))
         kind = "scaling" if scaling else "startup" if startup else "bench"
         target = out_dir or _default_out("bench" if startup else kind, config)
-        claim = OutputDirectory(target, overwrite)
-        stage = claim.open()
-        try:
-            manifest = bench_manifest(stage, command_as_typed(), config, spec, chosen, kind)
-            if startup:
-                rows = startup_rows(config, requested or [], overrides or [], repeat)
-                pd.DataFrame(rows).to_csv(stage / "startup.csv", index=False)
-                write_startup_markdown(rows, stage / "startup.md")
-            elif scaling:
-                rows, slopes = scaling_study(spec, chosen, steps)
-                pd.DataFrame(rows).to_csv(stage / "scaling.csv", index=False)
-                pd.DataFrame(slopes).to_csv(stage / "slopes.csv", index=False)
-                plot_scaling(rows, slopes, stage / "scaling.png")
-                write_scaling_markdown(rows, slopes, stage / "scaling.md")
-            else:
-                if others:
-                    manifest.data["also"] = [{"config_path": p, "resolved_config": config_dict(o)} for p, o, _ in others]
-                    manifest.save()
-                rows = [{"config": config, **bench_method(scenario, m, steps, repeat)} for m in chosen]
-                factory = _c_backend(backend, scenario, chosen)
-                if factory is not None:
-                    from vmcdp_cli.export.library import object_bytes
-
-                    for r in rows:
-                        r["backend"] = "python"
-                    for m in chosen:  # the exported controller, timed in the same run right after the Python step
-                        timed = bench_method(scenario, m, steps, repeat, factory)
-                        rows.append({"config": config, **timed, "method": f"{m} (c)", "backend": "c",
-                                     "object_bytes": object_bytes(factory.directories[m]),
-                                     "state_bytes": factory(m).table_bytes})  # fmt: skip
-                for path, _, other_scenario in others:
-                    rows += [{"config": path, **bench_method(other_scenario, m, steps, repeat)} for m in chosen]
-                rows = relative_to_first_config(rows)
-                pd.DataFrame(rows).to_csv(stage / "bench.csv", index=False)
-                write_bench_markdown(rows, stage / "bench.md")
-            manifest.finish("complete")
-            claim.publish()  # a bench is published only when it is complete
-        finally:
-            claim.discard()
-            claim.release()
+        result = api.bench(
+            config, target, requested, overrides or [], steps, repeat, kind, also or [], backend, overwrite,
+            command_as_typed(),
+        )  # fmt: skip
+        rows, slopes = result.rows, result.slopes
     if startup:
         out.print((target / "startup.md").read_text(encoding="utf-8"), markup=False)
         out.print(f"written to {target}", markup=False)
@@ -498,25 +422,20 @@ def sweep(
     """Run a parameter study or Monte Carlo study, one run directory per cell, on Dask."""
     import os
 
-    from vmcdp_cli.experiment.sweep.run import check_scheduler_address, prepare_cells, run_sweep, summarise
-    from vmcdp_cli.experiment.sweep.definition import define_sweep
-
     target: Path | None = None
     with _exit_codes(lambda: target):
-        definition = define_sweep(
-            config, str(sweep_file) if sweep_file else None, grid, random, samples, seed, method, overrides
-        )
-        if scheduler:
-            check_scheduler_address(scheduler)  # before the cells are validated: a typo costs nothing
-        cells = prepare_cells(definition, max_cells)
-        stem = sweep_file.stem if sweep_file else Path(definition.config_path).stem
+        plan = api.prepare_sweep(
+            config, sweep_file, grid or [], random or [], samples, seed, method, overrides or [], max_cells, scheduler
+        )  # fmt: skip
+        cells = plan.cells
+        stem = sweep_file.stem if sweep_file else Path(plan.config_path).stem
         target = out_dir or _default_out("sweeps", stem)
         n_workers = workers or os.cpu_count() or 1
         where = scheduler or f"a local cluster of {n_workers} worker process(es)"
         shown: dict = {}
 
         def started() -> None:  # the directory is claimed and the scheduler reached: say what runs
-            err.print(f"{len(cells)} cells x {len(definition.methods)} method(s) on {where}", markup=False)
+            err.print(f"{len(cells)} cells x {len(plan.methods)} method(s) on {where}", markup=False)
             bar = Progress(
                 TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
                 TimeElapsedColumn(), console=err,
@@ -532,9 +451,9 @@ def sweep(
                 )  # fmt: skip
 
         try:
-            result = run_sweep(
-                definition, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
-                command_line=command_as_typed(), progress=progress, cells=cells, started=started,
+            result = api.sweep(
+                plan, target, overwrite=overwrite, scheduler=scheduler, workers=n_workers,
+                command_line=command_as_typed(), progress=progress, started=started,
             )  # fmt: skip
         finally:
             if "bar" in shown:
@@ -542,7 +461,7 @@ def sweep(
     table = Table(title="vmcdp sweep: performance index over complete cells", box=box.SIMPLE_HEAD)
     for col in ("method", "rows", "complete", "failed", "mean", "min", "max"):
         table.add_column(col)
-    for r in summarise(result.table).to_dict("records"):
+    for r in api.sweep_summary(result.table).to_dict("records"):
         table.add_row(r["method"], str(r["rows"]), str(r["complete"]), str(r["failed"]),
                       *(f"{r[k]:.4g}" for k in ("mean", "min", "max")))  # fmt: skip
     out.print(table)
@@ -569,18 +488,17 @@ def validate(
     """Check a config and report every problem at once; then the pre-flight of each method."""
     with _exit_codes():
         requested = _requested_methods(method)
-        spec = load_config(config, overrides or [], methods=requested)
-        scenario = build_scenario(spec)
-        shown = requested or list(spec.methods)
+        scenario = api.load(config, overrides or [], methods=requested)
+        shown = requested or list(scenario.methods)
         if "id-vmc-vi" in shown:
             first = scenario.waypoints[0] if len(scenario.waypoints) else scenario.command(0.0)
             z0 = scenario.problem.system.project(scenario.initial_state)
             warning = scenario.problem.reference.line_warning(z0, first)
             if warning:
                 err.print(f"warning: {warning}", markup=False)
-        out.print(f"{config}: ok ({spec.system.kind}, methods: {', '.join(shown)})", markup=False)
+        out.print(f"{config}: ok ({scenario.config['system']['kind']}, methods: {', '.join(shown)})", markup=False)
         if not no_preflight:
-            check_memory({m: estimate_method(scenario, m) for m in shown})
+            api.estimate(scenario, shown)
             _print_preflight(scenario, shown)
 
 
@@ -598,6 +516,8 @@ def _print_preflight(scenario, methods: list[str]) -> None:
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of configs (for editor validation and completion)."""
+    from vmcdp_cli.spec.build import ConfigSpec
+
     out.print(json.dumps(ConfigSpec.model_json_schema(), indent=2), markup=False, soft_wrap=True)
 
 
