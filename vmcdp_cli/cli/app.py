@@ -31,6 +31,7 @@ from vmcdp_cli.errors import ConfigError, ConfigWarning, ResultsNotWritten, Simu
 from vmcdp_cli.formatting import format_bytes, format_seconds
 from vmcdp_cli.store.results import command_as_typed
 from vmcdp_cli.signals import exit_code, ignore_signals, interruptible, interruption_of, signal_name
+from vmcdp_cli.spec.build import unique_methods
 from vmcdp_cli.planning import BASELINES, METHODS
 
 #: The paper's methods, which ``compare`` runs by default (the baselines on request).

@@ -33,7 +33,6 @@ without tracing (``plan_s_first`` reports step 0 on its own).
 
 from __future__ import annotations
 
-import time
 import tracemalloc
 from collections.abc import Callable
 from dataclasses import dataclass, field
