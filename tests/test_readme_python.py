@@ -42,7 +42,7 @@ def test_readme_python_block_runs_and_its_loop_equals_simulate(tmp_path, monkeyp
     assert abs(final_error - result.summary["param_error_final"]) <= 1e-12
     assert final_error < result.summary["param_error_initial"]  # the estimate moved toward the truth
     assert (tmp_path / "uav_rates.png").stat().st_size > 0
-    run_dir = tmp_path / "results" / "runs" / "from-python"
+    run_dir = tmp_path / "runs" / "from-python"
     assert json.loads((run_dir / "manifest.json").read_text())["methods"] == ["id-vmc-vi"]
     saved = pd.read_csv(run_dir / "trajectory.csv")
     np.testing.assert_allclose(saved[u_cols].to_numpy(), traj[u_cols].to_numpy(float), rtol=1e-15, atol=0)
