@@ -195,3 +195,45 @@ def test_every_public_name_resolves_and_import_stays_cheap():
     code = "import sys, vmcdp_cli; print(sorted(m for m in ('vmcdp_cli.api', 'pandas') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_value_function_is_the_planners_as_a_result_object(scenario):
+    from vmcdp_cli.planning import make_planner
+
+    z_d = scenario.command(0.0)
+    vf = vmcdp_cli.value_function(scenario, "id-vi")
+    values, sweeps, converged = make_planner("id-vi", scenario.problem).value_function(z_d, scenario.theta_initial)
+    np.testing.assert_array_equal(vf.values, values)
+    assert (vf.sweeps, vf.converged) == (sweeps, converged)
+    assert vf.nodes.shape == (scenario.problem.state_grid.size, 3)
+    np.testing.assert_array_equal(vf.command, z_d)
+    # the command is a node of the coarse grid and costs nothing to stay at
+    at_command = np.flatnonzero(np.all(np.abs(vf.nodes - z_d) < 1e-12, axis=1))
+    assert len(at_command) == 1 and vf.values[at_command[0]] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_array_equal(vf.argmin(), z_d)
+    assert list(vf.frame().columns) == ["z0", "z1", "z2", "value"]
+
+
+def test_value_function_of_the_pcp_line(scenario):
+    vf = vmcdp_cli.value_function(scenario, "id-vmc-vi")
+    assert vf.pcp is not None and vf.pcp.shape == (scenario.problem.pcp_nodes,)
+    expected = vf.reference + vf.pcp[:, None] * (vf.command - vf.reference)  # eq. 11
+    np.testing.assert_allclose(vf.nodes, expected, rtol=0, atol=1e-12)
+    assert vf.values.shape == vf.pcp.shape and "v" in vf.frame().columns
+    with pytest.raises(ConfigError):
+        vmcdp_cli.value_function(scenario, "lqr")
+
+
+def test_controller_value_function_leaves_its_warm_start_alone(scenario):
+    plain, _, _ = user_loop(scenario, "id-vi", 4)
+    system = scenario.problem.system
+    controller = scenario.controller("id-vi")
+    x = scenario.initial_state.copy()
+    for step in range(4):
+        vf = controller.value_function(x, t=step * system.dt)
+        np.testing.assert_array_equal(vf.theta_hat, controller.theta_hat)
+        u = controller.act(x, t=step * system.dt)
+        np.testing.assert_array_equal(u, plain[step])
+        x_next = system.step(x[None], u[None], scenario.theta_true)[0]
+        controller.observe(x, u, x_next)
+        x = x_next

@@ -31,7 +31,8 @@ from vmcdp_cli._version import __version__  # noqa: E402
 #: stays cheap: ``vmcdp_cli.load``, ``vmcdp_cli.simulate``, ``vmcdp_cli.Controller``, ...
 _API_NAMES = (
     "BenchResult", "Controller", "RunResult", "Scenario", "SimulationSettings", "StepInfo", "SweepPlan",
-    "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep", "sweep_summary",
+    "ValueFunction", "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep",
+    "sweep_summary", "value_function",
 )  # fmt: skip
 __all__ = ["__version__", *_API_NAMES]
 

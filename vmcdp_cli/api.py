@@ -23,6 +23,7 @@ import pandas as pd
 
 from vmcdp_cli.control.controller import Controller, StepInfo
 from vmcdp_cli.control.scenario import Scenario, SimulationSettings
+from vmcdp_cli.control.value_function import ValueFunction, value_function
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.experiment.bench_run import BenchResult, OtherConfig, bench_directory
 from vmcdp_cli.experiment.estimate import check_memory, estimate_method
@@ -35,7 +36,8 @@ from vmcdp_cli.spec.build import ConfigSpec, build_scenario, load_config
 
 __all__ = [
     "BenchResult", "Controller", "RunResult", "Scenario", "SimulationSettings", "StepInfo", "SweepPlan",
-    "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep", "sweep_summary",
+    "ValueFunction", "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep",
+    "sweep_summary", "value_function",
 ]  # fmt: skip
 
 #: Callback factory of the runs: ``progress(method)`` returns ``on_step(step, total)``.

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vmcdp_cli.control.value_function import ValueFunction, value_function
 from vmcdp_cli.errors import ControllerStateError
 from vmcdp_cli.model.tracking import tracking_error
 from vmcdp_cli.planning import make_planner
@@ -164,6 +165,20 @@ class Controller:
         """
         z_d = self.command_at(self._time(t)) if command is None else np.asarray(command, dtype=float)
         self._planner.warm_up(np.asarray(x, dtype=float), z_d, self._theta_hat)
+
+    def value_function(self, x: np.ndarray, command: np.ndarray | None = None, t: float | None = None) -> ValueFunction:
+        """The method's value function at state ``x`` on the current estimate, toward the command of :meth:`act`.
+
+        Computed by a fresh planner, so the controller's own warm start is left as it was
+        (:func:`vmcdp_cli.control.value_function.value_function`).
+
+        Raises
+        ------
+        ConfigError
+            A method without a value-function table (the baselines).
+        """
+        z_d = self.command_at(self._time(t)) if command is None else np.asarray(command, dtype=float)
+        return value_function(self.scenario, self.method, x, z_d, self._theta_hat)
 
     def act(self, x: np.ndarray, command: np.ndarray | None = None, t: float | None = None) -> np.ndarray:
         """Plan the control to apply at state ``x`` on the current estimate.
