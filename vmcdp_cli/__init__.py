@@ -3,7 +3,8 @@
 Implements classical value iteration (VI), inverse-dynamics value iteration
 (ID-VI) and virtual-motion-camouflage ID value iteration (ID-VMC-VI) for
 discrete-time control-affine systems ``x+ = F(x, theta) + G(x, theta) u``.
-The library is usable without the command line; see :mod:`vmcdp_cli.cli.app`.
+The library is usable without the command line: ``vmcdp_cli.load``, ``vmcdp_cli.simulate``,
+``scenario.controller(method)`` and the other names of :mod:`vmcdp_cli.api` (``docs/api.md``).
 """
 
 import os
