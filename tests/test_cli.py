@@ -181,7 +181,9 @@ def test_overwrite_replaces_the_whole_directory(write_config, tmp_path):
 
 def test_default_run_directories_are_unique(write_config, tmp_path, monkeypatch):
     """Two runs started in the same second get different directories (issue 18 item 15)."""
-    from vmcdp_cli.cli import app as cli
+    import importlib
+
+    cli = importlib.import_module("vmcdp_cli.cli.app")  # the module: vmcdp_cli.cli.app is also the Typer object's name
 
     monkeypatch.chdir(tmp_path)
     names = {cli._default_out("runs", "cfg.yaml") for _ in range(50)}
