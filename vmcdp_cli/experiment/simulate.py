@@ -217,11 +217,12 @@ def simulate(
         return SimulationError(f"{method}: {message}", summary)
 
     controller.warm_up(x, t=0.0)  # JIT compilation stays out of timed/traced steps
-    # peak memory of one planning step, measured untimed; reset() returns the controller to its fresh state
+    # peak memory of the planner's step 0, measured untimed (the planner alone, as the steps are timed);
+    # reset() returns the controller to its fresh state
     tracemalloc.start()
     tracemalloc.reset_peak()
     try:
-        controller.act(x, t=0.0)
+        planner.plan(x, controller.command_at(0.0), controller.theta_hat)
         summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
     except NoSafeControlError:
         summary.peak_bytes = int(tracemalloc.get_traced_memory()[1])
