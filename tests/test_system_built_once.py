@@ -144,10 +144,13 @@ def test_the_diagnosis_on_the_dynamics_is_the_one_on_the_compiled_system(name):
     import warnings
 
     from vmcdp_cli.spec.id_steps import id_law_diagnosis
+    from vmcdp_cli.spec.load import validate_schema
 
+    data = load_yaml(f"benchmarks/{name}.yaml")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scenario = scenario_from_mapping(load_yaml(f"benchmarks/{name}.yaml"))
+        scenario = scenario_from_mapping(data)
+    spec = validate_schema(data)
     system = scenario.problem.system
-    assert system.compiled and scenario.spec.solver.id_steps == "auto"
-    assert id_law_diagnosis(scenario.spec, system.dynamics) == id_law_diagnosis(scenario.spec, system)
+    assert system.compiled and spec.solver.id_steps == "auto"
+    assert id_law_diagnosis(spec, system.dynamics) == id_law_diagnosis(spec, system)

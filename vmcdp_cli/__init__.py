@@ -3,7 +3,8 @@
 Implements classical value iteration (VI), inverse-dynamics value iteration
 (ID-VI) and virtual-motion-camouflage ID value iteration (ID-VMC-VI) for
 discrete-time control-affine systems ``x+ = F(x, theta) + G(x, theta) u``.
-The library is usable without the command line; see :mod:`vmcdp_cli.cli.app`.
+The library is usable without the command line: ``vmcdp_cli.load``, ``vmcdp_cli.simulate``,
+``scenario.controller(method)`` and the other names of :mod:`vmcdp_cli.api` (``docs/api.md``).
 """
 
 import os
@@ -27,7 +28,29 @@ for _blas_threads in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from vmcdp_cli._version import __version__  # noqa: E402
 
-__all__ = ["__version__"]
+#: The public API (:mod:`vmcdp_cli.api`), imported on first use (PEP 562) so that ``import vmcdp_cli``
+#: stays cheap: ``vmcdp_cli.load``, ``vmcdp_cli.simulate``, ``vmcdp_cli.Controller``, ...
+_API_NAMES = (
+    "BenchResult", "Controller", "RunResult", "Scenario", "SimulationSettings", "StepInfo", "SweepPlan",
+    "ValueFunction", "bench", "compare", "estimate", "load", "prepare_sweep", "run", "simulate", "sweep",
+    "sweep_summary", "value_function",
+)  # fmt: skip
+__all__ = ["__version__", *_API_NAMES]
+
+
+def __getattr__(name: str):
+    """Resolve a public API name on first access (``vmcdp_cli.load`` imports :mod:`vmcdp_cli.api`)."""
+    if name in _API_NAMES:
+        from vmcdp_cli import api
+
+        value = getattr(api, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
 
 # Before anything imports numba: its cache goes to a user-writable directory and cannot crash a run.
 from vmcdp_cli.expr.jit_cache import configure_numba_cache as _configure_numba_cache  # noqa: E402

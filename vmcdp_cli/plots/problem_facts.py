@@ -96,7 +96,7 @@ def problem_facts(scenario) -> dict:
 
     Parameters
     ----------
-    scenario : vmcdp_cli.spec.build.Scenario
+    scenario : vmcdp_cli.control.scenario.Scenario
         The scenario the run simulates.
 
     Returns
@@ -107,7 +107,7 @@ def problem_facts(scenario) -> dict:
     system = scenario.problem.system
     ref = scenario.reference_point
     return ProblemFacts(
-        kind=str(scenario.spec.system.kind),
+        kind=str(scenario.config["system"]["kind"]),
         state_names=tuple(str(s) for s in system.state_names),
         control_names=tuple(str(s) for s in system.control_names),
         param_names=tuple(str(s) for s in system.param_names),

@@ -8,12 +8,12 @@ cross-field checks and to :func:`build_scenario`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import yaml
 
+from vmcdp_cli.control.scenario import Scenario, SimulationSettings
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.expr.expressions import ExpressionError
 from vmcdp_cli.methods import QP_SOLVERS
@@ -121,29 +121,6 @@ def make_cost(spec: ConfigSpec, system: ControlAffineSystem):
     return MinimumTimeCost(system.plan_dims)
 
 
-# -------------------------------------------------------------- the scenario
-@dataclass(frozen=True)
-class Scenario:
-    """A problem plus the closed-loop settings the simulator needs."""
-
-    spec: ConfigSpec
-    problem: Problem
-    theta_true: np.ndarray
-    theta_initial: np.ndarray
-    adaptation: AdaptationRule
-    command_times: np.ndarray
-    command_values: np.ndarray  # (J, k)
-    initial_state: np.ndarray
-    steps: int
-    reference_point: np.ndarray | None
-    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (W, k) states-to-go, in order
-    error_dims: tuple[int, ...] = ()  # tracked planning coordinates (errors, arrival); empty means all
-
-    def command(self, t: float) -> np.ndarray:
-        j = int(np.searchsorted(self.command_times, t + 1e-12, side="right") - 1)
-        return self.command_values[max(j, 0)]
-
-
 def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) -> Scenario:
     """Turn a validated config into numerical objects.
 
@@ -233,7 +210,10 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
         raise ConfigError.single("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps")
     steps = int(round(ratio))
     return Scenario(
-        spec=spec,
+        name=spec.name,
+        paper_reference=spec.paper_reference,
+        methods=tuple(spec.methods),
+        config=spec.model_dump(mode="json"),
         problem=problem,
         theta_true=theta_true,
         theta_initial=theta0,
@@ -245,6 +225,8 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
         reference_point=ref_point,
         waypoints=np.asarray(spec.command.waypoints, dtype=float).reshape(-1, len(system.plan_dims)),
         error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
+        simulation=SimulationSettings(sim.target_tol, sim.stop_at_target, sim.max_off_grid_steps),
+        max_consecutive_rejections=ad.max_consecutive_rejections,
     )
 
 

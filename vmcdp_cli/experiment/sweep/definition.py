@@ -40,8 +40,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from vmcdp_cli.spec.build import build_scenario, dump_config
-from vmcdp_cli.spec.load import apply_overrides, parse_config, read_yaml
+from vmcdp_cli.spec.build import dump_config
+from vmcdp_cli.spec.load import apply_overrides, check_and_build, parse_config, read_yaml, validate_schema
 from vmcdp_cli.experiment.sweep.distributions import Distribution, parse_distribution, parse_random_option
 from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.experiment.estimate import check_memory, estimate_method
@@ -410,8 +410,8 @@ def validate_cells(cells: list[Cell], methods: list[str]) -> list[Cell]:
         key = json.dumps(cell.data, sort_keys=True, default=repr)
         if key not in seen:  # cells that share a config are validated once
             try:
-                spec = parse_config(cell.data)
-                scenario = build_scenario(spec)
+                spec = validate_schema(cell.data)
+                scenario = check_and_build(spec)  # the system constructed once for the checks and the run
                 check_memory({m: estimate_method(scenario, m) for m in methods})
                 seen[key] = dump_config(spec)
             except ConfigError as exc:

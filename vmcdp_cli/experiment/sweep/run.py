@@ -105,8 +105,7 @@ def run_cell(
         ``status`` (``complete`` or ``failed``), ``reason``, ``executor`` (``local`` or the address
         of the worker that wrote the files on disk) and ``reused`` (True when the cell was found complete).
     """
-    from vmcdp_cli.spec.build import build_scenario
-    from vmcdp_cli.spec.load import parse_config
+    from vmcdp_cli.spec.load import scenario_from_mapping
     from vmcdp_cli.store.outdir import FileLock
     from vmcdp_cli.experiment.runner import run_experiment
 
@@ -119,7 +118,7 @@ def run_cell(
         if config_text is not None and cell_is_complete(cell, path, methods):
             found = _read_json(path / "manifest.json") or {}
             return {"status": "complete", "reason": "", "executor": found.get("executor") or "", "reused": True}
-        scenario = build_scenario(parse_config(data))
+        scenario = scenario_from_mapping(data)
         try:
             run_experiment(
                 scenario, methods, path, overwrite=True, command_line=command_line, config_path=config_path,
