@@ -233,8 +233,8 @@ def test_cells_that_share_a_config_are_validated_once(tiny, monkeypatch):
     import vmcdp_cli.experiment.sweep.definition as sd
 
     calls = []
-    real = sd.build_scenario
-    monkeypatch.setattr(sd, "build_scenario", lambda spec: calls.append(1) or real(spec))
+    real = sd.check_and_build
+    monkeypatch.setattr(sd, "check_and_build", lambda spec: calls.append(1) or real(spec))
     cells = prepare_cells(define_sweep(str(tiny), grid=["pcp.nodes=[5, 5, 9, 5]"]))
     assert len(cells) == 4 and len(calls) == 2  # two distinct configs
     assert cells[0].config_text == cells[1].config_text != cells[2].config_text
