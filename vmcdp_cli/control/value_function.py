@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from vmcdp_cli.errors import ConfigError
+from vmcdp_cli.methods import PAPER_NAMES
 from vmcdp_cli.planning import make_planner
 
 #: The methods with a value-function table (the baselines have none).
-VALUE_FUNCTION_METHODS = ("vi", "id-vi", "id-vmc-vi")
+VALUE_FUNCTION_METHODS = PAPER_NAMES  # the paper's three; from the registry
 
 
 @dataclass(frozen=True)

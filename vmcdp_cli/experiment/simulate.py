@@ -41,6 +41,7 @@ import numpy as np
 
 from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import SimulationError
+from vmcdp_cli.methods import PAPER_NAMES
 from vmcdp_cli.control.controller import Controller
 from vmcdp_cli.planning.fallback import NoSafeControlError
 from vmcdp_cli.model.tracking import tracking_error
@@ -50,7 +51,7 @@ from vmcdp_cli.model.tracking import tracking_error
 #: (the constraint-safe fallback of the ID methods, NMPC's previous plan): "most steps on the fallback".
 FALLBACK_MAJORITY = 0.5
 #: The methods the state grid discretises (their runs stop when the state stays off it).
-GRID_METHODS = ("vi", "id-vi", "id-vmc-vi")
+GRID_METHODS = PAPER_NAMES  # the paper's three dynamic-programming methods, from the registry
 
 #: PlanInfo.extra entries passed on with each step's row (not written to trajectory.csv).
 WORK_COUNTERS = ("pairs_visited", "blocks_bounded", "evaluation_sweeps")
