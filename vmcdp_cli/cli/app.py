@@ -129,8 +129,17 @@ def _requested_methods(requested: list[str] | None, option: str = "--method") ->
 
 
 def _default_out(kind: str, config: str) -> Path:
-    """``results/<kind>/<stem>-<time>-<4 hex digits>``: unique even for runs started in the same second."""
-    return Path(f"results/{kind}") / f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}-{secrets.token_hex(2)}"
+    """``results/<kind>/<stem>-<time>-<8 hex digits>``: unique even for runs started in the same second.
+
+    Eight random hex digits (32 bits) make two names drawn in the same second collide with
+    probability about 1e-10 per pair; four (16 bits) collided in CI in 50 draws. A name already on
+    disk is never returned.
+    """
+    while True:
+        name = f"{Path(config).stem}-{datetime.now():%Y%m%d-%H%M%S}-{secrets.token_hex(4)}"
+        candidate = Path(f"results/{kind}") / name
+        if not candidate.exists():
+            return candidate
 
 
 def _fmt_bytes(n: float) -> str:
