@@ -33,6 +33,7 @@ def test_bench_startup_times_a_cold_and_a_warm_run_in_a_private_cache(tmp_path, 
     runs = rows[rows["phase"] != "vmcdp --help"]
     assert (runs["planning_s"] > 0).all() and (runs["planning_s"] < runs["wall_s"]).all()
     assert (rows["overhead_s"] == rows["wall_s"] - rows["planning_s"]).all()
+    assert runs["status"].tolist() == ["id-vmc-vi: complete", "id-vmc-vi: complete"]
     assert runs["cache_files"].iloc[0] > 0
     assert runs["cache_files"].iloc[1] == runs["cache_files"].iloc[0]  # the warm run adds nothing
     assert runs["cache_bytes"].iloc[1] == runs["cache_bytes"].iloc[0]
@@ -57,3 +58,18 @@ def test_a_run_of_a_builtin_system_imports_neither_sympy_nor_casadi(tmp_path):
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_a_run_that_ends_not_reached_is_timed_and_keeps_its_status(tmp_path, monkeypatch):
+    """0.2 s of Example 1 cannot reach the command: the run exits 1 with ``not_reached``, but its loop ran every
+    step, so the bench keeps its timing and says so in the status column (a failed run would stop the bench)."""
+    monkeypatch.setenv("VMCDP_CACHE_DIR", str(tmp_path / "user-cache"))
+    out = tmp_path / "startup"
+    result = CliRunner().invoke(app, ["bench", str(ROOT / "configs" / "uav.yaml"), "--startup", "-m", "id-vmc-vi",
+                                      "--set", "simulation.horizon=0.2", "--repeat", "1", "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    rows = pd.read_csv(out / "startup.csv")
+    runs = rows[rows["phase"] != "vmcdp --help"]
+    assert runs["status"].tolist() == ["id-vmc-vi: not_reached", "id-vmc-vi: not_reached"]
+    assert (runs["planning_s"] > 0).all()
+    assert "| run status |" in (out / "startup.md").read_text(encoding="utf-8")

@@ -9,16 +9,21 @@ directory (``VMCDP_CACHE_DIR``, so the user's cache is neither used nor touched)
 
 Each row records the wall time (``time.perf_counter`` around the subprocess), the planning time
 the run itself measured (the sum over its methods of ``plan_s_mean x timed_steps`` from its
-``summary.csv``), and the files and bytes in the cache afterwards (a bounded cache does not grow
+``summary.csv``), the methods' statuses from its ``manifest.json``, and the files and bytes in the cache afterwards (a bounded cache does not grow
 after the cold run). ``overhead_s`` is wall time minus planning time: start-up, loading or
 compiling kernels, the untimed memory-trace call of step 0, and writing results. The runs' own
 directories and the cache are temporary and removed.
+
+A run that exits 1 because a method ran its closed loop to the end without reaching the command
+(``not_reached``) or crossing a constraint (``constraint_violated``) still measured what this bench
+measures, and is kept with its status; one that failed or was interrupted stops the bench.
 
 Rows of ``startup.csv`` (:data:`STARTUP_MD_COLUMNS` for ``startup.md``).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -34,6 +39,7 @@ from vmcdp_cli.errors import SimulationError
 STARTUP_MD_COLUMNS = (
     ("phase", "phase", "text"),
     ("run", "run", "count"),
+    ("run status", "status", "text"),
     ("wall", "wall_s", "seconds"),
     ("planning (timed by the run)", "planning_s", "seconds"),
     ("wall minus planning", "overhead_s", "seconds"),
@@ -53,6 +59,24 @@ def _timed(command: list[str], env: dict) -> tuple[float, subprocess.CompletedPr
     start = time.perf_counter()
     done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
     return time.perf_counter() - start, done
+
+
+def _run_status(run_dir: Path) -> str | None:
+    """The methods' statuses of a finished run (``"id-vmc-vi: not_reached"``), or None if one did not run to the end.
+
+    A closed loop that ran all its steps (a status in ``RAN_TO_THE_END``, the statuses ``vmcdp compare``
+    tabulates) measured what this bench measures, whether or not it reached the command.
+    """
+    from vmcdp_cli.experiment.compare import RAN_TO_THE_END
+
+    try:
+        manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    statuses = manifest.get("method_status") or {}
+    if not statuses or any(status not in RAN_TO_THE_END for status in statuses.values()):
+        return None
+    return ", ".join(f"{method}: {status}" for method, status in statuses.items())
 
 
 def _planning_seconds(run_dir: Path) -> float:
@@ -77,9 +101,10 @@ def startup_rows(config: str, methods: list[str], overrides: list[str], repeat: 
     Raises
     ------
     SimulationError
-        A timed command did not exit 0 (its stderr's last lines are in the message).
+        A timed ``vmcdp --help`` did not exit 0, or a timed run failed or was interrupted (its
+        stderr's last lines are in the message).
     """
-    base = [sys.executable, "-m", "vmcdp_cli.cli.app"]
+    base = [sys.executable, "-m", "vmcdp_cli"]
     options = [a for m in methods for a in ("-m", m)] + [a for s in overrides for a in ("--set", s)]
     rows: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="vmcdp-startup-") as scratch:
@@ -89,19 +114,20 @@ def startup_rows(config: str, methods: list[str], overrides: list[str], repeat: 
         for i in range(1 + repeat):
             out = Path(scratch) / f"run{i}"
             wall, done = _timed([*base, "run", config, *options, "--out", str(out)], env)
-            if done.returncode != 0:
+            status = _run_status(out)
+            if done.returncode != 0 and (done.returncode != 1 or status is None):
                 tail = "\n".join(done.stderr.strip().splitlines()[-5:])
                 raise SimulationError(f"--startup: vmcdp run exited {done.returncode}: {tail}")
             planning = _planning_seconds(out)
             files, size = _cache_size(cache)
-            rows.append({"phase": "cold" if i == 0 else "warm", "run": i, "wall_s": wall, "planning_s": planning,
+            rows.append({"phase": "cold" if i == 0 else "warm", "run": i, "status": status, "wall_s": wall, "planning_s": planning,
                          "overhead_s": wall - planning, "cache_files": files, "cache_bytes": size})  # fmt: skip
         for i in range(HELP_RUNS):
             wall, done = _timed([*base, "--help"], env)
             if done.returncode != 0:
                 raise SimulationError(f"--startup: vmcdp --help exited {done.returncode}")
             files, size = _cache_size(cache)
-            rows.append({"phase": "vmcdp --help", "run": i, "wall_s": wall, "planning_s": 0.0, "overhead_s": wall,
+            rows.append({"phase": "vmcdp --help", "run": i, "status": "exit 0", "wall_s": wall, "planning_s": 0.0, "overhead_s": wall,
                          "cache_files": files, "cache_bytes": size})  # fmt: skip
     return rows
 
