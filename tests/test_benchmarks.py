@@ -39,7 +39,8 @@ def test_each_benchmark_config_validates(path):
     assert result.exit_code == 0, result.output
     assert f"{path}: ok" in result.output
     text = path.read_text(encoding="utf-8")
-    assert "Regenerate: vmcdp compare" in text and "results/benchmarks/" in text
+    # the command that regenerates its committed result (a run where compare cannot tabulate failed methods)
+    assert ("Regenerate: vmcdp compare" in text or "Regenerate: vmcdp run" in text) and "results/benchmarks/" in text
 
 
 @pytest.mark.parametrize("path", BENCHMARKS, ids=lambda p: p.stem)

@@ -324,6 +324,18 @@ def _failure_recorded_by_sweep(folder: Path) -> bool:
     return sweep == folder or folder.name in set(failed["cell"])
 
 
+def _failure_recorded_by_run(folder: Path) -> bool:
+    """A run directory that records its methods' failures: the manifest names the error, and summary.csv
+    has one row per method of the manifest, each with the status the manifest gives it (e.g. the Dubins
+    benchmark, where ID-VI, ID-VMC-VI and NMPC fail; that outcome is the committed result)."""
+    manifest = _manifest(folder) or {}
+    if manifest.get("vmcdp_result") != "run" or not manifest.get("error") or not (folder / "summary.csv").is_file():
+        return False
+    rows = pd.read_csv(folder / "summary.csv")
+    recorded = dict(zip(rows["method"].astype(str), rows["status"].astype(str)))
+    return bool(recorded) and recorded == {str(m): str(st) for m, st in (manifest.get("method_status") or {}).items()}
+
+
 def test_every_results_directory_has_a_manifest_naming_a_commit():
     folders = results_dirs()
     assert folders
@@ -339,8 +351,10 @@ def test_every_results_directory_has_a_manifest_naming_a_commit():
         status = manifest.get("status")
         if status != "complete":
             # a sweep runs to its end whatever its cells do: a failed cell is a committed result of the
-            # study (e.g. the isotropic step size that loses the loop), recorded with its reason
-            assert status == "failed" and _failure_recorded_by_sweep(folder), f"{rel(folder)}: status {status!r}"
+            # study (e.g. the isotropic step size that loses the loop), recorded with its reason; a run
+            # whose methods fail is committed only with every method's status and the error on record
+            recorded = _failure_recorded_by_sweep(folder) or _failure_recorded_by_run(folder)
+            assert status == "failed" and recorded, f"{rel(folder)}: status {status!r}"
     for name in PREDATES_MANIFESTS:
         assert (ROOT / name).is_dir(), f"PREDATES_MANIFESTS names {name}, which is not committed"
 

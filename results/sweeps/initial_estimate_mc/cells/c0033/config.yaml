@@ -61,6 +61,9 @@ solver:
     max_steps: 60
     reach_tol: 1.0e-06
     prune: true
+  vi:
+    scheme: modified_policy_iteration
+    evaluation_sweeps: 20
   id_steps: auto
   saturation: per_axis
 adaptation:
@@ -108,6 +111,8 @@ nmpc:
   tol: 1.0e-08
   constraint_tol: 1.0e-06
   obstacle_margin: 0.0
+  solver: ipopt
+  qp_solver: null
 methods:
 - id-vmc-vi
 - id-vi
