@@ -25,6 +25,7 @@ from vmcdp_cli.model.problem import NMPCSettings, Problem, SolverSettings
 from vmcdp_cli.model.reference import ReferenceRule, tangent_to_obstacle
 from vmcdp_cli.model.systems import LinearSystem, SkidSteer, UAVRates
 from vmcdp_cli.model.systems.base import ControlAffineSystem
+from vmcdp_cli.model.systems.continuous import DiscretizationError, discretize_linear
 from vmcdp_cli.model.systems.expression import ExpressionSystem
 from vmcdp_cli.model.systems.expression_dynamics import ExpressionDynamics
 from vmcdp_cli.model.systems.linear import LinearDynamics
@@ -52,20 +53,35 @@ def cost_matrix(value) -> np.ndarray:
 def make_dynamics(spec: ConfigSpec) -> ExpressionDynamics | LinearDynamics | None:
     """The F and G of an expression or linear system before the system exists; None for a built-in.
 
+    A continuous-time model (``system.time: continuous``) is made discrete here, before any system exists
+    (:mod:`vmcdp_cli.model.systems.continuous`): the planners, the Jacobians, codegen and the baselines all
+    take the discrete F and G.
+
     Raises
     ------
     ConfigError
-        ``system``: an expression that does not parse or has an undefined parameter derivative.
+        ``system``: an expression that does not parse or has an undefined parameter derivative;
+        ``system.discretization``: a scheme that would not stay control-affine (or zoh of a nonlinear model).
     """
     s = spec.system
+    scheme = getattr(s, "discretization", None) if getattr(s, "time", "discrete") == "continuous" else None
     if isinstance(s, ExpressionSystemSpec):
         try:
             return ExpressionDynamics(s.states, s.controls, s.parameters, s.constants, s.drift, s.input_matrix,
-                                      s.u_lower, s.u_upper, spec.simulation.dt, s.angles)  # fmt: skip
+                                      s.u_lower, s.u_upper, spec.simulation.dt, s.angles, scheme,
+                                      s.velocities)  # fmt: skip
+        except DiscretizationError as exc:
+            raise ConfigError.single("system.discretization", str(exc)) from None
         except ExpressionError as exc:
             raise ConfigError.single("system", str(exc)) from None
     if isinstance(s, LinearSpec):
-        return LinearDynamics(s.A, s.B, s.u_lower, s.u_upper)
+        a, b = s.A, s.B
+        if scheme is not None:
+            try:
+                a, b = discretize_linear(s.A, s.B, spec.simulation.dt, scheme)
+            except DiscretizationError as exc:
+                raise ConfigError.single("system.discretization", str(exc)) from None
+        return LinearDynamics(a, b, s.u_lower, s.u_upper)
     return None
 
 
@@ -94,7 +110,8 @@ def make_system(
     if isinstance(s, ExpressionSystemSpec):
         dynamics = dynamics if dynamics is not None else make_dynamics(spec)
         return ExpressionSystem(dynamics, compiled=spec.solver.backend == "numba", saturation=sat, id_steps=id_steps)
-    return LinearSystem(s.A, s.B, s.u_lower, s.u_upper, dt, saturation=sat, id_steps=id_steps)
+    dynamics = dynamics if dynamics is not None else make_dynamics(spec)  # A and B made discrete when continuous
+    return LinearSystem(dynamics.a, dynamics.b, s.u_lower, s.u_upper, dt, saturation=sat, id_steps=id_steps)
 
 
 def build_system(spec: ConfigSpec) -> ControlAffineSystem:

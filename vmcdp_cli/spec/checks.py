@@ -85,6 +85,27 @@ def _check_expression_system(s: ExpressionSystemSpec) -> list[tuple[str, str]]:
     return out
 
 
+def _check_time(s) -> list[tuple[str, str]]:
+    """``system.time``, ``system.discretization`` and ``system.velocities`` agree (issue 27)."""
+    if not isinstance(s, (ExpressionSystemSpec, LinearSpec)):
+        return []
+    if s.time == "discrete" and s.discretization is not None:
+        return [("system.discretization", "applies only with system.time: continuous (a discrete model is "
+                 "already the step x+ = F + G u)")]  # fmt: skip
+    if s.time == "continuous" and s.discretization is None:
+        return [("system.discretization", "is required with system.time: continuous: euler, semi_implicit, "
+                 "zoh or rk4")]  # fmt: skip
+    velocities = getattr(s, "velocities", [])
+    if s.discretization != "semi_implicit":
+        return [("system.velocities", "applies only with system.discretization: semi_implicit")] if velocities else []
+    if isinstance(s, ExpressionSystemSpec) and not velocities:
+        return [("system.velocities", "semi_implicit needs the velocity states, stepped first (e.g. [w])")]
+    out = [(f"system.velocities.{i}", f"{v!r} is not a state") for i, v in enumerate(velocities) if v not in s.states]
+    if len(set(velocities)) != len(velocities):
+        out.append(("system.velocities", "names a state twice"))
+    return out
+
+
 def check_consistency(spec: ConfigSpec, methods: list[str] | None = None) -> list[tuple[str, str]]:
     """Every cross-field problem of a schema-valid config, as (path, message).
 
@@ -108,6 +129,9 @@ def system_section_problems(spec: ConfigSpec) -> list[tuple[str, str]]:
     if not math.isfinite(ratio) or ratio > MAX_STEPS:
         return [("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps; got {ratio:.3g}")]
     s = spec.system
+    out = _check_time(s)
+    if out:
+        return out
     if isinstance(s, ExpressionSystemSpec):
         out = _check_expression_system(s)
         if out:

@@ -23,7 +23,7 @@ from vmcdp_cli.spec.inputs import read_yaml_file
 from vmcdp_cli.spec.safe_yaml import describe_yaml_error, load_yaml_text
 from vmcdp_cli.spec.schema import MAX_CONFIG_BYTES, ConfigSpec
 
-_UNION_TAGS = {"uav_rates", "skid_steer", "linear", "expression", "quadratic", "minimum_time"}
+_UNION_TAGS = {"uav_rates", "skid_steer", "linear", "expression", "quadratic", "minimum_time", "model", "gymnasium"}
 #: Labels pydantic puts in an error location for the member of a plain union (``float``, ``list[float]``, ...).
 _MEMBER_LABEL = re.compile(r"^(int|float|str|bool|none|list\[.*\]|dict\[.*\]|tuple\[.*\]|[A-Z]\w*Spec)$")
 _READABLE = {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}

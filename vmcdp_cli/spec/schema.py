@@ -72,14 +72,25 @@ class SkidSteerSpec(Strict):
     omega_max_deg: float = Field(30.0, gt=0, description="Turn-rate limit, deg/s")
 
 
+#: How a continuous-time model becomes the discrete one every planner takes (issue 27; docs/method.md).
+Discretization = Literal["euler", "semi_implicit", "zoh", "rk4"]
+_TIME_DESCRIPTION = (
+    "discrete: the model is the step x+ = F + G u; continuous: it is xdot = f + g u, discretised with "
+    "system.discretization before the system is built"
+)
+
+
 class LinearSpec(Strict):
-    """``x+ = A x + B u`` with a control box; no uncertain parameters."""
+    """``x+ = A x + B u`` (or ``xdot = A x + B u`` with ``time: continuous``) with a control box; no uncertain
+    parameters."""
 
     kind: Literal["linear"]
     A: list[list[float]]
     B: list[list[float]]
     u_lower: list[float]
     u_upper: list[float]
+    time: Literal["discrete", "continuous"] = Field("discrete", description=_TIME_DESCRIPTION)
+    discretization: Discretization | None = Field(None, description="euler, zoh or rk4 (time: continuous only)")
 
 
 class ExpressionSystemSpec(Strict):
@@ -102,6 +113,13 @@ class ExpressionSystemSpec(Strict):
     input_matrix: list[list[str | float]]
     u_lower: list[float]
     u_upper: list[float]
+    time: Literal["discrete", "continuous"] = Field("discrete", description=_TIME_DESCRIPTION)
+    discretization: Discretization | None = Field(
+        None,
+        description="euler, semi_implicit (velocities first, then the other states with the new velocities), zoh "
+        "(linear systems, exact) or rk4 (where it stays control-affine); time: continuous only",
+    )
+    velocities: list[str] = Field([], description="The velocity states of discretization: semi_implicit")
 
 
 SystemSpec = Annotated[
@@ -314,6 +332,37 @@ class NMPCSpec(Strict):
     )
 
 
+class ModelPlantSpec(Strict):
+    """The closed loop steps the config's own system with ``adaptation.true_values`` (the default)."""
+
+    kind: Literal["model"] = "model"
+
+
+class GymnasiumPlantSpec(Strict):
+    """A gymnasium environment as the plant (issue 27): episodes seeded ``seed + i``, observed through
+    ``observation`` (one expression per state over ``obs0 ... obsK``), driven through ``action``."""
+
+    kind: Literal["gymnasium"]
+    id: str = Field(min_length=1, max_length=200, description="The environment id, e.g. Pendulum-v1")
+    make_kwargs: dict[str, float | int | bool | str] = Field({}, description="Keyword arguments of gymnasium.make")
+    episodes: int = Field(1, ge=1, le=1_000_000)
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Episode i resets with seed + i")
+    max_episode_steps: int | None = Field(None, ge=1, le=MAX_STEPS, description="gymnasium.make's time limit")
+    observation: list[str | float] = Field(min_length=1, description="The state from the observation: one "
+                                           "expression per state over obs0 ... obsK")  # fmt: skip
+    action: list[str | float] | None = Field(
+        None, description="The action from the control: one expression per action entry over the control names "
+        "(default: the controls in order)",
+    )
+    solved_return: float | None = Field(
+        None, description="An episode is solved when its return reaches this (default: the environment's "
+        "reward_threshold, when it has one)",
+    )
+
+
+PlantSpec = Annotated[Union[ModelPlantSpec, GymnasiumPlantSpec], Field(discriminator="kind")]
+
+
 class SimulationSpec(Strict):
     dt: float = Field(gt=0, description="Time step T, s")
     horizon: float = Field(gt=0, description="Simulated time, s")
@@ -345,6 +394,7 @@ class ConfigSpec(Strict):
     adaptation: AdaptationSpec = AdaptationSpec()
     simulation: SimulationSpec
     nmpc: NMPCSpec = NMPCSpec()
+    plant: PlantSpec = ModelPlantSpec()
     methods: list[Method] = Field(default_factory=lambda: ["id-vmc-vi", "id-vi"], min_length=1)
 
     @field_validator("methods")

@@ -37,6 +37,12 @@ class ExpressionDynamics:
         The time step T (the expressions may use ``T``).
     angles : list of str
         States whose differences wrap to (-pi, pi].
+    discretization : str, optional
+        When given, ``drift`` and ``input_matrix`` are the continuous ``f`` and ``g`` of ``xdot = f + g u`` and
+        are made discrete first (:func:`vmcdp_cli.model.systems.continuous.discretize`: ``euler``,
+        ``semi_implicit``, ``zoh`` or ``rk4``); every attribute below is then of the discrete step.
+    velocities : list of str
+        The velocity states of ``semi_implicit``.
 
     Attributes
     ----------
@@ -52,7 +58,9 @@ class ExpressionDynamics:
     Raises
     ------
     ExpressionError
-        An expression that does not parse, or a parameter derivative that is undefined (nan or zoo).
+        An expression that does not parse, or a parameter derivative that is undefined (nan or zoo);
+        :class:`~vmcdp_cli.model.systems.continuous.DiscretizationError` (a subclass) for a discretisation
+        that would not stay control-affine.
     """
 
     def __init__(
@@ -67,6 +75,8 @@ class ExpressionDynamics:
         u_upper,
         dt: float,
         angles: list[str] = (),
+        discretization: str | None = None,
+        velocities: list[str] = (),
     ):
         self.state_names = tuple(states)
         self.control_names = tuple(controls)
@@ -84,6 +94,12 @@ class ExpressionDynamics:
         symbols["T"] = sp.Float(self.dt)
         self.f = [parse(e, symbols) for e in drift]
         self.g = [[parse(e, symbols) for e in row] for row in input_matrix]
+        self.discretization = discretization
+        if discretization is not None:  # the continuous f and g become the discrete F and G here, before anything
+            from vmcdp_cli.model.systems.continuous import discretize
+
+            self.f, self.g = discretize(self.f, self.g, self.x_symbols, self.u_symbols, self.dt, discretization,
+                                        self.state_names, tuple(states.index(v) for v in velocities))  # fmt: skip
         self.df = [[sp.diff(f, t) for t in self.theta_symbols] for f in self.f]
         self.dg = [[[sp.diff(g, t) for t in self.theta_symbols] for g in row] for row in self.g]
         bad = (sp.nan, sp.zoo, sp.oo, -sp.oo)
