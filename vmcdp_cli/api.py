@@ -30,8 +30,8 @@ from vmcdp_cli.experiment.estimate import check_memory, estimate_method
 from vmcdp_cli.experiment.runner import (
     backend_planners, run_experiment, summary_row_of, write_run_directory,
 )  # fmt: skip
+from vmcdp_cli.experiment.episodes import closed_loop as _simulate_loop
 from vmcdp_cli.experiment.simulate import MethodSummary, trajectory_columns
-from vmcdp_cli.experiment.simulate import simulate as _simulate_loop
 from vmcdp_cli.spec.load import apply_overrides, check_and_build, read_yaml, validate_schema
 from vmcdp_cli.spec.schema import ConfigSpec
 
@@ -188,7 +188,8 @@ def simulate(
     on_step: Callable[[int, int], None] | None = None,
     planner=None,
 ) -> RunResult:
-    """Run the closed loop of ``method`` on ``scenario`` in memory (Algorithm 1 with the true plant).
+    """Run the closed loop of ``method`` on ``scenario`` in memory (Algorithm 1 with the true plant: the config's
+    own system, or the episodes of its gymnasium plant, ``plant: {kind: gymnasium}``).
 
     Parameters
     ----------

@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from vmcdp_cli.model.adaptation import AdaptationRule
+from vmcdp_cli.model.plant import GymPlantSettings
 from vmcdp_cli.model.problem import Problem
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -76,6 +77,11 @@ class Scenario:
         States-to-reach passed in order before the command applies.
     error_dims : tuple of int
         Tracked planning coordinates (errors and arrival); empty means all.
+    plant : GymPlantSettings or None
+        A gymnasium environment as the plant (``plant: {kind: gymnasium}``, issue 27); None: the config's
+        own system with ``theta_true`` (``plant: {kind: model}``).
+    constants : dict of str to float
+        The system's named constants (the plant's maps may use them).
     """
 
     name: str
@@ -95,6 +101,8 @@ class Scenario:
     max_consecutive_rejections: int
     waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     error_dims: tuple[int, ...] = ()
+    plant: GymPlantSettings | None = None
+    constants: dict[str, float] = field(default_factory=dict)
 
     def command(self, t: float) -> np.ndarray:
         """The config's command schedule at time ``t``.

@@ -48,6 +48,7 @@ from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
 from vmcdp_cli.experiment.paper import load_paper, parse_bytes
+from vmcdp_cli.experiment.rl_reference import load_rl_reference, plant_table
 from vmcdp_cli.formatting import human_bytes, human_seconds
 from vmcdp_cli.methods import BASELINE_NAMES, METHOD_LABELS, METHOD_NAMES, RATIO_REFERENCE
 from vmcdp_cli.planning import planner_class
@@ -315,7 +316,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     for m in methods:
         v = val(m, "performance_index", "vmcdp")
         steps = int(by[m]["steps"])
-        partial = steps < scenario.steps and not scenario.simulation.stop_at_target
+        partial = steps < scenario.steps and not scenario.simulation.stop_at_target and scenario.plant is None
         pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
         if has_paper(m):
             p = val(m, "performance_index", "paper")
@@ -474,6 +475,8 @@ def compare(
 
     out_dir = Path(out_dir)
     paper = load_paper(config_path, scenario.paper_reference)
+    plant_id = scenario.plant.env_id if scenario.plant is not None else None
+    rl = load_rl_reference(config_path, plant_id) if plant_id else None  # published returns (issue 27)
     _check_sources(out_dir, sources)
     trajectories, summaries, described, mismatches = [], [], {}, {}
     spaces: dict[str, str] = {}  # a reused run's search space, from its own config (its --set included)
@@ -556,6 +559,7 @@ def compare(
         title = paper["title"] if paper else f"{scenario.name}: vmcdp"
         md = [f"# {title}", "", f"vmcdp {__version__} (commit `{commit[:12]}`) on {manifest['machine']}.", "",
               *lines, "", *notes, ""]  # fmt: skip
+        md += [*plant_table(summary, plant_id, rl), ""] if plant_id else []
         atomic_write_text(stage / "table.md", "\n".join(md))
         method_status = {str(r["method"]): str(r.get("status", "complete")) for _, r in summary.iterrows()}
         unfinished = {m: st for m, st in method_status.items() if st != "complete"}

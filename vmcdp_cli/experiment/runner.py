@@ -26,7 +26,10 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
-from vmcdp_cli.experiment.simulate import MethodSummary, simulate, trajectory_columns
+from vmcdp_cli.experiment.episodes import (
+    EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, closed_loop, episode_rows, plant_outcome, plant_summary_fields,
+)  # fmt: skip
+from vmcdp_cli.experiment.simulate import MethodSummary, trajectory_columns
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 SUMMARY_COLUMNS = [
@@ -51,7 +54,8 @@ class RunIncomplete(SimulationError):
 
 
 def summary_columns(scenario: Scenario) -> list[str]:
-    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+    plant = PLANT_SUMMARY_COLUMNS if scenario.plant is not None else []
+    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles] + plant
 
 
 def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
@@ -93,8 +97,28 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
     return out
 
 
-def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc) -> None:
-    summaries.write(partial_summary_row(method, "interrupted", written))
+class _Episodes:
+    """episodes.csv of a run on a gymnasium plant (issue 27): each method's episodes, written when it ends."""
+
+    def __init__(self, scenario: Scenario, stage: Path):
+        self.scenario = scenario
+        self.table = AtomicCsv(stage / "episodes.csv", EPISODE_COLUMNS) if scenario.plant is not None else None
+
+    def record(self, method: str, written: list[dict], totals=None) -> dict:
+        """Write the method's episodes; the summary fields they give (empty without a plant)."""
+        if self.table is None:
+            return {}
+        threshold = getattr(totals, "reward_threshold", None)
+        rows = episode_rows(method, written, self.scenario.plant.seed, self.scenario.steps, threshold)
+        for r in rows:
+            self.table.write(r)
+        return plant_summary_fields(rows, threshold)
+
+
+def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc,
+                 episodes: _Episodes | None = None) -> None:  # fmt: skip
+    row = partial_summary_row(method, "interrupted", written)
+    summaries.write(row | (episodes.record(method, written) if episodes is not None else {}))
     manifest.method_done(method, "interrupted")
     manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
 
@@ -151,8 +175,8 @@ def run_experiment(
     def execute(method: str, write: Callable[[dict], None]) -> MethodSummary:
         on_step = progress(method) if progress else None
         if planner_factory is None:
-            return simulate(scenario, method, write, on_step)
-        return simulate(scenario, method, write, on_step, planner=planner_factory(method))
+            return closed_loop(scenario, method, write, on_step)
+        return closed_loop(scenario, method, write, on_step, planner=planner_factory(method))
 
     rows, problems = write_run_directory(
         scenario, methods, out_dir, execute, overwrite, command_line, config_path, manifest_extra, keep_going
@@ -214,6 +238,7 @@ def write_run_directory(
         manifest.save()
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
         summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
+        episodes = _Episodes(scenario, stage)
         rows: list[dict] = []
         problems: list[str] = []
         for method in methods:
@@ -228,19 +253,25 @@ def write_run_directory(
             try:
                 summary = execute(method, write)
                 row = summary_row_of(method, summary, None, written)
+                row.update(episodes.record(method, written, summary))
+                if scenario.plant is not None:
+                    row["status"], reason = plant_outcome(row, row)
+                    if reason:
+                        summary.reason = reason
             except SimulationError as exc:
                 row = summary_row_of(method, None, exc, written)
+                row.update(episodes.record(method, written, exc.summary))
                 text = str(exc)  # simulate's own failures already name the method
                 problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
             except KeyboardInterrupt as exc:
-                _interrupted(manifest, summaries, method, written, exc)
+                _interrupted(manifest, summaries, method, written, exc, episodes)
                 raise
             except Exception as exc:
                 stop = interruption_of(exc)  # a signal raised inside a compiled kernel arrives wrapped
                 if stop is not None:
-                    _interrupted(manifest, summaries, method, written, stop)
+                    _interrupted(manifest, summaries, method, written, stop, episodes)
                     raise stop from None
-                summaries.write(partial_summary_row(method, "failed", written))
+                summaries.write(partial_summary_row(method, "failed", written) | episodes.record(method, written))
                 manifest.method_done(method, "failed")
                 manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")
                 raise

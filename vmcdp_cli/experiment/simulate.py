@@ -75,6 +75,8 @@ def trajectory_columns(scenario: Scenario) -> list[str]:
     cols += ["waypoint", "fallback", "violated"]
     cols += ["plan_violation"]  # NMPC: largest constraint violation of the solver's point (NaN elsewhere)
     cols += [f"clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+    if scenario.plant is not None:  # a gymnasium plant (issue 27): the environment's own columns, beside vmcdp's
+        cols += ["episode", "episode_step", "reward", "return_to_date", "terminated", "truncated"]
     return cols
 
 

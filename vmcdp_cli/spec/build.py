@@ -21,6 +21,7 @@ from vmcdp_cli.model.adaptation import AdaptationRule
 from vmcdp_cli.model.constraints import CircleObstacle, ConstraintSet, StateBox
 from vmcdp_cli.model.costs import ExpressionCost, MinimumTimeCost, QuadraticTrackingCost
 from vmcdp_cli.model.grid import Grid
+from vmcdp_cli.model.plant import GymPlantSettings
 from vmcdp_cli.model.problem import NMPCSettings, Problem, SolverSettings
 from vmcdp_cli.model.reference import ReferenceRule, tangent_to_obstacle
 from vmcdp_cli.model.systems import LinearSystem, SkidSteer, UAVRates
@@ -226,6 +227,12 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
     if not math.isfinite(ratio) or ratio > MAX_STEPS:
         raise ConfigError.single("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps")
     steps = int(round(ratio))
+    plant = None
+    if spec.plant.kind == "gymnasium":
+        pl = spec.plant
+        plant = GymPlantSettings(pl.id, dict(pl.make_kwargs), pl.episodes, pl.seed, pl.max_episode_steps,
+                                 tuple(str(e) for e in pl.observation),
+                                 None if pl.action is None else tuple(str(e) for e in pl.action), pl.solved_return)  # fmt: skip
     return Scenario(
         name=spec.name,
         paper_reference=spec.paper_reference,
@@ -244,6 +251,8 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
         error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
         simulation=SimulationSettings(sim.target_tol, sim.stop_at_target, sim.max_off_grid_steps),
         max_consecutive_rejections=ad.max_consecutive_rejections,
+        plant=plant,
+        constants=dict(spec.system.constants) if isinstance(spec.system, ExpressionSystemSpec) else {},
     )
 
 

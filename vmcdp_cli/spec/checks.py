@@ -25,6 +25,7 @@ from vmcdp_cli.planning import method_unavailable
 from vmcdp_cli.spec.build import build_system, cost_matrix, make_cost
 from vmcdp_cli.spec.cost_sign import check_cost_sign
 from vmcdp_cli.spec.id_steps import id_law_diagnosis, resolve_id_steps
+from vmcdp_cli.spec.plant_checks import plant_problems
 from vmcdp_cli.spec.schema import (
     MAX_STEPS,
     AdaptationSpec,
@@ -328,6 +329,8 @@ def check_with_system(
         out += _check_baselines(spec, system, run_methods)
     if not out:
         out += _check_id_law(spec, system, run_methods)
+    if not out:
+        out += plant_problems(spec, system)  # opens a gymnasium environment once: last, on a config otherwise sound
     return out
 
 
