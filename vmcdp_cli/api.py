@@ -31,6 +31,7 @@ from vmcdp_cli.experiment.runner import (
     backend_planners, run_experiment, summary_row_of, write_run_directory,
 )  # fmt: skip
 from vmcdp_cli.experiment.episodes import closed_loop as _simulate_loop
+from vmcdp_cli.experiment.episodes import with_episodes
 from vmcdp_cli.experiment.simulate import MethodSummary, trajectory_columns
 from vmcdp_cli.spec.load import apply_overrides, check_and_build, read_yaml, validate_schema
 from vmcdp_cli.spec.schema import ConfigSpec
@@ -131,8 +132,10 @@ class RunResult:
 
     @property
     def summary(self) -> dict[str, Any]:
-        """The method's ``summary.csv`` row (performance index, plan times, status, ...)."""
-        return summary_row_of(self.method, self.totals, self.error, self.rows)
+        """The method's ``summary.csv`` row (performance index, plan times, status, ...; with a gymnasium plant
+        also the returns over its episodes)."""
+        row = summary_row_of(self.method, self.totals, self.error, self.rows)
+        return with_episodes(row, self.method, self.rows, self.scenario, self.totals or getattr(self.error, "summary", None))[0]
 
     @property
     def status(self) -> str:
@@ -144,7 +147,9 @@ class RunResult:
         """Why the status is not ``complete`` (empty when it is)."""
         if self.error is not None:
             return str(self.error)
-        return self.totals.reason if self.totals is not None else ""
+        row = summary_row_of(self.method, self.totals, None, self.rows)
+        return with_episodes(row, self.method, self.rows, self.scenario, self.totals)[2] or (
+            self.totals.reason if self.totals is not None else "")
 
     def save(self, out_dir: str | Path, overwrite: bool = False, config_path: str | None = None) -> Path:
         """Write the run directory ``vmcdp run`` writes (``config.yaml``, ``manifest.json``,

@@ -302,3 +302,39 @@ def plant_outcome(row: dict, fields: dict) -> tuple[str, str]:
         return "not_reached", (f"{unsolved} of {fields['episodes']} episodes were not solved "
                                f"(return below {threshold:g})")  # fmt: skip
     return status, ""
+
+
+def with_episodes(row: dict, method: str, rows: list[dict], scenario: Scenario,
+                  totals: MethodSummary | None = None) -> tuple[dict, list[dict], str]:  # fmt: skip
+    """A summary row with what a gymnasium plant adds: its episodes and the outcome they give.
+
+    Parameters
+    ----------
+    row : dict
+        The method's summary.csv row so far.
+    method : str
+    rows : list of dict
+        The method's trajectory rows.
+    scenario : Scenario
+    totals : MethodSummary, optional
+        The loop's totals (a :class:`PlantSummary` knows the environment's reward threshold).
+
+    Returns
+    -------
+    row : dict
+        ``row`` with :data:`PLANT_SUMMARY_COLUMNS`, and status ``not_reached`` (``reached`` False) when an
+        episode of a run otherwise complete was not solved; ``row`` unchanged without a plant.
+    episodes : list of dict
+        The :func:`episode_rows` (empty without a plant).
+    reason : str
+        Why the status became ``not_reached`` (empty otherwise).
+    """
+    if scenario.plant is None:
+        return row, [], ""
+    threshold = getattr(totals, "reward_threshold", None)
+    episodes = episode_rows(method, rows, scenario.plant.seed, scenario.steps, threshold)
+    out = dict(row) | plant_summary_fields(episodes, threshold)
+    out["status"], reason = plant_outcome(out, out)
+    if reason:
+        out["reached"] = False
+    return out, episodes, reason

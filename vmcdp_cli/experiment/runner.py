@@ -26,9 +26,7 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
-from vmcdp_cli.experiment.episodes import (
-    EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, closed_loop, episode_rows, plant_outcome, plant_summary_fields,
-)  # fmt: skip
+from vmcdp_cli.experiment.episodes import EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, closed_loop, with_episodes
 from vmcdp_cli.experiment.simulate import MethodSummary, trajectory_columns
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
@@ -104,21 +102,18 @@ class _Episodes:
         self.scenario = scenario
         self.table = AtomicCsv(stage / "episodes.csv", EPISODE_COLUMNS) if scenario.plant is not None else None
 
-    def record(self, method: str, written: list[dict], totals=None) -> dict:
-        """Write the method's episodes; the summary fields they give (empty without a plant)."""
-        if self.table is None:
-            return {}
-        threshold = getattr(totals, "reward_threshold", None)
-        rows = episode_rows(method, written, self.scenario.plant.seed, self.scenario.steps, threshold)
-        for r in rows:
+    def record(self, row: dict, method: str, written: list[dict], totals=None) -> tuple[dict, str]:
+        """Write the method's episodes; its summary row with what they add, and the reason of a changed status."""
+        row, episodes, reason = with_episodes(row, method, written, self.scenario, totals)
+        for r in episodes:
             self.table.write(r)
-        return plant_summary_fields(rows, threshold)
+        return row, reason
 
 
 def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc,
                  episodes: _Episodes | None = None) -> None:  # fmt: skip
     row = partial_summary_row(method, "interrupted", written)
-    summaries.write(row | (episodes.record(method, written) if episodes is not None else {}))
+    summaries.write(episodes.record(row, method, written)[0] if episodes is not None else row)
     manifest.method_done(method, "interrupted")
     manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
 
@@ -252,15 +247,11 @@ def write_run_directory(
             summary: MethodSummary | None = None
             try:
                 summary = execute(method, write)
-                row = summary_row_of(method, summary, None, written)
-                row.update(episodes.record(method, written, summary))
-                if scenario.plant is not None:
-                    row["status"], reason = plant_outcome(row, row)
-                    if reason:
-                        summary.reason = reason
+                row, reason = episodes.record(summary_row_of(method, summary, None, written), method, written, summary)
+                if reason:  # an episode of a gymnasium plant was not solved
+                    summary.reason = reason
             except SimulationError as exc:
-                row = summary_row_of(method, None, exc, written)
-                row.update(episodes.record(method, written, exc.summary))
+                row = episodes.record(summary_row_of(method, None, exc, written), method, written, exc.summary)[0]
                 text = str(exc)  # simulate's own failures already name the method
                 problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
             except KeyboardInterrupt as exc:
@@ -271,7 +262,7 @@ def write_run_directory(
                 if stop is not None:
                     _interrupted(manifest, summaries, method, written, stop, episodes)
                     raise stop from None
-                summaries.write(partial_summary_row(method, "failed", written) | episodes.record(method, written))
+                summaries.write(episodes.record(partial_summary_row(method, "failed", written), method, written)[0])
                 manifest.method_done(method, "failed")
                 manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")
                 raise

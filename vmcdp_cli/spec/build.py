@@ -227,12 +227,6 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
     if not math.isfinite(ratio) or ratio > MAX_STEPS:
         raise ConfigError.single("simulation.horizon", f"horizon / dt must give at most {MAX_STEPS} steps")
     steps = int(round(ratio))
-    plant = None
-    if spec.plant.kind == "gymnasium":
-        pl = spec.plant
-        plant = GymPlantSettings(pl.id, dict(pl.make_kwargs), pl.episodes, pl.seed, pl.max_episode_steps,
-                                 tuple(str(e) for e in pl.observation),
-                                 None if pl.action is None else tuple(str(e) for e in pl.action), pl.solved_return)  # fmt: skip
     return Scenario(
         name=spec.name,
         paper_reference=spec.paper_reference,
@@ -251,9 +245,19 @@ def build_scenario(spec: ConfigSpec, system: ControlAffineSystem | None = None) 
         error_dims=tuple(sim.error_dims) if sim.error_dims is not None else cost_tracked_dims(cost, len(system.plan_dims)),
         simulation=SimulationSettings(sim.target_tol, sim.stop_at_target, sim.max_off_grid_steps),
         max_consecutive_rejections=ad.max_consecutive_rejections,
-        plant=plant,
+        plant=plant_settings(spec),
         constants=dict(spec.system.constants) if isinstance(spec.system, ExpressionSystemSpec) else {},
     )
+
+
+def plant_settings(spec: ConfigSpec) -> GymPlantSettings | None:
+    """The ``plant:`` section as :class:`~vmcdp_cli.model.plant.GymPlantSettings`; None for ``kind: model``."""
+    pl = spec.plant
+    if pl.kind != "gymnasium":
+        return None
+    action = None if pl.action is None else tuple(str(e) for e in pl.action)
+    return GymPlantSettings(pl.id, dict(pl.make_kwargs), pl.episodes, pl.seed, pl.max_episode_steps,
+                            tuple(str(e) for e in pl.observation), action, pl.solved_return)  # fmt: skip
 
 
 def dump_config(spec: ConfigSpec) -> str:

@@ -8,8 +8,9 @@ and closing it again; the closed loop opens its own.
 from __future__ import annotations
 
 from vmcdp_cli.errors import ConfigError
-from vmcdp_cli.model.plant import GymPlant, GymPlantSettings
+from vmcdp_cli.model.plant import GymPlant
 from vmcdp_cli.model.systems.base import ControlAffineSystem
+from vmcdp_cli.spec.build import plant_settings
 from vmcdp_cli.spec.schema import ConfigSpec, ExpressionSystemSpec
 
 
@@ -22,12 +23,9 @@ def plant_problems(spec: ConfigSpec, system: ControlAffineSystem) -> list[tuple[
     system : ControlAffineSystem
         The system built from ``spec`` (its state and control names size the maps).
     """
-    pl = spec.plant
-    if pl.kind != "gymnasium":
+    settings = plant_settings(spec)
+    if settings is None:
         return []
-    settings = GymPlantSettings(pl.id, dict(pl.make_kwargs), pl.episodes, pl.seed, pl.max_episode_steps,
-                                tuple(str(e) for e in pl.observation),
-                                None if pl.action is None else tuple(str(e) for e in pl.action), pl.solved_return)  # fmt: skip
     constants = spec.system.constants if isinstance(spec.system, ExpressionSystemSpec) else {}
     try:
         plant = GymPlant(settings, system.state_names, system.control_names, constants)
@@ -36,7 +34,7 @@ def plant_problems(spec: ConfigSpec, system: ControlAffineSystem) -> list[tuple[
     try:
         out = []
         if plant.dt is not None and abs(plant.dt - spec.simulation.dt) > 1e-12 * max(1.0, plant.dt):
-            out.append(("simulation.dt", f"is {spec.simulation.dt:g} s but {pl.id} steps {plant.dt:g} s; the model "
+            out.append(("simulation.dt", f"is {spec.simulation.dt:g} s but {settings.env_id} steps {plant.dt:g} s; the model "
                         "must step as the environment does"))  # fmt: skip
         return out
     finally:

@@ -55,7 +55,7 @@ def _zero_at_random_points(expr, rng: np.random.Generator) -> bool:
 
 
 def split_affine(
-    exprs: list, u: list, names: tuple[str, ...], method: str
+    exprs: list, u: list, names: tuple[str, ...], method: str, labels: dict | None = None
 ) -> tuple[list, list[list]]:
     """``F`` and ``G`` of ``x+ = F + G u`` from trees of ``x+`` written in the controls ``u``.
 
@@ -68,6 +68,8 @@ def split_affine(
         The state names (for the message).
     method : str
         The discretisation (for the message).
+    labels : dict, optional
+        Symbol -> the config's name of it (the controls, for the message).
 
     Returns
     -------
@@ -80,6 +82,7 @@ def split_affine(
         An ``x+`` that is not affine in the controls, or that uses a function outside the whitelist.
     """
     rng = np.random.default_rng(0)
+    labels = labels or {}
     at_zero = {s: sp.Integer(0) for s in u}
     allowed = _allowed_functions()
     f_out, g_out = [], []
@@ -89,7 +92,7 @@ def split_affine(
                 if not _zero_at_random_points(sp.diff(e, uj, u[k]), rng):
                     raise DiscretizationError(
                         f"{method} of this model is not control-affine: the next {names[i]!r} is not affine in "
-                        f"the control (its second derivative in {u[k]} does not vanish); choose euler"
+                        f"the control (its second derivative in {labels.get(u[k], str(u[k]))} does not vanish); choose euler"
                         + (" or semi_implicit" if method != "semi_implicit" else "")
                     )
         f_i = e.xreplace(at_zero)
@@ -116,7 +119,7 @@ def _at(exprs: list, x: list, values: list) -> list:
     return [e.xreplace(swap) for e in exprs]
 
 
-def _zoh(f: list, g: list[list], x: list, dt: float, names: tuple[str, ...]) -> tuple[list, list[list]]:
+def _zoh(f: list, g: list[list], x: list, dt: float, names: tuple[str, ...], labels: dict) -> tuple[list, list[list]]:
     """The exact discretisation of ``xdot = A x + c + B u`` (numbers only) through scipy."""
     from scipy.signal import cont2discrete
 
@@ -127,10 +130,10 @@ def _zoh(f: list, g: list[list], x: list, dt: float, names: tuple[str, ...]) -> 
     b = np.zeros((n, m))
     for i in range(n):
         jac = [sp.diff(f[i], xj) for xj in x]
-        offset = f[i].xreplace({xj: 0 for xj in x})
+        offset = f[i].xreplace({xj: sp.Integer(0) for xj in x})
         rest = sp.expand(f[i] - offset - sum((d * xj for d, xj in zip(jac, x)), sp.Integer(0)))
         if any(d.free_symbols for d in jac) or offset.free_symbols or rest != 0:
-            extra = sorted(str(s) for s in f[i].free_symbols - xs)
+            extra = sorted(labels.get(s, str(s)) for s in f[i].free_symbols - xs)
             why = f"it uses the parameters {', '.join(extra)}" if extra else "it is not linear in the states"
             raise DiscretizationError(
                 f"zoh is exact for linear time-invariant models only, and the drift of {names[i]!r} is not one "
@@ -142,7 +145,7 @@ def _zoh(f: list, g: list[list], x: list, dt: float, names: tuple[str, ...]) -> 
             if g[i][j].free_symbols:
                 raise DiscretizationError(
                     f"zoh is exact for linear time-invariant models only, and the input matrix entry of "
-                    f"{names[i]!r} depends on {', '.join(sorted(str(s) for s in g[i][j].free_symbols))}; "
+                    f"{names[i]!r} depends on {', '.join(sorted(labels.get(s, str(s)) for s in g[i][j].free_symbols))}; "
                     "choose euler, semi_implicit or rk4"
                 )
             b[i, j] = float(g[i][j])
@@ -161,6 +164,7 @@ def discretize(
     method: str,
     names: tuple[str, ...],
     velocity_dims: tuple[int, ...] = (),
+    labels: dict | None = None,
 ) -> tuple[list, list[list]]:
     """The discrete step ``x+ = F + G u`` of ``xdot = f + g u`` with the control held over ``dt``.
 
@@ -180,6 +184,8 @@ def discretize(
         The state names (for messages).
     velocity_dims : tuple of int
         ``semi_implicit``: the indices of the velocity states, stepped first.
+    labels : dict, optional
+        Symbol -> the name the config gave it (state and parameter names, for messages).
 
     Returns
     -------
@@ -193,8 +199,9 @@ def discretize(
         time-invariant, or an unknown scheme.
     """
     T = sp.Float(dt)
+    labels = dict(zip(x, names)) | dict(labels or {})
     if method == "zoh":
-        return _zoh(f, g, x, dt, names)
+        return _zoh(f, g, x, dt, names, labels)
     if method == "euler":
         return [xi + T * fi for xi, fi in zip(x, f)], [[T * gij for gij in row] for row in g]
     if method == "semi_implicit":
@@ -204,7 +211,7 @@ def discretize(
             nxt[i] = x[i] + T * flow[i]
         with_new_velocities = _at(flow, [x[i] for i in velocity_dims], [nxt[i] for i in velocity_dims])
         exprs = [nxt[i] if i in velocity_dims else x[i] + T * with_new_velocities[i] for i in range(len(x))]
-        return split_affine(exprs, u, names, method)
+        return split_affine(exprs, u, names, method, labels)
     if method == "rk4":
         def rate(state: list) -> list:
             return _at(_flow(f, g, u), x, state)
@@ -214,7 +221,7 @@ def discretize(
         k3 = rate([xi + T / 2 * k for xi, k in zip(x, k2)])
         k4 = rate([xi + T * k for xi, k in zip(x, k3)])
         exprs = [xi + T / 6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
-        return split_affine(exprs, u, names, method)
+        return split_affine(exprs, u, names, method, labels)
     raise DiscretizationError(f"unknown discretization {method!r}; choose one of {', '.join(DISCRETIZATIONS)}")
 
 

@@ -98,8 +98,9 @@ class ExpressionDynamics:
         if discretization is not None:  # the continuous f and g become the discrete F and G here, before anything
             from vmcdp_cli.model.systems.continuous import discretize
 
+            labels = dict(zip(self.theta_symbols, self.param_names)) | dict(zip(self.u_symbols, self.control_names))
             self.f, self.g = discretize(self.f, self.g, self.x_symbols, self.u_symbols, self.dt, discretization,
-                                        self.state_names, tuple(states.index(v) for v in velocities))  # fmt: skip
+                                        self.state_names, tuple(states.index(v) for v in velocities), labels)  # fmt: skip
         self.df = [[sp.diff(f, t) for t in self.theta_symbols] for f in self.f]
         self.dg = [[[sp.diff(g, t) for t in self.theta_symbols] for g in row] for row in self.g]
         bad = (sp.nan, sp.zoo, sp.oo, -sp.oo)
