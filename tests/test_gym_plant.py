@@ -45,10 +45,6 @@ def _scenario(data):
     return scenario_from_mapping(copy.deepcopy(data))
 
 
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
 def test_the_loop_sees_what_a_hand_stepped_environment_gives():
     """The recorded controls, applied by hand to a fresh Pendulum-v1 reset with seed + i, give the same
     observations (hence states) and rewards, step by step; and the states follow Pendulum-v1's physics as its
@@ -73,8 +69,8 @@ def test_the_loop_sees_what_a_hand_stepped_environment_gives():
             # the physics by hand, on the observed (float32-rounded) state
             assert reward == pytest.approx(-(th**2 + 0.1 * w**2 + 0.001 * u**2), abs=1e-5)
             w_new = np.clip(w + (15.0 * np.sin(th) + 3.0 * u) * 0.05, -8, 8)
-            np.testing.assert_allclose([_wrap(th + w_new * 0.05), w_new], [math.atan2(obs[1], obs[0]), obs[2]],
-                                       atol=1e-5)  # fmt: skip
+            th_new = th + w_new * 0.05
+            np.testing.assert_allclose([np.cos(th_new), np.sin(th_new), w_new], obs, atol=1e-5)
         assert truncated and not terminated  # the time limit of 6 steps ends each episode
         env.close()
     # vmcdp's own stage cost is -T x the reward of the same step (the config's cost is the reward's, x T)
@@ -239,3 +235,9 @@ def test_an_observation_off_the_grid_stops_with_the_state_named_and_keeps_the_ro
     episodes = pd.read_csv(out / "episodes.csv")
     assert len(trajectory) == episodes["length"].sum()
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["failed"]
+
+
+@pytest.mark.parametrize("name", ["gym_pendulum.yaml", "gym_mountain_car.yaml"])
+def test_shipped_gym_configs_validate(name):
+    result = runner.invoke(app, ["validate", str(CONFIGS / name), "--no-preflight"])
+    assert result.exit_code == 0, result.output
