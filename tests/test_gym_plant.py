@@ -162,7 +162,7 @@ def test_mountain_car_is_solved_at_the_registered_threshold(write_config, tmp_pa
     out = tmp_path / "mc"
     result = runner.invoke(app, ["run", str(write_config(data)), "--out", str(out)])
     assert result.exit_code == 1, result.output
-    assert "2 of 2 episodes were not solved (return below 90)" in result.output
+    assert "2 of 2 episodes were not solved (return below 90)" in " ".join(result.output.split())
     episodes = pd.read_csv(out / "episodes.csv")
     assert episodes["solved"].tolist() == [False, False] and episodes["length"].tolist() == [5, 5]
     summary = pd.read_csv(out / "summary.csv")
