@@ -104,8 +104,8 @@ def simulate_plant(
     settings = scenario.plant
     problem = scenario.problem
     system, cost, constraints = problem.system, problem.cost, problem.constraints
-    plant = GymPlant(settings, system.state_names, system.control_names, scenario.constants)
     controller = Controller(scenario, method, planner)
+    plant = GymPlant(settings, system.state_names, system.control_names, scenario.constants)
     summary = PlantSummary(method=method, search_space_nodes=controller.planner.search_space_nodes,
                            reward_threshold=plant.reward_threshold)  # fmt: skip
     summary.warm_start = problem.settings.warm_start
