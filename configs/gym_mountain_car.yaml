@@ -7,7 +7,10 @@
 #   terminated when position >= 0.45 and velocity >= 0; reward = 100 (when terminated) - 0.1 u^2;
 #   the TimeLimit of its registration truncates at 999 steps; reward_threshold 90 ("solved");
 #   reset: position ~ U[-0.6, -0.4], velocity 0; observation (position, velocity).
-# (LINES)
+# (gymnasium 1.4.0: continuous_mountain_car.py lines 117-126 __init__, 153-176 step (the force clip at 153,
+# the velocity at 155, the position at 160, termination at 169, the reward at 175-176: its -0.1 u^2 uses the
+# unclipped action), 190 reset; envs/__init__.py lines 42-45 register MountainCarContinuous-v0 with
+# max_episode_steps=999 and reward_threshold=90.0.)
 # One environment step is one time unit: with T = 1 the continuous model p' = v, v' = power u - 0.0025 cos(3 p)
 # and the semi-implicit step (the velocity first, then the position with the new velocity) is the environment's
 # own step, except its clips (not control-affine): the grid spans the clipped box instead.

@@ -5,7 +5,9 @@
 #   state before the step); newthdot = thdot + (3 g / (2 l) sin(th) + 3 / (m l^2) u) dt, clipped to [-8, 8];
 #   newth = th + newthdot dt; never terminates; the TimeLimit of its registration truncates at 200 steps;
 #   reset: th ~ U[-pi, pi], thdot ~ U[-1, 1]; observation (cos th, sin th, thdot) as float32.
-# (LINES)
+# (gymnasium 1.4.0: pendulum.py lines 102-108 __init__, 126-147 step with the cost at 136 and the step at
+# 138-140, 162 reset, 171 the observation, 281 angle_normalize; envs/__init__.py lines 49-51 register
+# Pendulum-v1 with max_episode_steps=200 and no reward_threshold.)
 # So the continuous model th' = w, w' = 3 g / (2 l) sin(th) + 3 / (m l^2) u with the semi-implicit step (the
 # velocity first, then the angle with the new velocity) is the environment's own step, except the clip of
 # |w| at 8 (not control-affine); the grid's rate axis spans [-8, 8] instead. th = 0 is upright.

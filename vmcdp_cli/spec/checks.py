@@ -100,7 +100,7 @@ def _check_time(s) -> list[tuple[str, str]]:
     if s.discretization != "semi_implicit":
         return [("system.velocities", "applies only with system.discretization: semi_implicit")] if velocities else []
     if isinstance(s, ExpressionSystemSpec) and not velocities:
-        return [("system.velocities", "semi_implicit needs the velocity states, stepped first (e.g. [w])")]
+        return [("system.velocities", "semi_implicit needs the velocity states, stepped first (for example [w])")]
     out = [(f"system.velocities.{i}", f"{v!r} is not a state") for i, v in enumerate(velocities) if v not in s.states]
     if len(set(velocities)) != len(velocities):
         out.append(("system.velocities", "names a state twice"))
