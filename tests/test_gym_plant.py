@@ -141,7 +141,7 @@ def test_run_and_compare_write_episodes_and_the_published_returns(write_config, 
         returns = episodes[episodes["method"] == m]["return"]
         assert summary.loc[m, "return_mean"] == pytest.approx(returns.mean())
         assert summary.loc[m, "return_std"] == pytest.approx(returns.std(ddof=0))
-        assert summary.loc[m, "episodes"] == 3
+        assert summary.loc[m, "episodes"] == 3 and summary.loc[m, "length_mean"] == 4
     (tmp_path / "rl_reference.yaml").write_text((CONFIGS / "rl_reference.yaml").read_text())
     cmp_out = tmp_path / "cmp"
     result = runner.invoke(app, ["compare", str(cfg), "--methods", "lqr", "--out", str(cmp_out)])
@@ -150,7 +150,7 @@ def test_run_and_compare_write_episodes_and_the_published_returns(write_config, 
     assert "## Pendulum-v1: return per episode (mean ± std)" in md
     assert "| TQC | published | -151.3 ± 87.9 |" in md
     mean, std = summary.loc["lqr", "return_mean"], summary.loc["lqr", "return_std"]
-    assert f"| LQR | vmcdp | {mean:.1f} ± {std:.1f} | 3 | — |" in md
+    assert f"| LQR | vmcdp | {mean:.1f} ± {std:.1f} | 3 | 4 | — |" in md
 
 
 def test_mountain_car_is_solved_at_the_registered_threshold(write_config, tmp_path):

@@ -177,6 +177,11 @@ def _print_summary(rows: list[dict]) -> None:
     ]
     if clearance_cols:
         lines.append(("min clearance", clearance))
+    if any("return_mean" in r for r in rows):  # a gymnasium plant: the environment's own score
+        lines += [
+            ("episodes (mean length)", lambda r: f"{r.get('episodes', '-')} ({r.get('length_mean', float('nan')):.4g})"),
+            ("return mean ± std", lambda r: f"{r.get('return_mean', float('nan')):.4g} ± {r.get('return_std', float('nan')):.3g}"),
+        ]
     lines += [
         ("infeasible steps", lambda r: str(r.get("infeasible_steps", 0))),
         ("fallback steps", lambda r: str(r.get("fallback_steps", 0))),

@@ -39,7 +39,7 @@ from vmcdp_cli.planning.fallback import NoSafeControlError
 EPISODE_COLUMNS = ["method", "episode", "seed", "return", "length", "ended", "solved", "cost", "plan_s_median",
                    "plan_s_max"]  # fmt: skip
 #: The summary.csv columns a gymnasium plant adds (over the episodes that ran to their end).
-PLANT_SUMMARY_COLUMNS = ["episodes", "return_mean", "return_std", "return_min", "return_max", "solved_episodes",
+PLANT_SUMMARY_COLUMNS = ["episodes", "length_mean", "return_mean", "return_std", "return_min", "return_max", "solved_episodes",
                          "reward_threshold"]  # fmt: skip
 
 
@@ -282,6 +282,7 @@ def plant_summary_fields(episodes: list[dict], threshold: float | None) -> dict:
     nan = float("nan")
     return {
         "episodes": len(done),
+        "length_mean": float(np.mean([e["length"] for e in done])) if done else nan,
         "return_mean": float(np.mean(returns)) if len(returns) else nan,
         "return_std": float(np.std(returns)) if len(returns) else nan,
         "return_min": float(np.min(returns)) if len(returns) else nan,

@@ -89,23 +89,27 @@ def plant_table(summary: pd.DataFrame, env_id: str, reference: dict | None) -> l
         :func:`load_rl_reference`'s entry.
     """
     lines = [f"## {env_id}: return per episode (mean ± std)", "",
-             "| Method | Source | Return | Episodes | Solved | Median CPU time per step |", "|---|---|---|---|---|---|"]  # fmt: skip
+             "| Method | Source | Return | Episodes | Mean length (steps) | Solved | Median CPU time per step |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
     for _, r in summary.iterrows():
         label = METHOD_LABELS.get(str(r["method"]), str(r["method"]))
         mean, std = float(r.get("return_mean", float("nan"))), float(r.get("return_std", float("nan")))
         episodes = r.get("episodes", float("nan"))
+        length = r.get("length_mean", float("nan"))
         solved = r.get("solved_episodes", float("nan"))
         solved_text = "—" if pd.isna(solved) else f"{int(solved)} of {int(episodes)}"
         lines.append(f"| {label} | vmcdp | {_return_text(mean, std) if mean == mean else '—'} | "
-                     f"{'—' if pd.isna(episodes) else int(episodes)} | {solved_text} | "
+                     f"{'—' if pd.isna(episodes) else int(episodes)} | {'—' if pd.isna(length) else f'{length:.4g}'} | "
+                     f"{solved_text} | "
                      f"{human_seconds(float(r['plan_s_median']))} |")  # fmt: skip
     notes = ["", "- vmcdp: the return is the environment's own reward summed over each seeded episode (episode i "
              "resets with plant.seed + i); the std is over those episodes (ddof = 0); per-episode rows in "
-             "runs/*/episodes.csv."]  # fmt: skip
+             "runs/*/episodes.csv. Returns compare with the published ones only over episodes of the environment's "
+             "own length (not shortened with plant.max_episode_steps or simulation.horizon)."]  # fmt: skip
     if reference is None:
         notes.append(f"- No published returns for {env_id} in {RL_REFERENCE_FILE}.")
         return lines + notes
     for agent, entry in reference["agents"].items():
-        lines.append(f"| {agent} | published | {_return_text(entry['mean'], entry['std'])} | — | — | — |")
+        lines.append(f"| {agent} | published | {_return_text(entry['mean'], entry['std'])} | — | — | — | — |")
     notes.append(f"- Published: {reference['source']}" + (f" {reference['note']}" if reference.get("note") else ""))
     return lines + notes
