@@ -233,7 +233,7 @@ def test_an_observation_off_the_grid_stops_with_the_state_named_and_keeps_the_ro
     assert "lies outside the grid" in text and "widen grid or check plant.observation" in text and "episode " in text
     trajectory = pd.read_csv(out / "trajectory.csv")
     episodes = pd.read_csv(out / "episodes.csv")
-    assert len(trajectory) == episodes["length"].sum()
+    assert len(trajectory) == episodes["length"].sum() > 0 and episodes["ended"].iloc[-1] == "stopped"
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["failed"]
 
 
