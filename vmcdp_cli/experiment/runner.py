@@ -26,8 +26,8 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
-from vmcdp_cli.experiment.episodes import EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, closed_loop, with_episodes
-from vmcdp_cli.experiment.simulate import MethodSummary, trajectory_columns
+from vmcdp_cli.experiment.episodes import EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, simulate_plant, with_episodes
+from vmcdp_cli.experiment.simulate import MethodSummary, simulate, trajectory_columns
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
 SUMMARY_COLUMNS = [
@@ -169,9 +169,10 @@ def run_experiment(
 
     def execute(method: str, write: Callable[[dict], None]) -> MethodSummary:
         on_step = progress(method) if progress else None
+        loop = simulate if scenario.plant is None else simulate_plant  # the config's model, or a gymnasium plant
         if planner_factory is None:
-            return closed_loop(scenario, method, write, on_step)
-        return closed_loop(scenario, method, write, on_step, planner=planner_factory(method))
+            return loop(scenario, method, write, on_step)
+        return loop(scenario, method, write, on_step, planner=planner_factory(method))
 
     rows, problems = write_run_directory(
         scenario, methods, out_dir, execute, overwrite, command_line, config_path, manifest_extra, keep_going
