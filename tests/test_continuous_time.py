@@ -141,12 +141,13 @@ def test_zoh_of_an_affine_expression_system_equals_the_augmented_matrix_exponent
 
 def test_a_continuous_zoh_double_integrator_runs_the_discrete_configs_closed_loop():
     """Agreement: configs/double_integrator.yaml (p+ = p + T v + T^2/2 f) written as p' = v, v' = f with zoh gives
-    the same closed loop for id-vmc-vi and for the lqr baseline (which takes the discrete model)."""
+    the same closed loop for id-vmc-vi (its compiled kernels print the discrete trees) and for the lqr and nmpc
+    baselines (which linearise and predict with the discrete model)."""
     discrete = load_yaml("double_integrator.yaml")
     discrete["simulation"]["horizon"] = 1.0
     continuous = copy.deepcopy(discrete)
     continuous["system"].update(drift=["v", "0"], input_matrix=[["0"], ["1"]], time="continuous", discretization="zoh")
-    for method in ("id-vmc-vi", "lqr"):
+    for method in ("id-vmc-vi", "lqr", "nmpc"):
         runs = [vm.simulate(build_scenario(parse_config(d | {"methods": [method]})), method) for d in (discrete, continuous)]
         cols = ["x0", "x1", "u0", "stage_cost"]
         np.testing.assert_allclose(runs[1].trajectory[cols].to_numpy(), runs[0].trajectory[cols].to_numpy(),
