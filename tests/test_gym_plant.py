@@ -142,6 +142,8 @@ def test_run_and_compare_write_episodes_and_the_published_returns(write_config, 
         assert summary.loc[m, "return_mean"] == pytest.approx(returns.mean())
         assert summary.loc[m, "return_std"] == pytest.approx(returns.std(ddof=0))
         assert summary.loc[m, "episodes"] == 3 and summary.loc[m, "length_mean"] == 4
+    plotted = runner.invoke(app, ["plot", str(out)])  # the time figures draw each method's first episode
+    assert plotted.exit_code == 0 and (out / "plots" / "fig1_states.png").is_file(), plotted.output
     (tmp_path / "rl_reference.yaml").write_text((CONFIGS / "rl_reference.yaml").read_text())
     cmp_out = tmp_path / "cmp"
     result = runner.invoke(app, ["compare", str(cfg), "--methods", "lqr", "--out", str(cmp_out)])

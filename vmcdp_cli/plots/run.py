@@ -104,6 +104,9 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
         raise ConfigError.single(
             str(traj), f"has the column {extra[0]}, more than {cfg.name} and manifest.json imply; the files come from different runs"
         )
+    if "episode" in data.columns:  # a gymnasium plant (issue 27): the time figures draw each method's first episode
+        first = pd.to_numeric(data["episode"], errors="coerce") == 0
+        data = data[first] if first.any() else data
     return data, config, facts
 
 
