@@ -26,6 +26,7 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import AtomicCsv, CsvAppender, Manifest
 from vmcdp_cli.signals import deferred, interruption_of, signal_name
+from vmcdp_cli.experiment.episodes import EPISODE_COLUMNS, PLANT_SUMMARY_COLUMNS, simulate_plant, with_episodes
 from vmcdp_cli.experiment.simulate import MethodSummary, simulate, trajectory_columns
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
@@ -51,7 +52,8 @@ class RunIncomplete(SimulationError):
 
 
 def summary_columns(scenario: Scenario) -> list[str]:
-    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles]
+    plant = PLANT_SUMMARY_COLUMNS if scenario.plant is not None else []
+    return SUMMARY_COLUMNS + [f"min_clearance_{o.name}" for o in scenario.problem.constraints.obstacles] + plant
 
 
 def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
@@ -93,8 +95,25 @@ def partial_summary_row(method: str, status: str, rows: list[dict]) -> dict:
     return out
 
 
-def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc) -> None:
-    summaries.write(partial_summary_row(method, "interrupted", written))
+class _Episodes:
+    """episodes.csv of a run on a gymnasium plant (issue 27): each method's episodes, written when it ends."""
+
+    def __init__(self, scenario: Scenario, stage: Path):
+        self.scenario = scenario
+        self.table = AtomicCsv(stage / "episodes.csv", EPISODE_COLUMNS) if scenario.plant is not None else None
+
+    def record(self, row: dict, method: str, written: list[dict], totals=None) -> tuple[dict, str]:
+        """Write the method's episodes; its summary row with what they add, and the reason of a changed status."""
+        row, episodes, reason = with_episodes(row, method, written, self.scenario, totals)
+        for r in episodes:
+            self.table.write(r)
+        return row, reason
+
+
+def _interrupted(manifest: Manifest, summaries: AtomicCsv, method: str, written: list[dict], exc,
+                 episodes: _Episodes | None = None) -> None:  # fmt: skip
+    row = partial_summary_row(method, "interrupted", written)
+    summaries.write(episodes.record(row, method, written)[0] if episodes is not None else row)
     manifest.method_done(method, "interrupted")
     manifest.finish("interrupted", f"{method} interrupted by {signal_name(exc)}", signal_name(exc))
 
@@ -150,9 +169,10 @@ def run_experiment(
 
     def execute(method: str, write: Callable[[dict], None]) -> MethodSummary:
         on_step = progress(method) if progress else None
+        loop = simulate if scenario.plant is None else simulate_plant  # the config's model, or a gymnasium plant
         if planner_factory is None:
-            return simulate(scenario, method, write, on_step)
-        return simulate(scenario, method, write, on_step, planner=planner_factory(method))
+            return loop(scenario, method, write, on_step)
+        return loop(scenario, method, write, on_step, planner=planner_factory(method))
 
     rows, problems = write_run_directory(
         scenario, methods, out_dir, execute, overwrite, command_line, config_path, manifest_extra, keep_going
@@ -214,6 +234,7 @@ def write_run_directory(
         manifest.save()
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
         summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
+        episodes = _Episodes(scenario, stage)
         rows: list[dict] = []
         problems: list[str] = []
         for method in methods:
@@ -227,20 +248,22 @@ def write_run_directory(
             summary: MethodSummary | None = None
             try:
                 summary = execute(method, write)
-                row = summary_row_of(method, summary, None, written)
+                row, reason = episodes.record(summary_row_of(method, summary, None, written), method, written, summary)
+                if reason:  # an episode of a gymnasium plant was not solved
+                    summary.reason = reason
             except SimulationError as exc:
-                row = summary_row_of(method, None, exc, written)
+                row = episodes.record(summary_row_of(method, None, exc, written), method, written, exc.summary)[0]
                 text = str(exc)  # simulate's own failures already name the method
                 problems.append(text if text.startswith(f"{method}: ") else f"{method}: {text}")
             except KeyboardInterrupt as exc:
-                _interrupted(manifest, summaries, method, written, exc)
+                _interrupted(manifest, summaries, method, written, exc, episodes)
                 raise
             except Exception as exc:
                 stop = interruption_of(exc)  # a signal raised inside a compiled kernel arrives wrapped
                 if stop is not None:
-                    _interrupted(manifest, summaries, method, written, stop)
+                    _interrupted(manifest, summaries, method, written, stop, episodes)
                     raise stop from None
-                summaries.write(partial_summary_row(method, "failed", written))
+                summaries.write(episodes.record(partial_summary_row(method, "failed", written), method, written)[0])
                 manifest.method_done(method, "failed")
                 manifest.finish("failed", f"{method}: {type(exc).__name__}: {exc}")
                 raise
