@@ -4,7 +4,9 @@ A system's ``kernel_spec()`` names (built-ins) or prints (expression and linear 
 ``@njit`` functions, ``make_aux``, ``id_step`` and ``node_state``; :mod:`vmcdp_cli.model.codegen` adds
 the stage cost (quadratic, minimum-time or printed from an expression cost) and the generic
 kernels of :mod:`vmcdp_cli.planning.kernels.template`, and :mod:`vmcdp_cli.expr.jit_cache` imports the
-module from the cache directory. Constraints (circles and state boxes) are passed as arrays.
+module from the cache directory. The kernels take their data as the named structures of
+:mod:`vmcdp_cli.planning.kernels.kernel_args` (system, stage cost, constraints as arrays, grid,
+settings), which :class:`CompiledModel` builds.
 
 Then one compiled call does a whole planning step: ID-VMC-VI's eq. 15 value iteration, the
 eq. 16 lookahead and the eq. 18 control (:meth:`CompiledModel.vmc_plan`), or ID-VI's eq. 8 policy
@@ -31,7 +33,7 @@ from vmcdp_cli.model.costs import COST_KINDS, Cost
 from vmcdp_cli.expr.jit_cache import load_kernel_module, warn_once
 from vmcdp_cli.model.grid import FULL_TURN_TOL
 from vmcdp_cli.model.pcp import DEGENERATE_LENGTH
-from vmcdp_cli.planning.kernels import borrowed
+from vmcdp_cli.planning.kernels import borrowed, kernel_args
 
 
 
@@ -65,7 +67,11 @@ def _cost_source(cost: Cost) -> str:
 
 
 class CompiledModel:
-    """The compiled kernels of one problem and the arrays they take besides the state.
+    """The compiled kernels of one problem and the structures they take besides the state.
+
+    The kernels' data are the named structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`,
+    built here (the fixed ones once, ``system`` and ``look`` at each call, so that ``dt`` comes from the
+    system and a changed ``prune_bound`` is seen).
 
     Attributes
     ----------
@@ -73,13 +79,17 @@ class CompiledModel:
         ``"compiled"``: which path the planners take (tests assert it).
     module : module
         The generated kernel module.
-    q, r : ndarray, shape (k, k) and (m, m)
-        A quadratic cost's weights (zeros for any other cost; its stage function ignores them).
-    dt : float
-        The time step T, read from the system (its one owner) at every kernel call.
-    constraint_arrays : tuple of ndarray
-        ``(centers (c, 2), radii (c,), cdims (c, 2), bdim (b,), blo (b,), bhi (b,))``: the circle obstacles
-        and the state-box rows, in the order the kernels take them.
+    consts : ndarray, shape (c,)
+        The constants of the system's ``make_aux``.
+    plan_dims : ndarray of int64, shape (k,)
+        State index of each planning coordinate.
+    cost : StageCost
+        The quadratic weights ``q`` (k, k) and ``r`` (m, m) (zeros for any other cost; its stage
+        function ignores them).
+    constraints : Constraints
+        The circle obstacles and the state-box rows.
+    evaluation : Evaluation
+        tol, max_sweeps, penalty, reach_tol of the solver settings.
     prune_bound : tuple of (float, float)
         ``(stage_floor, step_reach)`` of the lookahead's pruning bound: every stage costs at least
         ``stage_floor``, and one step moves the planning coordinates by at most ``step_reach`` (inf where
@@ -92,32 +102,20 @@ class CompiledModel:
         system, cost, cons = problem.system, problem.cost, problem.constraints
         spec = system.kernel_spec()
         source = kernel_module_source(spec.source, _cost_source(cost), system.plan_dims, system.angle_dims)
-        # the template imports borrowed(): its text is part of the cache key like the system's own files
-        self.module = load_kernel_module(source, (*spec.dependencies, *header_dependencies(), borrowed.__file__))
+        # the template imports borrowed() and the structures: their text is part of the cache key like
+        # the system's own files
+        deps = (*spec.dependencies, *header_dependencies(), borrowed.__file__, kernel_args.__file__)
+        self.module = load_kernel_module(source, deps)
         self.consts = np.asarray(spec.consts, dtype=float)
         self.plan_dims = np.asarray(system.plan_dims, dtype=np.int64)
-        k, m = len(system.plan_dims), system.m
-        weights = cost.weights()
-        if weights is not None:
-            self.q, self.r = np.asarray(weights[0], float), np.asarray(weights[1], float)
-        else:
-            self.q, self.r = np.zeros((k, k)), np.zeros((m, m))
+        self.n, self.m = system.n, system.m
+        self.cost = kernel_args.stage_cost(cost, len(system.plan_dims), system.m)
         self.nonnegative = bool(cost.nonnegative)
-        obs = [c for c in cons.items if isinstance(c, CircleObstacle)]
-        self.centers = np.array([o.center for o in obs], dtype=float).reshape(-1, 2)
-        self.radii = np.array([o.radius for o in obs], dtype=float)
-        self.cdims = np.array([o.dims for o in obs], dtype=np.int64).reshape(-1, 2)
-        boxes = [c for c in cons.items if isinstance(c, StateBox)]
-        rows = [(d, lo, hi) for b in boxes for d, lo, hi in zip(b.dims, b.lower, b.upper)]
-        self.bdim = np.array([r[0] for r in rows], dtype=np.int64)
-        self.blo = np.array([r[1] for r in rows], dtype=float)
-        self.bhi = np.array([r[2] for r in rows], dtype=float)
-        self.n, self.m = system.n, m
+        self.constraints = kernel_args.constraint_arrays(cons.items)
         _check_periodic_axes(problem.state_grid, system)
         st = problem.settings
         self._system = system
-        self.constraint_arrays = (self.centers, self.radii, self.cdims, self.bdim, self.blo, self.bhi)
-        self._settings = (float(st.tol), int(st.max_sweeps), float(st.penalty), float(st.reach_tol))
+        self.evaluation = kernel_args.evaluation(st)
         self._lookahead = (int(st.lookahead_max_steps), bool(st.lookahead_prune and self.nonnegative))
         # the pruning bound of the lookahead: every stage costs at least stage_floor, and a step moves the
         # planning coordinates by at most step_reach (inf where the system does not bound it)
@@ -129,18 +127,25 @@ class CompiledModel:
         """The time step T, read from the system, its one owner (the cost holds none, :mod:`vmcdp_cli.model.costs`)."""
         return float(self._system.dt)
 
+    @property
+    def system(self) -> kernel_args.KernelSystem:
+        """The system's structure, ``dt`` read from the system now."""
+        return kernel_args.kernel_system(self._system, self.consts, self.plan_dims)
+
+    def look(self) -> kernel_args.Lookahead:
+        """The lookahead's structure: the settings' max_steps and prune (off for a cost that can be negative)."""
+        max_steps, prune = self._lookahead
+        return kernel_args.lookahead(max_steps, prune, self.prune_bound)
+
     def aux(self, theta: np.ndarray) -> np.ndarray:
         """The system's per-step array for parameters ``theta``."""
         return self.module.make_aux(np.asarray(theta, dtype=float), self.consts)
 
     def vmc_plan(self, x, z_d, z_ref, theta, v_nodes, v_max, initial):
         """One ID-VMC-VI step; returns (u (m,), best (-1: none feasible), points, V, sweeps, converged, l)."""
-        tol, max_sweeps, penalty, reach_tol = self._settings
-        max_steps, prune = self._lookahead
         return self.module.vmc_plan(
-            x, z_d, z_ref, theta, self.consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-            max_steps, prune, *self.prune_bound, self.plan_dims, self.q, self.r, self.dt, *self.constraint_arrays,
-            self.n, self.m,
+            x, z_d, z_ref, theta, kernel_args.pcp_line(v_nodes, v_max), initial, self.system, self.cost,
+            self.constraints, self.evaluation, self.look(),
         )  # fmt: skip
 
     def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
@@ -149,12 +154,9 @@ class CompiledModel:
         ``best`` is a node index, ``len(nodes)`` for the command itself (a candidate when
         ``command_candidate``), or -1 when no candidate is feasible.
         """
-        tol, max_sweeps, penalty, reach_tol = self._settings
-        max_steps, prune = self._lookahead
         return self.module.id_vi_plan(
-            x, z_d, theta, self.consts, nodes, *_grid_arrays(grid), initial, tol, max_sweeps, penalty,
-            reach_tol, max_steps, prune, *self.prune_bound, bool(command_candidate), self.plan_dims, self.q, self.r,
-            self.dt, *self.constraint_arrays, self.n, self.m,
+            x, z_d, theta, kernel_args.state_grid(grid, nodes), initial, bool(command_candidate), self.system,
+            self.cost, self.constraints, self.evaluation, self.look(),
         )  # fmt: skip
 
 
@@ -179,13 +181,6 @@ def _check_periodic_axes(grid, system) -> None:
         )
 
 
-def _grid_arrays(grid):
-    return (
-        np.asarray(grid.lower, float), np.asarray(grid.upper, float), np.asarray(grid.spacing, float),
-        np.asarray(grid.nodes, dtype=np.int64), grid.strides,
-    )  # fmt: skip
-
-
 def supports_fast_path(problem) -> bool:
     """Whether the compiled path applies to ``problem`` (backend numba, a kernel spec, known cost and constraints)."""
     system, cost, cons = problem.system, problem.cost, problem.constraints
@@ -205,39 +200,37 @@ def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates
     aux = model.aux(theta_hat) if aux is None else aux
     prune = st.lookahead_prune if prune is None else prune
     prune = bool(prune and model.nonnegative and np.all(values >= 0))
+    look = kernel_args.lookahead(st.lookahead_max_steps, prune, model.prune_bound)
     return model.module.lookahead_kernel(
         np.asarray(x0, float), np.asarray(z_d, float), aux, np.ascontiguousarray(candidates, dtype=float),
-        np.asarray(values, float), st.lookahead_max_steps, st.reach_tol, model.plan_dims, model.q, model.r,
-        model.dt, *model.constraint_arrays, model.n, model.m, prune, *model.prune_bound,
+        np.asarray(values, float), prune, model.system, model.cost, model.constraints, kernel_args.evaluation(st),
+        look,
     )  # fmt: skip
 
 
 def fast_pcp_values(model: CompiledModel, problem, reference_state, z_d, theta_hat, v_nodes, initial, aux=None):
     """Compiled twin of the eq. 15 value iteration of ID-VMC-VI; returns (points, V, sweeps, converged)."""
-    st = problem.settings
     aux = model.aux(theta_hat) if aux is None else aux
     return model.module.pcp_value_kernel(
-        np.asarray(reference_state, float), np.asarray(z_d, float), aux, np.asarray(v_nodes, float),
-        float(problem.v_max), np.asarray(initial, float), st.tol, st.max_sweeps, st.penalty, st.reach_tol,
-        model.plan_dims, model.q, model.r, model.dt, *model.constraint_arrays, model.n, model.m,
+        np.asarray(reference_state, float), np.asarray(z_d, float), aux,
+        kernel_args.pcp_line(v_nodes, problem.v_max), np.asarray(initial, float), model.system, model.cost,
+        model.constraints, kernel_args.evaluation(problem.settings),
     )  # fmt: skip
 
 
 def fast_id_vi_values(model: CompiledModel, problem, z_d, theta_hat, initial, aux=None):
     """Compiled twin of ID-VI's eq. 8 policy evaluation on the state grid; returns (V, sweeps, converged)."""
-    st = problem.settings
     aux = model.aux(theta_hat) if aux is None else aux
     grid = problem.state_grid
     return model.module.id_vi_values(
-        np.ascontiguousarray(grid.points()), np.asarray(z_d, float), aux, *_grid_arrays(grid),
-        np.asarray(initial, float), st.tol, st.max_sweeps, st.penalty, st.reach_tol, model.plan_dims, model.q,
-        model.r, model.dt, *model.constraint_arrays, model.n, model.m,
+        np.asarray(z_d, float), aux, kernel_args.state_grid(grid, grid.points()), np.asarray(initial, float),
+        model.system, model.cost, model.constraints, kernel_args.evaluation(problem.settings),
     )  # fmt: skip
 
 
 def fast_control(model: CompiledModel, x, z, aux) -> np.ndarray:
     """The saturated ID control toward ``z`` through the system's compiled kernel, shape (m,)."""
-    return model.module.control_toward(np.asarray(x, float), np.asarray(z, float), aux, model.n, model.m)
+    return model.module.control_toward(np.asarray(x, float), np.asarray(z, float), aux, model.system)
 
 
 @contextmanager

@@ -14,25 +14,34 @@ and the resulting module is imported from the vmcdp cache directory. The kernels
 those functions as globals, so no dispatcher is ever an argument and numba's cache hits across
 processes (issue 17). ``_CACHE`` is defined by the header.
 
-Constraints are data: circles ``(centers (C, 2), radii (C,), cdims (C, 2))`` and state-box rows
-``(bdim (R,), blo (R,), bhi (R,))``, one row per bounded coordinate of every box (a point violates
-the union of boxes iff it violates some row). A box is convex, so a segment violates it iff an
-end does.
+The entry points take their data as the named structures of
+:mod:`vmcdp_cli.planning.kernels.kernel_args` (one type each, defined there once): ``system``
+(:class:`~vmcdp_cli.planning.kernels.kernel_args.KernelSystem`: ``make_aux`` constants, planning
+coordinates, ``dt``, sizes), ``cost`` (``StageCost``: q, r), ``cons`` (``Constraints``), ``grid``
+(``StateGrid``), ``ev`` (``Evaluation``: tol, max_sweeps, penalty, reach_tol), ``look``
+(``Lookahead``) and ``line`` (``PcpLine``). Constraints are data: circles ``(centers (C, 2), radii
+(C,), cdims (C, 2))`` and state-box rows ``(bdim (R,), blo (R,), bhi (R,))``, one row per bounded
+coordinate of every box (a point violates the union of boxes iff it violates some row). A box is
+convex, so a segment violates it iff an end does.
 
 Kernels with per-node or per-rollout-step loops are split in two: an outer function that
 allocates the arrays (and returns them) and an inner one, named ``_..._into``, that takes them
-as parameters and works on :func:`~vmcdp_cli.planning.kernels.borrowed.borrowed` views of its parameters,
-so that the many small calls of its loops (ID step, stage cost, constraint checks) pay no
-reference counting.
+as parameters and works on :func:`~vmcdp_cli.planning.kernels.borrowed.borrowed` views of its parameters
+(and of the fields of its structure parameters, which the caller holds as well; the constraints are
+rebuilt there as a ``Constraints`` of borrowed views), so that the many small calls of its loops (ID
+step, stage cost, constraint checks) pay no reference counting.
 
 The numpy code in :mod:`vmcdp_cli.planning.common` is the reference; every rule here mirrors it.
 """
 
 from vmcdp_cli.planning.kernels.borrowed import borrowed
+from vmcdp_cli.planning.kernels.kernel_args import Constraints
 
 
 @njit(cache=_CACHE, inline="always")
-def _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
+def _point_hits(x, cons):
+    """Whether state ``x`` violates a constraint of ``cons`` (a ``Constraints``)."""
+    centers, radii, cdims, bdim, blo, bhi = cons.centers, cons.radii, cons.cdims, cons.bdim, cons.blo, cons.bhi
     for c in range(radii.shape[0]):
         px, py = x[cdims[c, 0]] - centers[c, 0], x[cdims[c, 1]] - centers[c, 1]
         if np.sqrt(px * px + py * py) - radii[c] < 0.0:
@@ -45,7 +54,9 @@ def _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
 
 
 @njit(cache=_CACHE, inline="always")
-def _segment_hits(xa, xb, centers, radii, cdims, bdim, blo, bhi):
+def _segment_hits(xa, xb, cons):
+    """Whether the segment from ``xa`` to ``xb`` crosses a constraint of ``cons`` (a ``Constraints``)."""
+    centers, radii, cdims, bdim, blo, bhi = cons.centers, cons.radii, cons.cdims, cons.bdim, cons.blo, cons.bhi
     for c in range(radii.shape[0]):
         ax, ay = xa[cdims[c, 0]], xa[cdims[c, 1]]
         bx, by = xb[cdims[c, 0]], xb[cdims[c, 1]]
@@ -97,10 +108,10 @@ def _periodic_axis(a, lower, upper):
 
 
 @njit(cache=_CACHE)
-def control_toward(x, z, aux, n, m):
+def control_toward(x, z, aux, system):
     """The saturated ID control toward ``z``, shape (m,)."""
-    u = np.empty(m)
-    id_step(x, z, aux, u, np.empty(n))
+    u = np.empty(system.m)
+    id_step(x, z, aux, u, np.empty(system.n))
     return u
 
 
@@ -117,35 +128,38 @@ def _steps_at_least(distance, reach_tol, step_reach):
 
 
 @njit(cache=_CACHE)
-def lookahead_kernel(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                     bdim, blo, bhi, n, m, prune, stage_floor, step_reach):  # fmt: skip
+def lookahead_kernel(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look):
     """Eq. 9 / 16 rollouts, one candidate at a time; returns (score (K,), steps (K,)).
 
-    Same rules as :func:`vmcdp_cli.planning.common.lookahead`. With ``prune`` a candidate is
-    skipped, or its rollout abandoned (+inf), once a lower bound of its score exceeds the best
-    finished score: cost so far + V + ``stage_floor`` x the fewest steps still needed
-    (:func:`_steps_at_least`). ``stage_floor`` is a lower bound of every stage cost (T for the
-    minimum-time cost, 0 otherwise) and ``step_reach`` one of the planning displacement of a step
-    (:meth:`vmcdp_cli.model.systems.base.ControlAffineSystem.max_plan_step`). Such a candidate can
+    ``cands`` (K, k) and ``values`` (K,) are the candidates and their V; ``system``, ``cost``,
+    ``cons``, ``ev`` and ``look`` are the structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`
+    (``ev.reach_tol``, ``look.max_steps`` and the pruning bound are read). Same rules as
+    :func:`vmcdp_cli.planning.common.lookahead`. With ``prune`` (this call's choice: ``look.prune``
+    and V >= 0) a candidate is skipped, or its rollout abandoned (+inf), once a lower bound of its
+    score exceeds the best finished score: cost so far + V + ``look.stage_floor`` x the fewest steps
+    still needed (:func:`_steps_at_least`). ``stage_floor`` is a lower bound of every stage cost (T for
+    the minimum-time cost, 0 otherwise) and ``look.step_reach`` one of the planning displacement of a
+    step (:meth:`vmcdp_cli.model.systems.base.ControlAffineSystem.max_plan_step`). Such a candidate can
     neither win nor tie, so the winner is the exhaustive scan's.
     """
     k = cands.shape[0]
     score = np.full(k, np.inf)
     steps = np.zeros(k, np.int64)
     bound = np.empty(k)  # the score's lower bound before any step
-    _score_bounds_into(x0, cands, values, reach_tol, plan_dims, stage_floor, step_reach, bound)
+    _score_bounds_into(x0, cands, values, system, ev, look, bound)
     # candidates with small bounds first: they tend to finish cheaply and tighten the pruning bound early
     order = np.argsort(bound, kind="mergesort") if prune else np.arange(k)
-    _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                    bdim, blo, bhi, prune, stage_floor, step_reach, order, bound, score, steps, np.empty(n),
-                    np.empty(n), np.empty(m))  # fmt: skip
+    _lookahead_into(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look, order, bound, score, steps,
+                    np.empty(system.n), np.empty(system.n), np.empty(system.m))  # fmt: skip
     return score, steps
 
 
 @njit(cache=_CACHE)
-def _score_bounds_into(x0, cands, values, reach_tol, plan_dims, stage_floor, step_reach, bound):
+def _score_bounds_into(x0, cands, values, system, ev, look, bound):
     """``bound[i]``: V + ``stage_floor`` x the fewest steps to candidate i (lowered by 1e-9 relative, for round-off)."""
-    x0, cands, values, plan_dims, bound = borrowed(x0), borrowed(cands), borrowed(values), borrowed(plan_dims), borrowed(bound)
+    x0, cands, values, bound = borrowed(x0), borrowed(cands), borrowed(values), borrowed(bound)
+    plan_dims = borrowed(system.plan_dims)
+    reach_tol, stage_floor, step_reach = ev.reach_tol, look.stage_floor, look.step_reach
     for i in range(cands.shape[0]):
         floor = 0.0
         if stage_floor > 0.0:
@@ -154,14 +168,17 @@ def _score_bounds_into(x0, cands, values, reach_tol, plan_dims, stage_floor, ste
 
 
 @njit(cache=_CACHE)
-def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims, q, r, dt, centers, radii, cdims,
-                    bdim, blo, bhi, prune, stage_floor, step_reach, order, bound, score, steps, x, xn, u):  # fmt: skip
+def _lookahead_into(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look, order, bound, score, steps, x,
+                    xn, u):  # fmt: skip
     """The rollouts of :func:`lookahead_kernel`, written into ``score`` and ``steps`` (x, xn, u: scratch)."""
     x0, z_d, aux, cands, values = borrowed(x0), borrowed(z_d), borrowed(aux), borrowed(cands), borrowed(values)
-    plan_dims, q, r, order, bound = borrowed(plan_dims), borrowed(q), borrowed(r), borrowed(order), borrowed(bound)
-    centers, radii, cdims = borrowed(centers), borrowed(radii), borrowed(cdims)
-    bdim, blo, bhi = borrowed(bdim), borrowed(blo), borrowed(bhi)
+    plan_dims, q, r = borrowed(system.plan_dims), borrowed(cost.q), borrowed(cost.r)
+    order, bound = borrowed(order), borrowed(bound)
+    hits = Constraints(borrowed(cons.centers), borrowed(cons.radii), borrowed(cons.cdims), borrowed(cons.bdim),
+                       borrowed(cons.blo), borrowed(cons.bhi))  # fmt: skip
     score, steps, x, xn, u = borrowed(score), borrowed(steps), borrowed(x), borrowed(xn), borrowed(u)
+    dt, reach_tol, max_steps = system.dt, ev.reach_tol, look.max_steps
+    stage_floor, step_reach = look.stage_floor, look.step_reach
     n = x.shape[0]
     best = np.inf
     for i in order:
@@ -182,7 +199,7 @@ def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims
             for a in range(n):
                 if not np.isfinite(xn[a]):
                     finite = False
-            if not finite or _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi):
+            if not finite or _segment_hits(x, xn, hits):
                 break
             for a in range(n):
                 x[a] = xn[a]
@@ -203,33 +220,38 @@ def _lookahead_into(x0, z_d, aux, cands, values, max_steps, reach_tol, plan_dims
 
 
 @njit(cache=_CACHE)
-def pcp_value_kernel(z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol, plan_dims,
-                     q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
-    """Eq. 15 over the PCP nodes; returns (points (K, k), V (K,), sweeps, converged)."""
-    kn = v_nodes.shape[0]
+def pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev):
+    """Eq. 15 over the PCP nodes of ``line``; returns (points (K, k), V (K,), sweeps, converged).
+
+    ``initial`` (K,) is the first V; the other structures are those of :func:`lookahead_kernel`.
+    """
+    kn = line.v_nodes.shape[0]
     kd = z_ref.shape[0]
     points = np.empty((kn, kd))
     value = initial.copy()
     sweeps, converged = _pcp_values_into(
-        z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt, centers, radii,
-        cdims, bdim, blo, bhi, points, value, np.empty(kd), np.empty(kn), np.zeros(kn, np.int64), np.zeros(kn),
-        np.zeros(kn, np.int64), np.empty(kn), np.empty(n), np.empty(n), np.empty(m))  # fmt: skip
+        z_ref, z_d, aux, line, system, cost, cons, ev, points, value, np.empty(kd), np.empty(kn),
+        np.zeros(kn, np.int64), np.zeros(kn), np.zeros(kn, np.int64), np.empty(kn), np.empty(system.n),
+        np.empty(system.n), np.empty(system.m))  # fmt: skip
     return points, value, sweeps, converged
 
 
 @njit(cache=_CACHE)
-def _pcp_values_into(z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt,
-                     centers, radii, cdims, bdim, blo, bhi, points, value, axis, cost, j0, w1, status, new, x, xn,
-                     u):  # fmt: skip
+def _pcp_values_into(z_ref, z_d, aux, line, system, cost, cons, ev, points, value, axis, node_cost, j0, w1, status,
+                     new, x, xn, u):  # fmt: skip
     """The body of :func:`pcp_value_kernel`: fills ``points`` and iterates ``value`` in place; returns (sweeps, converged).
 
     ``status`` per node: 0 live, 1 next at target, 2 next bad, 3 pinned 0, 4 pinned penalty.
     """
-    z_ref, z_d, aux, v_nodes, plan_dims = borrowed(z_ref), borrowed(z_d), borrowed(aux), borrowed(v_nodes), borrowed(plan_dims)
-    q, r, centers, radii, cdims = borrowed(q), borrowed(r), borrowed(centers), borrowed(radii), borrowed(cdims)
-    bdim, blo, bhi, points, value = borrowed(bdim), borrowed(blo), borrowed(bhi), borrowed(points), borrowed(value)
-    axis, cost, j0, w1, status = borrowed(axis), borrowed(cost), borrowed(j0), borrowed(w1), borrowed(status)
+    z_ref, z_d, aux, v_nodes = borrowed(z_ref), borrowed(z_d), borrowed(aux), borrowed(line.v_nodes)
+    plan_dims, q, r = borrowed(system.plan_dims), borrowed(cost.q), borrowed(cost.r)
+    hits = Constraints(borrowed(cons.centers), borrowed(cons.radii), borrowed(cons.cdims), borrowed(cons.bdim),
+                       borrowed(cons.blo), borrowed(cons.bhi))  # fmt: skip
+    points, value = borrowed(points), borrowed(value)
+    axis, node_cost, j0, w1, status = borrowed(axis), borrowed(node_cost), borrowed(j0), borrowed(w1), borrowed(status)
     new, x, xn, u = borrowed(new), borrowed(x), borrowed(xn), borrowed(u)
+    v_max, dt = line.v_max, system.dt
+    tol, max_sweeps, penalty, reach_tol = ev.tol, ev.max_sweeps, ev.penalty, ev.reach_tol
     kn = v_nodes.shape[0]
     kd = z_ref.shape[0]
     for a in range(kd):
@@ -248,7 +270,7 @@ def _pcp_values_into(z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, 
                 points[i, a] = _wrap(points[i, a])
         node_state(points[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
-        cost[i] = stage(x, u, z_d, q, r, dt)
+        node_cost[i] = stage(x, u, z_d, q, r, dt)
         vn = 0.0
         for a in range(kd):
             if HAS_ANGLES and ANGLE_PLAN[a]:  # unwrapped along the line, as seen from this node's point (pcp.pcp_parameter)
@@ -261,9 +283,9 @@ def _pcp_values_into(z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, 
         outside = vn < -1e-9 * h or vn > v_max + 1e-9 * h
         if at_target:
             status[i] = 3
-        elif _point_hits(x, centers, radii, cdims, bdim, blo, bhi):
+        elif _point_hits(x, hits):
             status[i] = 4
-        elif outside or _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi):
+        elif outside or _segment_hits(x, xn, hits):
             status[i] = 2
         elif _dist(xn, plan_dims, z_d) <= reach_tol:
             status[i] = 1
@@ -285,11 +307,11 @@ def _pcp_values_into(z_ref, z_d, aux, v_nodes, v_max, tol, max_sweeps, penalty, 
         for i in range(kn):
             s = status[i]
             if s == 0:
-                val = cost[i] + (1.0 - w1[i]) * value[j0[i]] + w1[i] * value[j0[i] + 1]
+                val = node_cost[i] + (1.0 - w1[i]) * value[j0[i]] + w1[i] * value[j0[i] + 1]
             elif s == 1:
-                val = cost[i]
+                val = node_cost[i]
             elif s == 2:
-                val = cost[i] + penalty
+                val = node_cost[i] + penalty
             elif s == 3:
                 val = 0.0
             else:
@@ -317,10 +339,22 @@ def _choose(score):
 
 
 @njit(cache=_CACHE)
-def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol,
-             max_steps, prune, stage_floor, step_reach, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n,
-             m):  # fmt: skip
+def _may_prune(look, value):
+    """Whether the lookahead may prune: the setting allows it and V >= 0 at every candidate (no NaN)."""
+    if not look.prune:
+        return False
+    for i in range(value.shape[0]):
+        if not (value[i] >= 0.0):
+            return False
+    return True
+
+
+@njit(cache=_CACHE)
+def vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
     """One ID-VMC-VI planning step (eq. 11-18) in one call.
+
+    ``x`` (n,) the state, ``z_d`` (k,) the command, ``z_ref`` (k,) the reference state, ``theta`` (p,)
+    the estimate, ``initial`` (K,) the first V; the structures as in :func:`lookahead_kernel`.
 
     Returns
     -------
@@ -331,9 +365,9 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
     value : (K,) V over the PCP nodes (``initial`` when degenerate); sweeps : int; converged : bool
     steps : int, l of the choice (1 when degenerate)
     """
-    aux = make_aux(theta, consts)
-    u = np.zeros(m)
-    xn = np.empty(n)
+    aux = make_aux(theta, system.consts)
+    u = np.zeros(system.m)
+    xn = np.empty(system.n)
     length2 = 0.0
     for a in range(z_ref.shape[0]):
         d = z_d[a] - z_ref[a]
@@ -343,17 +377,9 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
     if length2 <= DEGENERATE_LENGTH * DEGENERATE_LENGTH:
         id_step(x, z_d, aux, u, xn)
         return u, -2, z_d.copy(), initial.copy(), 0, True, 1
-    points, value, sweeps, converged = pcp_value_kernel(
-        z_ref, z_d, aux, v_nodes, v_max, initial, tol, max_sweeps, penalty, reach_tol, plan_dims, q, r, dt,
-        centers, radii, cdims, bdim, blo, bhi, n, m)  # fmt: skip
-    use_prune = prune
-    if use_prune:
-        for i in range(value.shape[0]):
-            if not (value[i] >= 0.0):
-                use_prune = False
-    score, steps = lookahead_kernel(x, z_d, aux, points, value, max_steps, reach_tol, plan_dims, q, r, dt,
-                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune, stage_floor,
-                                    step_reach)  # fmt: skip
+    points, value, sweeps, converged = pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev)
+    score, steps = lookahead_kernel(x, z_d, aux, points, value, _may_prune(look, value), system, cost, cons, ev,
+                                    look)  # fmt: skip
     best = _choose(score)
     chosen_steps = 0
     target = np.full(z_ref.shape[0], np.nan)
@@ -365,28 +391,31 @@ def vmc_plan(x, z_d, z_ref, theta, consts, v_nodes, v_max, initial, tol, max_swe
 
 
 @njit(cache=_CACHE)
-def _id_vi_nodes_into(nodes, z_d, aux, lower, upper, spacing, counts, strides, penalty, reach_tol, plan_dims, q, r, dt,
-                      centers, radii, cdims, bdim, blo, bhi, cell0, frac, base, live, pin_zero, pin_pen, x, xn, u,
+def _id_vi_nodes_into(z_d, aux, grid, system, cost, cons, ev, cell0, frac, base, live, pin_zero, pin_pen, x, xn, u,
                       zn):  # fmt: skip
     """The per-node part of :func:`id_vi_values`: the policy's next state, cell, weights and flags of every node."""
-    nodes, z_d, aux, lower, upper = borrowed(nodes), borrowed(z_d), borrowed(aux), borrowed(lower), borrowed(upper)
-    spacing, counts, strides, plan_dims = borrowed(spacing), borrowed(counts), borrowed(strides), borrowed(plan_dims)
-    q, r, centers, radii, cdims = borrowed(q), borrowed(r), borrowed(centers), borrowed(radii), borrowed(cdims)
-    bdim, blo, bhi, cell0, frac = borrowed(bdim), borrowed(blo), borrowed(bhi), borrowed(cell0), borrowed(frac)
+    z_d, aux = borrowed(z_d), borrowed(aux)
+    nodes, lower, upper = borrowed(grid.nodes), borrowed(grid.lower), borrowed(grid.upper)
+    spacing, counts, strides = borrowed(grid.spacing), borrowed(grid.counts), borrowed(grid.strides)
+    plan_dims, q, r = borrowed(system.plan_dims), borrowed(cost.q), borrowed(cost.r)
+    hits = Constraints(borrowed(cons.centers), borrowed(cons.radii), borrowed(cons.cdims), borrowed(cons.bdim),
+                       borrowed(cons.blo), borrowed(cons.bhi))  # fmt: skip
+    cell0, frac = borrowed(cell0), borrowed(frac)
     base, live, pin_zero, pin_pen = borrowed(base), borrowed(live), borrowed(pin_zero), borrowed(pin_pen)
     x, xn, u, zn = borrowed(x), borrowed(xn), borrowed(u), borrowed(zn)
+    dt, penalty, reach_tol = system.dt, ev.penalty, ev.reach_tol
     kn, kd = nodes.shape
     for i in range(kn):
         node_state(nodes[i], z_d, aux, x)
         id_step(x, z_d, aux, u, xn)
-        cost = stage(x, u, z_d, q, r, dt)
+        cost_i = stage(x, u, z_d, q, r, dt)
         for a in range(kd):
             zn[a] = xn[plan_dims[a]]
             if _periodic_axis(a, lower, upper):  # Grid.wrap
                 zn[a] = lower[a] + np.mod(zn[a] - lower[a], 2.0 * np.pi)
         terminal = _dist_z(zn, z_d) <= reach_tol
-        node_bad = _point_hits(x, centers, radii, cdims, bdim, blo, bhi)
-        step_bad = _segment_hits(x, xn, centers, radii, cdims, bdim, blo, bhi)
+        node_bad = _point_hits(x, hits)
+        step_bad = _segment_hits(x, xn, hits)
         inside = True
         flat = 0
         for a in range(kd):
@@ -409,19 +438,21 @@ def _id_vi_nodes_into(nodes, z_d, aux, lower, upper, spacing, counts, strides, p
         pin_zero[i] = at_target
         pin_pen[i] = node_bad and not at_target
         live[i] = not (next_terminal or next_bad or pin_zero[i] or pin_pen[i])
-        base[i] = cost + (penalty if next_bad else 0.0)
+        base[i] = cost_i + (penalty if next_bad else 0.0)
 
 
 @njit(cache=_CACHE)
-def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol,
-                 plan_dims, q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m):  # fmt: skip
-    """Policy evaluation of eq. 8 on the state grid; returns (V (K,), sweeps, converged).
+def id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev):
+    """Policy evaluation of eq. 8 at the nodes of ``grid``; returns (V (K,), sweeps, converged).
 
-    The stencil, flags and stopping rule are those of :func:`vmcdp_cli.planning.common.id_policy_step`,
+    ``initial`` (K,) is the first V; the structures as in :func:`lookahead_kernel`. The stencil,
+    flags and stopping rule are those of :func:`vmcdp_cli.planning.common.id_policy_step`,
     :meth:`vmcdp_cli.model.grid.Grid.stencil` and :func:`vmcdp_cli.planning.common.evaluate_policy`; the
     corner order and the summation order are the same, so the values agree to round-off.
     """
-    kn, kd = nodes.shape
+    kn, kd = grid.nodes.shape
+    strides = grid.strides
+    tol, max_sweeps, penalty = ev.tol, ev.max_sweeps, ev.penalty
     s_count = 1 << kd
     offset = np.zeros(s_count, np.int64)  # flat offset of each cell corner, in Grid.stencil's order
     for c in range(s_count):
@@ -433,9 +464,8 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
     live = np.empty(kn, np.bool_)
     pin_zero = np.empty(kn, np.bool_)
     pin_pen = np.empty(kn, np.bool_)
-    _id_vi_nodes_into(nodes, z_d, aux, lower, upper, spacing, counts, strides, penalty, reach_tol, plan_dims, q, r,
-                      dt, centers, radii, cdims, bdim, blo, bhi, cell0, frac, base, live, pin_zero, pin_pen,
-                      np.empty(n), np.empty(n), np.empty(m), np.empty(kd))  # fmt: skip
+    _id_vi_nodes_into(z_d, aux, grid, system, cost, cons, ev, cell0, frac, base, live, pin_zero, pin_pen,
+                      np.empty(system.n), np.empty(system.n), np.empty(system.m), np.empty(kd))  # fmt: skip
     value = initial.copy()
     for i in range(kn):
         if pin_zero[i]:
@@ -493,37 +523,27 @@ def id_vi_values(nodes, z_d, aux, lower, upper, spacing, counts, strides, initia
 
 
 @njit(cache=_CACHE)
-def id_vi_plan(x, z_d, theta, consts, nodes, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty,
-               reach_tol, max_steps, prune, stage_floor, step_reach, command_candidate, plan_dims, q, r, dt, centers, radii, cdims, bdim, blo,
-               bhi, n, m):  # fmt: skip
+def id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, cons, ev, look):
     """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points).
 
-    With ``command_candidate`` the command ``z_d`` (V = 0) is scored after the nodes and wins only
-    when strictly better (the numpy reference appends it last and takes the first minimum);
-    ``best == K`` then stands for it.
+    ``x`` (n,), ``z_d`` (k,), ``theta`` (p,), ``initial`` (K,) over ``grid.nodes``; the structures as
+    in :func:`lookahead_kernel`. With ``command_candidate`` the command ``z_d`` (V = 0) is scored
+    after the nodes and wins only when strictly better (the numpy reference appends it last and
+    takes the first minimum); ``best == K`` then stands for it.
     """
-    aux = make_aux(theta, consts)
-    value, sweeps, converged = id_vi_values(
-        nodes, z_d, aux, lower, upper, spacing, counts, strides, initial, tol, max_sweeps, penalty, reach_tol, plan_dims,
-        q, r, dt, centers, radii, cdims, bdim, blo, bhi, n, m)  # fmt: skip
-    use_prune = prune
-    if use_prune:
-        for i in range(value.shape[0]):
-            if not (value[i] >= 0.0):
-                use_prune = False
-    score, steps = lookahead_kernel(x, z_d, aux, nodes, value, max_steps, reach_tol, plan_dims, q, r, dt,
-                                    centers, radii, cdims, bdim, blo, bhi, n, m, use_prune, stage_floor,
-                                    step_reach)  # fmt: skip
+    aux = make_aux(theta, system.consts)
+    nodes = grid.nodes
+    value, sweeps, converged = id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev)
+    score, steps = lookahead_kernel(x, z_d, aux, nodes, value, _may_prune(look, value), system, cost, cons, ev,
+                                    look)  # fmt: skip
     best = _choose(score)
-    u = np.zeros(m)
+    u = np.zeros(system.m)
     chosen_steps = 0
-    xn = np.empty(n)
+    xn = np.empty(system.n)
     if command_candidate:
         cmd = np.empty((1, z_d.shape[0]))
         cmd[0] = z_d
-        score_c, steps_c = lookahead_kernel(x, z_d, aux, cmd, np.zeros(1), max_steps, reach_tol, plan_dims, q, r,
-                                            dt, centers, radii, cdims, bdim, blo, bhi, n, m, False, stage_floor,
-                                            step_reach)  # fmt: skip
+        score_c, steps_c = lookahead_kernel(x, z_d, aux, cmd, np.zeros(1), False, system, cost, cons, ev, look)
         if score_c[0] < (score[best] if best >= 0 else np.inf):
             id_step(x, z_d, aux, u, xn)
             return u, nodes.shape[0], value, sweeps, converged, steps_c[0]
