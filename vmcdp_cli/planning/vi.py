@@ -46,6 +46,8 @@ import numpy as np
 from numba.core.errors import NumbaPerformanceWarning
 
 from vmcdp_cli.model.constraints import CircleObstacle, StateBox
+from vmcdp_cli.planning.kernels import kernel_args
+from vmcdp_cli.planning.kernels.kernel_args import ActionSet, SharedG, ValueGrid, kernel_array
 from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.model.problem import Problem
 from vmcdp_cli.model.systems.base import wrap_angle
@@ -56,15 +58,6 @@ from vmcdp_cli.planning.kernels.vi_exhaustive import vi_min_over_actions, vi_min
 from vmcdp_cli.planning.kernels.action_tree import build_action_tree, shared_displacements
 from vmcdp_cli.planning.kernels.range_min import build_range_min, range_min_levels
 from vmcdp_cli.planning.kernels.vi_branch_bound import NO_PARALLEL_LOOP_WARNING, vi_min_over_actions_bnb
-
-def kernel_array(a, dtype=float) -> np.ndarray:
-    """``a`` as the one array type the compiled kernels are specialised for: C-contiguous, writable, ``dtype``.
-
-    numba compiles a separate specialisation for every argument type, and a read-only array
-    (``Grid.lower``, a broadcast ``G``) is a different type from a writable one; each costs a full
-    cold compile of the branch-and-bound kernel. Copies only what is not already of that type.
-    """
-    return np.require(a, dtype=dtype, requirements=("C", "W", "A"))
 
 
 def _bytes_per_pair(n: int) -> int:
@@ -155,27 +148,21 @@ class VIPlanner(Planner):
         return self.problem.settings.backend == "numba" and (not self.problem.constraints or self._uses_branch_and_bound())
 
     def _constraint_data(self):
-        """State constraints as the branch-and-bound kernel's arrays, or None where it cannot take them.
+        """State constraints as the branch-and-bound kernel's ``Constraints``, or None where it cannot take them.
 
-        ``(centers (R, 2), radii (R,), cdims (R, 2) int64, bdim (B,) int64, blo (B,), bhi (B,))``, one
-        box row per bounded coordinate (:mod:`.kernel_template`'s layout); empty arrays without
-        constraints. None (the numpy path) for a constraint of another kind, or on a grid with a
-        periodic axis (the kernels read it unrolled, where a segment test would need the shift too).
+        :func:`~vmcdp_cli.planning.kernels.kernel_args.constraint_arrays` (the layout of the kernel
+        template: circles and one box row per bounded coordinate), each array a :func:`kernel_array`;
+        empty arrays without constraints. None (the numpy path) for a constraint of another kind, or on
+        a grid with a periodic axis (the kernels read it unrolled, where a segment test would need the
+        shift too).
         """
         cons = self.problem.constraints
         circles = [c for c in cons.items if isinstance(c, CircleObstacle)]
         boxes = [c for c in cons.items if isinstance(c, StateBox)]
         if cons and (len(circles) + len(boxes) != len(cons.items) or self.problem.state_grid.periodic):
             return None
-        rows = [(d, lo, hi) for b in boxes for d, lo, hi in zip(b.dims, b.lower, b.upper)]
-        return (
-            np.array([o.center for o in circles], dtype=float).reshape(-1, 2),
-            np.array([o.radius for o in circles], dtype=float),
-            np.array([o.dims for o in circles], dtype=np.int64).reshape(-1, 2),
-            np.array([r[0] for r in rows], dtype=np.int64),
-            np.array([r[1] for r in rows], dtype=float),
-            np.array([r[2] for r in rows], dtype=float),
-        )
+        arrays = kernel_args.constraint_arrays(cons.items)
+        return type(arrays)(*(kernel_array(a, a.dtype) for a in arrays))
 
     def _kernel_grid(self):
         """The grid the compiled kernels interpolate on: the state grid, or it unrolled (periodic axes).
@@ -238,37 +225,32 @@ class VIPlanner(Planner):
         m = self.problem.system.m
         one = np.zeros((1, n))
         args = (np.zeros(2**n), one, np.zeros(1), np.zeros(1))
-        grid = (np.zeros(n), np.ones(n), np.full(n, 2, dtype=np.int64), np.ones(n, dtype=np.int64))
+        grid = ValueGrid(np.zeros(n), np.ones(n), np.full(n, 2, dtype=np.int64), np.ones(n, dtype=np.int64))
+        bell = kernel_args.Bellman(np.zeros(n), 0.0, 1.0, 1.0)
         if not self._uses_branch_and_bound():  # only the kernels this search calls (each is a cold compile)
-            vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], *grid, np.zeros(n), 0.0, 1.0, 1.0)
-            vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], np.zeros((1, 1)), args[3], *grid,
-                                np.zeros(n), 0.0, 1.0, 1.0)  # fmt: skip
+            vi_min_over_actions_const_g(args[0], one, one, args[2], args[3], grid, bell)
+            vi_min_over_actions(args[0], one, np.zeros((1, n, 1)), args[2], ActionSet(np.zeros((1, 1)), args[3]),
+                                grid, bell)  # fmt: skip
             return
         tiny = build_action_tree(tuple(np.array([-1.0, 1.0]) for _ in range(m)), np.zeros(2**m), leaf_actions=1)
-        table = build_range_min(args[0], grid[2], grid[3], 2)
+        table = build_range_min(args[0], grid.counts, grid.strides, 2)
         self._bnb(args[0], table, one, np.zeros((1, n, m)), args[2], np.zeros((2**m, m)), np.zeros(2**m), tiny,
-                  grid, np.zeros(n), np.full(1, -1, dtype=np.int64), one)  # fmt: skip
+                  grid, bell, np.full(1, -1, dtype=np.int64), one)  # fmt: skip
 
-    def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid_args, z_d, hint, x_rows):
-        st = self.problem.settings
-        value, table, drift, g, state_cost, actions, control_cost, z_d = (
-            kernel_array(a) for a in (value, table, drift, g, state_cost, actions, control_cost, z_d)
+    def _bnb(self, value, table, drift, g, state_cost, actions, control_cost, tree, grid, bell, hint, x_rows):
+        """:func:`~.kernels.vi_branch_bound.vi_min_over_actions_bnb` on kernel arrays (``grid`` a ValueGrid, ``bell`` a Bellman)."""
+        value, table, drift, g, state_cost, actions, control_cost = (
+            kernel_array(a) for a in (value, table, drift, g, state_cost, actions, control_cost)
         )
-        lower, spacing, nodes, strides = grid_args
-        grid_args = (kernel_array(lower), kernel_array(spacing), kernel_array(nodes, np.int64),
-                     kernel_array(strides, np.int64))  # fmt: skip
-        cons = tuple(kernel_array(a, a.dtype) for a in self._constraint_arrays)
         if g.shape[0] == 1:
-            boxes = shared_displacements(tree, actions, g[0], drift)
+            shared = shared_displacements(tree, actions, g[0], drift)
         else:
-            boxes = (np.zeros((1, drift.shape[1])),) * 3
+            shared = SharedG(*(np.zeros((1, drift.shape[1])),) * 3)
         with warnings.catch_warnings():  # a cold compile says the worker got no parallel loop: by design
             warnings.filterwarnings("ignore", message=NO_PARALLEL_LOOP_WARNING, category=NumbaPerformanceWarning)
             return vi_min_over_actions_bnb(
-                value, table, drift, g, state_cost, actions, control_cost, tree.lo, tree.hi, tree.u_center,
-                tree.u_half, tree.cost_min, tree.child_start, tree.child_count, tree.action_strides, *boxes,
-                *grid_args, z_d, float(st.reach_tol), float(st.penalty), float(self.problem.system.dt),
-                kernel_array(hint, np.int64), kernel_array(x_rows), *cons,
+                value, table, drift, g, state_cost, kernel_array(x_rows), kernel_array(hint, np.int64),
+                ActionSet(actions, control_cost), tree, shared, grid, bell, self._constraint_arrays,
             )  # fmt: skip
 
     def _min_over_actions(self, value, x_rows, drift_rows, g_rows, state_cost_rows, z_d, table=None, hint=None):
@@ -305,15 +287,15 @@ class VIPlanner(Planner):
             kg = self._kernel_grid()
             value = self._kernel_value(value)
             drift_rows, z_d = self._kernel_rows(drift_rows, z_d)
-        grid_args = (kernel_array(kg.lower), kernel_array(kg.spacing), kernel_array(kg.nodes, np.int64),
-                     kernel_array(kg.strides, np.int64))  # fmt: skip
+        grid_args = kernel_args.value_grid(kg)
+        bell = kernel_args.bellman(z_d, st, prob.system)  # dt from the system, its one owner
         if self._uses_branch_and_bound():
             if hint is None:
                 hint = np.full(c, -1, dtype=np.int64)
             g_kernel = np.ascontiguousarray(g_rows[:1] if shared_g else g_rows)
             best, arg, pairs, bounds = self._bnb(
                 value, table, np.ascontiguousarray(drift_rows), g_kernel, np.ascontiguousarray(state_cost_rows),
-                self.actions, self.control_cost, self.tree, grid_args, z_d, hint, x_rows,
+                self.actions, self.control_cost, self.tree, grid_args, bell, hint, x_rows,
             )  # fmt: skip
             self.blocks_bounded += int(bounds.sum())
             return best, arg, int(pairs.sum())
@@ -322,16 +304,14 @@ class VIPlanner(Planner):
             disp = self.actions_by_cost @ g_rows[0].T
             best, arg = vi_min_over_actions_const_g(
                 kernel_array(value), kernel_array(drift_rows), kernel_array(disp), kernel_array(state_cost_rows),
-                self.control_cost[self.cost_order], *grid_args, kernel_array(z_d), float(st.reach_tol),
-                float(st.penalty), float(dt),
+                self.control_cost[self.cost_order], grid_args, bell,
             )  # fmt: skip
             return best, self.cost_order[arg], c * len(self.actions)
         if st.backend == "numba" and not cons:
             g_full = kernel_array(np.broadcast_to(g_rows, (c,) + g_rows.shape[1:]))
             best, arg = vi_min_over_actions(
                 kernel_array(value), kernel_array(drift_rows), g_full, kernel_array(state_cost_rows),
-                kernel_array(self.actions), self.control_cost, *grid_args, kernel_array(z_d), float(st.reach_tol),
-                float(st.penalty), float(dt),
+                ActionSet(kernel_array(self.actions), self.control_cost), grid_args, bell,
             )  # fmt: skip
             return best, arg, c * len(self.actions)
         g_rows = np.broadcast_to(g_rows, (c,) + g_rows.shape[1:])

@@ -10,18 +10,21 @@ tree is :mod:`.vi_branch_bound`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import product
+from typing import NamedTuple
 
 import numpy as np
+
+from vmcdp_cli.planning.kernels.kernel_args import SharedG
 
 #: Actions per leaf block: a block with at most this many actions is evaluated exactly.
 LEAF_ACTIONS = 27
 
 
-@dataclass(frozen=True)
-class ActionTree:
+class ActionTree(NamedTuple):
     """Axis-aligned blocks of the action lattice, parents before children (breadth first).
+
+    A named tuple, so that the branch-and-bound kernel takes it as one argument.
 
     Attributes
     ----------
@@ -126,13 +129,13 @@ def shared_displacements(tree: ActionTree, actions: np.ndarray, g: np.ndarray, d
 
     Returns
     -------
-    displacement : ndarray, shape (A, n)
-    block_centre, block_half : ndarray, shape (B, n)
-        The half-widths include a margin that covers the round-off of ``F + G u`` pointwise.
+    SharedG
+        ``displacement`` (A, n) and ``block_centre``, ``block_half`` (B, n); the half-widths include a
+        margin that covers the round-off of ``F + G u`` pointwise.
     """
     displacement = np.ascontiguousarray(actions @ g.T)
     centre = np.ascontiguousarray(tree.u_center @ g.T)
     half = tree.u_half @ np.abs(g).T
     scale = np.abs(drift).max(axis=0, initial=0.0) + np.abs(centre).max(axis=0) + half.max(axis=0)
     half = np.ascontiguousarray(half + 1e-12 * scale + 1e-300)
-    return displacement, centre, half
+    return SharedG(displacement, centre, half)

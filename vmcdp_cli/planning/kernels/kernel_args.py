@@ -10,7 +10,11 @@ what they are instead of 20-32 positional values:
 * :class:`Constraints`: the circle obstacles and the state-box rows;
 * :class:`StateGrid`: ID-VI's state grid and its nodes;
 * :class:`Evaluation`: the value-evaluation settings; :class:`Lookahead`: the lookahead's;
-* :class:`PcpLine`: ID-VMC-VI's line of PCP nodes.
+* :class:`PcpLine`: ID-VMC-VI's line of PCP nodes;
+* for the VI kernels (:mod:`.vi_exhaustive`, :mod:`.vi_branch_bound`): :class:`ValueGrid` (the grid V
+  is interpolated on), :class:`Bellman` (target, reach_tol, penalty and ``dt`` of eq. 4),
+  :class:`ActionSet` and :class:`SharedG`, with :class:`Constraints` and the
+  :class:`~vmcdp_cli.planning.kernels.action_tree.ActionTree`.
 
 Each type is defined here once, and both the generated kernel modules (the template imports this
 module) and the VI kernels use these classes, so a structure's numba type, and with it the key of
@@ -163,6 +167,93 @@ class PcpLine(NamedTuple):
 
     v_nodes: np.ndarray
     v_max: float
+
+
+class ValueGrid(NamedTuple):
+    """The grid a VI kernel interpolates V on (the state grid, or it unrolled over periodic axes).
+
+    Attributes
+    ----------
+    lower, spacing : ndarray, shape (n,)
+    counts, strides : ndarray of int64, shape (n,)
+        Nodes per axis and the flat-index stride of each axis (C order).
+    """
+
+    lower: np.ndarray
+    spacing: np.ndarray
+    counts: np.ndarray
+    strides: np.ndarray
+
+
+class Bellman(NamedTuple):
+    """The scalars and target of eq. 4 in a VI kernel.
+
+    Attributes
+    ----------
+    z_d : ndarray, shape (n,)
+        The target: a next state within ``reach_tol`` of it has V = 0.
+    reach_tol : float
+    penalty : float
+        V of a next state off the grid (or across a constraint).
+    dt : float
+        The time step T of ``T (l_x + l_u)`` (``system.dt``).
+    """
+
+    z_d: np.ndarray
+    reach_tol: float
+    penalty: float
+    dt: float
+
+
+class ActionSet(NamedTuple):
+    """The action grid of VI.
+
+    Attributes
+    ----------
+    actions : ndarray, shape (A, m)
+    control_cost : ndarray, shape (A,)
+        ``l_u`` of every action.
+    """
+
+    actions: np.ndarray
+    control_cost: np.ndarray
+
+
+class SharedG(NamedTuple):
+    """For a G shared by every state (:func:`~vmcdp_cli.planning.kernels.action_tree.shared_displacements`).
+
+    Attributes
+    ----------
+    displacement : ndarray, shape (A, n)
+        ``G u_a`` of every action.
+    block_centre, block_half : ndarray, shape (B, n)
+        The box ``G [u_lo, u_hi]`` of every action block (round-off margin included).
+    """
+
+    displacement: np.ndarray
+    block_centre: np.ndarray
+    block_half: np.ndarray
+
+
+def kernel_array(a, dtype=float) -> np.ndarray:
+    """``a`` as the one array type the VI kernels are specialised for: C-contiguous, writable, ``dtype``.
+
+    numba compiles a separate specialisation for every argument type, and a read-only array
+    (``Grid.lower``, a broadcast ``G``) is a different type from a writable one; each costs a full
+    cold compile of the branch-and-bound kernel. Copies only what is not already of that type.
+    """
+    return np.require(a, dtype=dtype, requirements=("C", "W", "A"))
+
+
+def value_grid(grid) -> ValueGrid:
+    """:class:`ValueGrid` of a :class:`~vmcdp_cli.model.grid.Grid`, every array a :func:`kernel_array`."""
+    return ValueGrid(kernel_array(grid.lower), kernel_array(grid.spacing), kernel_array(grid.nodes, np.int64),
+                     kernel_array(grid.strides, np.int64))  # fmt: skip
+
+
+def bellman(z_d, settings, system) -> Bellman:
+    """:class:`Bellman` of the target ``z_d`` (n,), the settings' reach_tol and penalty, and ``system.dt``."""
+    return Bellman(kernel_array(z_d), float(settings.reach_tol), float(settings.penalty), float(system.dt))
 
 
 def kernel_system(system, consts, plan_dims) -> KernelSystem:

@@ -37,8 +37,11 @@ rows calling the serial worker :func:`_bnb_rows`, which holds the search with
 its helpers inlined. A prange body is outlined and compiled a second time by
 numba's parfor lowering; with the whole search in it a cold compile took
 minutes, with the worker it takes seconds for the same speed (see
-:data:`_IR_SIMPLIFY_ONLY`). The planner passes every array in one type
-(``vi.kernel_array``), so one specialisation serves every call.
+:data:`_IR_SIMPLIFY_ONLY`). Besides the rows' own arrays the kernel takes the named structures of
+:mod:`vmcdp_cli.planning.kernels.kernel_args` (``ActionSet``, ``SharedG``, ``ValueGrid``, ``Bellman``,
+``Constraints``) and the :class:`~.action_tree.ActionTree`; the worker reads their fields into locals
+once per call, so its search is the same code as with positional arrays. The planner passes every
+array in one type (``kernel_args.kernel_array``), so one specialisation serves every call.
 """
 
 from __future__ import annotations
@@ -280,10 +283,8 @@ NO_PARALLEL_LOOP_WARNING = "\nThe keyword argument 'parallel=True' was specified
 
 
 @njit(cache=True, error_model="numpy", parallel=_IR_SIMPLIFY_ONLY)
-def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi, u_center,
-              u_half, cost_min, child_start, child_count, action_strides, displacement, block_centre, block_half,
-              lower, spacing, inv_spacing, nodes, strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs,
-              bounds, x_rows, centers, radii, cdims, bdim, blo, bhi):  # fmt: skip
+def _bnb_rows(start, stop, value, table, drift, g, state_cost, x_rows, hint, acts, tree, shared, grid, bell, cons,
+              best, best_action, pairs, bounds):  # fmt: skip
     """Rows ``start .. stop - 1`` of :func:`vi_min_over_actions_bnb`, serially, into its output arrays.
 
     The parallel kernel is a thin loop over chunks of rows that calls this worker: parfor lowering
@@ -291,6 +292,17 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
     the whole search, which keeps the cold compile short. ``error_model="numpy"`` is what a parfor
     body gets, so the arithmetic is the one the search had inside the prange.
     """
+    actions, control_cost = acts.actions, acts.control_cost
+    tree_lo, tree_hi, u_center, u_half, cost_min = tree.lo, tree.hi, tree.u_center, tree.u_half, tree.cost_min
+    child_start, child_count, action_strides = tree.child_start, tree.child_count, tree.action_strides
+    displacement, block_centre, block_half = shared.displacement, shared.block_centre, shared.block_half
+    lower, spacing, nodes, strides = grid.lower, grid.spacing, grid.counts, grid.strides
+    z_d, penalty, dt = bell.z_d, bell.penalty, bell.dt
+    tol2 = bell.reach_tol * bell.reach_tol
+    centers, radii, cdims, bdim, blo, bhi = cons.centers, cons.radii, cons.cdims, cons.bdim, cons.blo, cons.bhi
+    inv_spacing = np.empty(spacing.shape[0])
+    for r in range(spacing.shape[0]):  # a loop, not an array expression: nothing here may become a parfor
+        inv_spacing[r] = 1.0 / spacing[r]
     n = drift.shape[1]
     m = actions.shape[1]
     n_blocks = cost_min.shape[0]
@@ -448,26 +460,26 @@ def _bnb_rows(start, stop, value, table, drift, g, state_cost, actions, control_
 
 
 @njit(cache=True, parallel=True)
-def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control_cost, tree_lo, tree_hi,
-                            u_center, u_half, cost_min, child_start, child_count, action_strides, displacement,
-                            block_centre, block_half, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt,
-                            hint, x_rows, centers, radii, cdims, bdim, blo, bhi):  # fmt: skip
+def vi_min_over_actions_bnb(value, table, drift, g, state_cost, x_rows, hint, acts, tree, shared, grid, bell, cons):
     """Exact ``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i, by branch and bound.
 
     Parameters
     ----------
     value : (K,) table over the grid; table : (levels, K) its :func:`.range_min.build_range_min`
     drift : (C, n) F at the rows; g : (C, n, m) G at the rows, or (1, n, m) for a G shared by all rows
-    state_cost : (C,); actions : (A, m); control_cost : (A,)
-    tree_lo ... action_strides : the fields of :class:`.action_tree.ActionTree`
-    displacement : (A, n) ``G u_a``, block_centre, block_half : (B, n) the box ``G [u_lo, u_hi]`` of each block
-        (:func:`shared_displacements`), used when G is shared (``g.shape[0] == 1``); ignored otherwise
-    lower, spacing : (n,) float; nodes, strides : (n,) int64
-    z_d : (n,) target; next states within reach_tol of it have V = 0
-    hint : (C,) int64 action evaluated first per row (-1: none)
+    state_cost : (C,)
     x_rows : (C, n) the states the steps start from (read only with constraints)
-    centers, radii, cdims : (R, 2), (R,), (R, 2) int64 circular obstacles; bdim, blo, bhi : (B,) int64, (B,), (B,)
-        one row per bounded coordinate of every state box: a step whose segment crosses one contributes
+    hint : (C,) int64 action evaluated first per row (-1: none)
+    acts : ActionSet, ``actions`` (A, m) and ``control_cost`` (A,)
+    tree : :class:`.action_tree.ActionTree` of the action lattice
+    shared : SharedG, ``displacement`` (A, n) ``G u_a`` and ``block_centre``, ``block_half`` (B, n) the box
+        ``G [u_lo, u_hi]`` of each block (:func:`.action_tree.shared_displacements`), used when G is shared
+        (``g.shape[0] == 1``); ignored otherwise
+    grid : ValueGrid, ``lower``, ``spacing`` (n,) float, ``counts``, ``strides`` (n,) int64
+    bell : Bellman, ``z_d`` (n,) the target (next states within ``reach_tol`` of it have V = 0),
+        ``penalty`` and ``dt``
+    cons : Constraints, circles ``centers``, ``radii``, ``cdims`` (R, 2), (R,), (R, 2) int64 and box rows
+        ``bdim``, ``blo``, ``bhi`` (B,) int64, (B,), (B,): a step whose segment crosses one contributes
         ``penalty`` (:func:`_segment_crosses`); all empty for an unconstrained problem
 
     Returns
@@ -480,13 +492,8 @@ def vi_min_over_actions_bnb(value, table, drift, g, state_cost, actions, control
     best_action = np.zeros(rows, np.int64)
     pairs = np.zeros(rows, np.int64)
     bounds = np.zeros(rows, np.int64)
-    tol2 = reach_tol * reach_tol
-    inv_spacing = 1.0 / spacing
     n_chunks = min(rows, 256)
     for ch in prange(n_chunks):
-        _bnb_rows(ch * rows // n_chunks, (ch + 1) * rows // n_chunks, value, table, drift, g, state_cost, actions,
-                  control_cost, tree_lo, tree_hi, u_center, u_half, cost_min, child_start, child_count,
-                  action_strides, displacement, block_centre, block_half, lower, spacing, inv_spacing, nodes,
-                  strides, z_d, tol2, penalty, dt, hint, best, best_action, pairs, bounds, x_rows, centers, radii,
-                  cdims, bdim, blo, bhi)  # fmt: skip
+        _bnb_rows(ch * rows // n_chunks, (ch + 1) * rows // n_chunks, value, table, drift, g, state_cost, x_rows,
+                  hint, acts, tree, shared, grid, bell, cons, best, best_action, pairs, bounds)  # fmt: skip
     return best, best_action, pairs, bounds

@@ -1,7 +1,9 @@
 """Compiled kernels (numba) for the hot loops; the numpy code in each solver is the reference.
 
 Only small, self-contained loops live here. Every kernel has a numpy twin that
-the tests compare it against.
+the tests compare it against. Besides the rows' own arrays the kernels take the named
+structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`: ``acts`` (``ActionSet``), ``grid``
+(``ValueGrid``, the grid V lives on) and ``bell`` (``Bellman``: target, reach_tol, penalty, dt).
 """
 
 from __future__ import annotations
@@ -72,23 +74,25 @@ def _interp3(value, y0, y1, y2, lower, spacing, nodes, strides, penalty):
 
 
 @njit(cache=True, parallel=True)
-def vi_min_over_actions(
-    value, drift, g, state_cost, actions, control_cost, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt
-):
+def vi_min_over_actions(value, drift, g, state_cost, acts, grid, bell):
     """``min_a { dt (s_i + c_a) + V(F_i + G_i u_a) }`` and its argmin for every row i.
 
     Parameters
     ----------
     value : (K,) table over the grid
-    drift : (C, n) F at the rows; g : (C, n, m) G at the rows
-    state_cost : (C,); actions : (A, m); control_cost : (A,)
-    lower, spacing : (n,) float; nodes, strides : (n,) int64
-    z_d : (n,) target; next states within reach_tol of it have V = 0
+    drift : (C, n) F at the rows; g : (C, n, m) G at the rows; state_cost : (C,)
+    acts : ActionSet, ``actions`` (A, m) and ``control_cost`` (A,)
+    grid : ValueGrid, ``lower``, ``spacing`` (n,) float, ``counts``, ``strides`` (n,) int64
+    bell : Bellman, ``z_d`` (n,) the target (next states within ``reach_tol`` of it have V = 0),
+        ``penalty`` (V off the grid) and ``dt``
 
     Returns
     -------
     best : (C,) float; best_action : (C,) int64
     """
+    actions, control_cost = acts.actions, acts.control_cost
+    lower, spacing, nodes, strides = grid.lower, grid.spacing, grid.counts, grid.strides
+    z_d, reach_tol, penalty, dt = bell.z_d, bell.reach_tol, bell.penalty, bell.dt
     rows, n = drift.shape
     n_act, m = actions.shape
     best = np.empty(rows)
@@ -123,15 +127,16 @@ def vi_min_over_actions(
 
 
 @njit(cache=True, parallel=True)
-def vi_min_over_actions_const_g(
-    value, drift, displacement, state_cost, control_cost, lower, spacing, nodes, strides, z_d, reach_tol, penalty, dt
-):
-    """:func:`vi_min_over_actions` for a state-independent G, with ``displacement[a] = G u_a`` precomputed.
+def vi_min_over_actions_const_g(value, drift, displacement, state_cost, control_cost, grid, bell):
+    """:func:`vi_min_over_actions` for a state-independent G, with ``displacement[a] = G u_a`` (A, n) precomputed.
 
-    Actions are visited in order of increasing control cost, and the scan stops once
+    ``control_cost`` (A,) is in the order of ``displacement``, increasing; ``grid`` and ``bell`` as in
+    :func:`vi_min_over_actions`. Actions are visited in that order, and the scan stops once
     ``dt (s_i + c_a)`` alone (V >= 0) can no longer beat the best total: an admissible bound,
     so the minimum is exactly that of the full scan.
     """
+    lower, spacing, nodes, strides = grid.lower, grid.spacing, grid.counts, grid.strides
+    z_d, reach_tol, penalty, dt = bell.z_d, bell.reach_tol, bell.penalty, bell.dt
     rows, n = drift.shape
     n_act = displacement.shape[0]
     best = np.empty(rows)
