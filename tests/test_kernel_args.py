@@ -85,11 +85,12 @@ def test_the_stage_cost_takes_dt_from_the_system_at_each_call(name):
     dt = prob.system.dt
     prob.system.dt = 2.0 * dt
     try:
-        assert model.system.dt == 2.0 * dt
         after, steps_after = fast_lookahead(model, prob, x0, z_d, theta, cands, values, prune=False)
+        kernel_dt = model.system.dt
     finally:
         prob.system.dt = dt
     np.testing.assert_array_equal(steps_after, steps_before)
     finite = np.isfinite(before)
     np.testing.assert_array_equal(np.isfinite(after), finite)
     np.testing.assert_array_equal(after[finite], 2.0 * before[finite])
+    assert kernel_dt == 2.0 * dt
