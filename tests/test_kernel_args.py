@@ -42,7 +42,8 @@ def _structure_classes(signature) -> set:
 
 
 def test_every_generated_module_uses_the_one_class_of_each_structure():
-    """Two systems' modules, and every signature their plan kernels compiled, name the same classes."""
+    """Two systems' modules, and every signature their plan kernels compiled, name the same classes (the
+    entry points called from Python take the plain tuples of the fields and name them)."""
     modules = []
     for name in ("uav", "skid"):
         sc = _scenario(name)
@@ -58,7 +59,7 @@ def test_every_generated_module_uses_the_one_class_of_each_structure():
     assert modules[0] is not modules[1]
     for module in modules:
         assert module.Constraints is kernel_args.Constraints  # imported by the template, not re-declared
-        for kernel in (module.id_vi_plan, module.vmc_plan):
+        for kernel in (module._id_vi_plan, module._vmc_plan, module._lookahead):  # the kernels on named structures
             assert kernel.signatures
             for signature in kernel.signatures:
                 classes = _structure_classes(signature)

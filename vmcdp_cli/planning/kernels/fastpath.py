@@ -121,6 +121,36 @@ class CompiledModel:
         # planning coordinates by at most step_reach (inf where the system does not bound it)
         floor = float(cost.stage_floor(system.dt))
         self.prune_bound = (floor, float(system.max_plan_step()) if floor > 0.0 else float("inf"))
+        self._key = None  # (system.dt, prune_bound) of the cached call tuples
+        self._line = (None, None, None)  # (v_nodes, v_max, its PcpLine tuple)
+        self._grid = (None, None, None)  # (nodes, grid, its StateGrid tuple)
+
+    def fields(self) -> tuple:
+        """``(system, cost, constraints, evaluation, look)`` as the plain tuples the entry points take.
+
+        Built again only when ``system.dt`` or :attr:`prune_bound` changed (a plain tuple dispatches
+        about three times faster than a named one, :mod:`vmcdp_cli.planning.kernels.template`).
+        """
+        key = (self._system.dt, self.prune_bound)
+        if key != self._key:
+            self._fields = (tuple(self.system), tuple(self.cost), tuple(self.constraints), tuple(self.evaluation),
+                            tuple(self.look()))  # fmt: skip
+            self._key = key
+        return self._fields
+
+    def _line_fields(self, v_nodes, v_max) -> tuple:
+        nodes, vmax, line = self._line
+        if v_nodes is not nodes or v_max != vmax:
+            line = tuple(kernel_args.pcp_line(v_nodes, v_max))
+            self._line = (v_nodes, v_max, line)
+        return line
+
+    def _grid_fields(self, nodes, grid) -> tuple:
+        held_nodes, held_grid, fields = self._grid
+        if nodes is not held_nodes or grid is not held_grid:
+            fields = tuple(kernel_args.state_grid(grid, nodes))
+            self._grid = (nodes, grid, fields)
+        return fields
 
     @property
     def dt(self) -> float:
@@ -143,10 +173,7 @@ class CompiledModel:
 
     def vmc_plan(self, x, z_d, z_ref, theta, v_nodes, v_max, initial):
         """One ID-VMC-VI step; returns (u (m,), best (-1: none feasible), points, V, sweeps, converged, l)."""
-        return self.module.vmc_plan(
-            x, z_d, z_ref, theta, kernel_args.pcp_line(v_nodes, v_max), initial, self.system, self.cost,
-            self.constraints, self.evaluation, self.look(),
-        )  # fmt: skip
+        return self.module.vmc_plan(x, z_d, z_ref, theta, self._line_fields(v_nodes, v_max), initial, *self.fields())
 
     def id_vi_plan(self, x, z_d, theta, nodes, grid, initial, command_candidate=False):
         """One ID-VI step; returns (u (m,), best, V, sweeps, converged, l).
@@ -155,9 +182,8 @@ class CompiledModel:
         ``command_candidate``), or -1 when no candidate is feasible.
         """
         return self.module.id_vi_plan(
-            x, z_d, theta, kernel_args.state_grid(grid, nodes), initial, bool(command_candidate), self.system,
-            self.cost, self.constraints, self.evaluation, self.look(),
-        )  # fmt: skip
+            x, z_d, theta, self._grid_fields(nodes, grid), initial, bool(command_candidate), *self.fields()
+        )
 
 
 def _check_periodic_axes(grid, system) -> None:
@@ -203,8 +229,8 @@ def fast_lookahead(model: CompiledModel, problem, x0, z_d, theta_hat, candidates
     look = kernel_args.lookahead(st.lookahead_max_steps, prune, model.prune_bound)
     return model.module.lookahead_kernel(
         np.asarray(x0, float), np.asarray(z_d, float), aux, np.ascontiguousarray(candidates, dtype=float),
-        np.asarray(values, float), prune, model.system, model.cost, model.constraints, kernel_args.evaluation(st),
-        look,
+        np.asarray(values, float), prune, tuple(model.system), tuple(model.cost), tuple(model.constraints),
+        tuple(kernel_args.evaluation(st)), tuple(look),
     )  # fmt: skip
 
 
@@ -213,8 +239,8 @@ def fast_pcp_values(model: CompiledModel, problem, reference_state, z_d, theta_h
     aux = model.aux(theta_hat) if aux is None else aux
     return model.module.pcp_value_kernel(
         np.asarray(reference_state, float), np.asarray(z_d, float), aux,
-        kernel_args.pcp_line(v_nodes, problem.v_max), np.asarray(initial, float), model.system, model.cost,
-        model.constraints, kernel_args.evaluation(problem.settings),
+        tuple(kernel_args.pcp_line(v_nodes, problem.v_max)), np.asarray(initial, float), tuple(model.system),
+        tuple(model.cost), tuple(model.constraints), tuple(kernel_args.evaluation(problem.settings)),
     )  # fmt: skip
 
 
@@ -223,14 +249,14 @@ def fast_id_vi_values(model: CompiledModel, problem, z_d, theta_hat, initial, au
     aux = model.aux(theta_hat) if aux is None else aux
     grid = problem.state_grid
     return model.module.id_vi_values(
-        np.asarray(z_d, float), aux, kernel_args.state_grid(grid, grid.points()), np.asarray(initial, float),
-        model.system, model.cost, model.constraints, kernel_args.evaluation(problem.settings),
+        np.asarray(z_d, float), aux, tuple(kernel_args.state_grid(grid, grid.points())), np.asarray(initial, float),
+        tuple(model.system), tuple(model.cost), tuple(model.constraints), tuple(kernel_args.evaluation(problem.settings)),
     )  # fmt: skip
 
 
 def fast_control(model: CompiledModel, x, z, aux) -> np.ndarray:
     """The saturated ID control toward ``z`` through the system's compiled kernel, shape (m,)."""
-    return model.module.control_toward(np.asarray(x, float), np.asarray(z, float), aux, model.system)
+    return model.module.control_toward(np.asarray(x, float), np.asarray(z, float), aux, tuple(model.system))
 
 
 @contextmanager

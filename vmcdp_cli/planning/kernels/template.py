@@ -14,15 +14,12 @@ and the resulting module is imported from the vmcdp cache directory. The kernels
 those functions as globals, so no dispatcher is ever an argument and numba's cache hits across
 processes (issue 17). ``_CACHE`` is defined by the header.
 
-The entry points take their data as the named structures of
-:mod:`vmcdp_cli.planning.kernels.kernel_args` (one type each, defined there once): ``system``
-(:class:`~vmcdp_cli.planning.kernels.kernel_args.KernelSystem`: ``make_aux`` constants, planning
-coordinates, ``dt``, sizes), ``cost`` (``StageCost``: q, r), ``cons`` (``Constraints``), ``grid``
-(``StateGrid``), ``ev`` (``Evaluation``: tol, max_sweeps, penalty, reach_tol), ``look``
-(``Lookahead``) and ``line`` (``PcpLine``). Constraints are data: circles ``(centers (C, 2), radii
-(C,), cdims (C, 2))`` and state-box rows ``(bdim (R,), blo (R,), bhi (R,))``, one row per bounded
-coordinate of every box (a point violates the union of boxes iff it violates some row). A box is
-convex, so a segment violates it iff an end does.
+The kernels take their data as the named structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`
+(one type each, defined there once): ``system`` (``KernelSystem``: ``make_aux`` constants, planning
+coordinates, ``dt``, sizes), ``cost`` (``StageCost``), ``cons`` (``Constraints``: circles and one row
+per bounded coordinate of every state box), ``grid`` (``StateGrid``), ``ev`` (``Evaluation``), ``look``
+(``Lookahead``), ``line`` (``PcpLine``); the entry points called from Python, at the end, take each as
+the plain tuple of its fields and name it. A box is convex, so a segment violates it iff an end does.
 
 Kernels with per-node or per-rollout-step loops are split in two: an outer function that
 allocates the arrays (and returns them) and an inner one, named ``_..._into``, that takes them
@@ -35,7 +32,9 @@ The numpy code in :mod:`vmcdp_cli.planning.common` is the reference; every rule 
 """
 
 from vmcdp_cli.planning.kernels.borrowed import borrowed
-from vmcdp_cli.planning.kernels.kernel_args import Constraints
+from vmcdp_cli.planning.kernels.kernel_args import (
+    Constraints, Evaluation, KernelSystem, Lookahead, PcpLine, StageCost, StateGrid,
+)  # fmt: skip
 
 
 @njit(cache=_CACHE, inline="always")
@@ -109,7 +108,8 @@ def _periodic_axis(a, lower, upper):
 
 @njit(cache=_CACHE)
 def control_toward(x, z, aux, system):
-    """The saturated ID control toward ``z``, shape (m,)."""
+    """The saturated ID control toward ``z``, shape (m,) (``system``: a ``KernelSystem``'s fields, see :func:`lookahead_kernel`)."""
+    system = KernelSystem(*system)
     u = np.empty(system.m)
     id_step(x, z, aux, u, np.empty(system.n))
     return u
@@ -128,20 +128,8 @@ def _steps_at_least(distance, reach_tol, step_reach):
 
 
 @njit(cache=_CACHE)
-def lookahead_kernel(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look):
-    """Eq. 9 / 16 rollouts, one candidate at a time; returns (score (K,), steps (K,)).
-
-    ``cands`` (K, k) and ``values`` (K,) are the candidates and their V; ``system``, ``cost``,
-    ``cons``, ``ev`` and ``look`` are the structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`
-    (``ev.reach_tol``, ``look.max_steps`` and the pruning bound are read). Same rules as
-    :func:`vmcdp_cli.planning.common.lookahead`. With ``prune`` (this call's choice: ``look.prune``
-    and V >= 0) a candidate is skipped, or its rollout abandoned (+inf), once a lower bound of its
-    score exceeds the best finished score: cost so far + V + ``look.stage_floor`` x the fewest steps
-    still needed (:func:`_steps_at_least`). ``stage_floor`` is a lower bound of every stage cost (T for
-    the minimum-time cost, 0 otherwise) and ``look.step_reach`` one of the planning displacement of a
-    step (:meth:`vmcdp_cli.model.systems.base.ControlAffineSystem.max_plan_step`). Such a candidate can
-    neither win nor tie, so the winner is the exhaustive scan's.
-    """
+def _lookahead(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look):
+    """:func:`lookahead_kernel` on the named structures; returns (score (K,), steps (K,))."""
     k = cands.shape[0]
     score = np.full(k, np.inf)
     steps = np.zeros(k, np.int64)
@@ -170,7 +158,7 @@ def _score_bounds_into(x0, cands, values, system, ev, look, bound):
 @njit(cache=_CACHE)
 def _lookahead_into(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look, order, bound, score, steps, x,
                     xn, u):  # fmt: skip
-    """The rollouts of :func:`lookahead_kernel`, written into ``score`` and ``steps`` (x, xn, u: scratch)."""
+    """The rollouts of :func:`_lookahead`, written into ``score`` and ``steps`` (x, xn, u: scratch)."""
     x0, z_d, aux, cands, values = borrowed(x0), borrowed(z_d), borrowed(aux), borrowed(cands), borrowed(values)
     plan_dims, q, r = borrowed(system.plan_dims), borrowed(cost.q), borrowed(cost.r)
     order, bound = borrowed(order), borrowed(bound)
@@ -220,11 +208,8 @@ def _lookahead_into(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, 
 
 
 @njit(cache=_CACHE)
-def pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev):
-    """Eq. 15 over the PCP nodes of ``line``; returns (points (K, k), V (K,), sweeps, converged).
-
-    ``initial`` (K,) is the first V; the other structures are those of :func:`lookahead_kernel`.
-    """
+def _pcp_values(z_ref, z_d, aux, line, initial, system, cost, cons, ev):
+    """:func:`pcp_value_kernel` on the named structures: eq. 15 over the PCP nodes; returns (points, V, sweeps, converged)."""
     kn = line.v_nodes.shape[0]
     kd = z_ref.shape[0]
     points = np.empty((kn, kd))
@@ -239,7 +224,7 @@ def pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev):
 @njit(cache=_CACHE)
 def _pcp_values_into(z_ref, z_d, aux, line, system, cost, cons, ev, points, value, axis, node_cost, j0, w1, status,
                      new, x, xn, u):  # fmt: skip
-    """The body of :func:`pcp_value_kernel`: fills ``points`` and iterates ``value`` in place; returns (sweeps, converged).
+    """The body of :func:`_pcp_values`: fills ``points`` and iterates ``value`` in place; returns (sweeps, converged).
 
     ``status`` per node: 0 live, 1 next at target, 2 next bad, 3 pinned 0, 4 pinned penalty.
     """
@@ -350,11 +335,10 @@ def _may_prune(look, value):
 
 
 @njit(cache=_CACHE)
-def vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
+def _vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
     """One ID-VMC-VI planning step (eq. 11-18) in one call.
 
-    ``x`` (n,) the state, ``z_d`` (k,) the command, ``z_ref`` (k,) the reference state, ``theta`` (p,)
-    the estimate, ``initial`` (K,) the first V; the structures as in :func:`lookahead_kernel`.
+    Arguments as :func:`vmc_plan`'s, the structures named.
 
     Returns
     -------
@@ -377,8 +361,8 @@ def vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
     if length2 <= DEGENERATE_LENGTH * DEGENERATE_LENGTH:
         id_step(x, z_d, aux, u, xn)
         return u, -2, z_d.copy(), initial.copy(), 0, True, 1
-    points, value, sweeps, converged = pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev)
-    score, steps = lookahead_kernel(x, z_d, aux, points, value, _may_prune(look, value), system, cost, cons, ev,
+    points, value, sweeps, converged = _pcp_values(z_ref, z_d, aux, line, initial, system, cost, cons, ev)
+    score, steps = _lookahead(x, z_d, aux, points, value, _may_prune(look, value), system, cost, cons, ev,
                                     look)  # fmt: skip
     best = _choose(score)
     chosen_steps = 0
@@ -393,7 +377,7 @@ def vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
 @njit(cache=_CACHE)
 def _id_vi_nodes_into(z_d, aux, grid, system, cost, cons, ev, cell0, frac, base, live, pin_zero, pin_pen, x, xn, u,
                       zn):  # fmt: skip
-    """The per-node part of :func:`id_vi_values`: the policy's next state, cell, weights and flags of every node."""
+    """The per-node part of :func:`_id_vi_values`: the policy's next state, cell, weights and flags of every node."""
     z_d, aux = borrowed(z_d), borrowed(aux)
     nodes, lower, upper = borrowed(grid.nodes), borrowed(grid.lower), borrowed(grid.upper)
     spacing, counts, strides = borrowed(grid.spacing), borrowed(grid.counts), borrowed(grid.strides)
@@ -442,10 +426,10 @@ def _id_vi_nodes_into(z_d, aux, grid, system, cost, cons, ev, cell0, frac, base,
 
 
 @njit(cache=_CACHE)
-def id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev):
+def _id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev):
     """Policy evaluation of eq. 8 at the nodes of ``grid``; returns (V (K,), sweeps, converged).
 
-    ``initial`` (K,) is the first V; the structures as in :func:`lookahead_kernel`. The stencil,
+    ``initial`` (K,) is the first V; the named structures as in :func:`_lookahead`. The stencil,
     flags and stopping rule are those of :func:`vmcdp_cli.planning.common.id_policy_step`,
     :meth:`vmcdp_cli.model.grid.Grid.stencil` and :func:`vmcdp_cli.planning.common.evaluate_policy`; the
     corner order and the summation order are the same, so the values agree to round-off.
@@ -523,18 +507,18 @@ def id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev):
 
 
 @njit(cache=_CACHE)
-def id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, cons, ev, look):
+def _id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, cons, ev, look):
     """One ID-VI planning step (eq. 8-10) in one call; same returns as :func:`vmc_plan` (no points).
 
-    ``x`` (n,), ``z_d`` (k,), ``theta`` (p,), ``initial`` (K,) over ``grid.nodes``; the structures as
-    in :func:`lookahead_kernel`. With ``command_candidate`` the command ``z_d`` (V = 0) is scored
+    ``x`` (n,), ``z_d`` (k,), ``theta`` (p,), ``initial`` (K,) over ``grid.nodes``; the named structures
+    as in :func:`_lookahead`. With ``command_candidate`` the command ``z_d`` (V = 0) is scored
     after the nodes and wins only when strictly better (the numpy reference appends it last and
     takes the first minimum); ``best == K`` then stands for it.
     """
     aux = make_aux(theta, system.consts)
     nodes = grid.nodes
-    value, sweeps, converged = id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev)
-    score, steps = lookahead_kernel(x, z_d, aux, nodes, value, _may_prune(look, value), system, cost, cons, ev,
+    value, sweeps, converged = _id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev)
+    score, steps = _lookahead(x, z_d, aux, nodes, value, _may_prune(look, value), system, cost, cons, ev,
                                     look)  # fmt: skip
     best = _choose(score)
     u = np.zeros(system.m)
@@ -543,7 +527,7 @@ def id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, co
     if command_candidate:
         cmd = np.empty((1, z_d.shape[0]))
         cmd[0] = z_d
-        score_c, steps_c = lookahead_kernel(x, z_d, aux, cmd, np.zeros(1), False, system, cost, cons, ev, look)
+        score_c, steps_c = _lookahead(x, z_d, aux, cmd, np.zeros(1), False, system, cost, cons, ev, look)
         if score_c[0] < (score[best] if best >= 0 else np.inf):
             id_step(x, z_d, aux, u, xn)
             return u, nodes.shape[0], value, sweeps, converged, steps_c[0]
@@ -551,3 +535,71 @@ def id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, co
         id_step(x, nodes[best], aux, u, xn)
         chosen_steps = steps[best]
     return u, best, value, sweeps, converged, chosen_steps
+
+
+# Entry points called from Python. numba dispatches a plain tuple about three times faster than a named
+# one (about 0.5 us per structure per call, which was half of an Example 1 ID-VMC-VI step), so these take
+# each structure of kernel_args as the plain tuple of its fields (``tuple(structure)``, the order of its
+# class) and name it here, once per call; the kernels above take the named structures.
+
+
+@njit(cache=_CACHE)
+def lookahead_kernel(x0, z_d, aux, cands, values, prune, system, cost, cons, ev, look):
+    """Eq. 9 / 16 rollouts, one candidate at a time; returns (score (K,), steps (K,)).
+
+    ``cands`` (K, k) and ``values`` (K,) are the candidates and their V; ``system``, ``cost``,
+    ``cons``, ``ev`` and ``look`` are the fields of a ``KernelSystem``, ``StageCost``, ``Constraints``,
+    ``Evaluation`` and ``Lookahead`` (``ev.reach_tol``, ``look.max_steps`` and the pruning bound are
+    read). Same rules as :func:`vmcdp_cli.planning.common.lookahead`. With ``prune`` (this call's
+    choice: ``look.prune`` and V >= 0) a candidate is skipped, or its rollout abandoned (+inf), once a
+    lower bound of its score exceeds the best finished score: cost so far + V + ``look.stage_floor`` x
+    the fewest steps still needed (:func:`_steps_at_least`). ``stage_floor`` is a lower bound of every
+    stage cost (T for the minimum-time cost, 0 otherwise) and ``look.step_reach`` one of the planning
+    displacement of a step (:meth:`vmcdp_cli.model.systems.base.ControlAffineSystem.max_plan_step`).
+    Such a candidate can neither win nor tie, so the winner is the exhaustive scan's.
+    """
+    return _lookahead(x0, z_d, aux, cands, values, prune, KernelSystem(*system), StageCost(*cost),
+                      Constraints(*cons), Evaluation(*ev), Lookahead(*look))  # fmt: skip
+
+
+@njit(cache=_CACHE)
+def pcp_value_kernel(z_ref, z_d, aux, line, initial, system, cost, cons, ev):
+    """Eq. 15 over the PCP nodes of ``line`` (a ``PcpLine``'s fields); returns (points (K, k), V (K,), sweeps, converged).
+
+    ``initial`` (K,) is the first V; the other structures as in :func:`lookahead_kernel`.
+    """
+    return _pcp_values(z_ref, z_d, aux, PcpLine(*line), initial, KernelSystem(*system), StageCost(*cost),
+                       Constraints(*cons), Evaluation(*ev))  # fmt: skip
+
+
+@njit(cache=_CACHE)
+def vmc_plan(x, z_d, z_ref, theta, line, initial, system, cost, cons, ev, look):
+    """One ID-VMC-VI planning step (eq. 11-18) in one call: :func:`_vmc_plan` on the named structures.
+
+    ``x`` (n,) the state, ``z_d`` (k,) the command, ``z_ref`` (k,) the reference state, ``theta`` (p,)
+    the estimate, ``line`` a ``PcpLine``'s fields, ``initial`` (K,) the first V; the other structures
+    as in :func:`lookahead_kernel`. Returns those of :func:`_vmc_plan`.
+    """
+    return _vmc_plan(x, z_d, z_ref, theta, PcpLine(*line), initial, KernelSystem(*system), StageCost(*cost),
+                     Constraints(*cons), Evaluation(*ev), Lookahead(*look))  # fmt: skip
+
+
+@njit(cache=_CACHE)
+def id_vi_values(z_d, aux, grid, initial, system, cost, cons, ev):
+    """Policy evaluation of eq. 8 at the nodes of ``grid`` (a ``StateGrid``'s fields); returns (V (K,), sweeps, converged).
+
+    :func:`_id_vi_values` on the named structures (the others as in :func:`lookahead_kernel`).
+    """
+    return _id_vi_values(z_d, aux, StateGrid(*grid), initial, KernelSystem(*system), StageCost(*cost),
+                         Constraints(*cons), Evaluation(*ev))  # fmt: skip
+
+
+@njit(cache=_CACHE)
+def id_vi_plan(x, z_d, theta, grid, initial, command_candidate, system, cost, cons, ev, look):
+    """One ID-VI planning step (eq. 8-10) in one call: :func:`_id_vi_plan` on the named structures.
+
+    ``grid`` is a ``StateGrid``'s fields, the others as in :func:`vmc_plan`; returns those of
+    :func:`_id_vi_plan`.
+    """
+    return _id_vi_plan(x, z_d, theta, StateGrid(*grid), initial, command_candidate, KernelSystem(*system),
+                       StageCost(*cost), Constraints(*cons), Evaluation(*ev), Lookahead(*look))  # fmt: skip
