@@ -1,8 +1,9 @@
 """The kernels' named argument structures (issue 25): one type each, and ``dt`` from the system.
 
-Kind: property. The structure types of every generated module and every kernel signature are the
-classes of ``planning.kernels.kernel_args`` (so numba's cache keys cannot differ between modules), and
-the stage cost scales with the system's T read at the call. Agreement of the compiled kernels with the
+Kind: property. Every generated module names its structures with the classes of
+``planning.kernels.kernel_args`` (so their numba types, and the cache keys, cannot differ between
+modules), its entry points take plain tuples (the fast dispatch), and the stage cost scales with the
+system's T read at the call. Agreement of the compiled kernels with the
 numpy reference is checked, unchanged, by ``tests/test_fastpath.py`` and ``tests/test_compiled_path.py``.
 """
 
@@ -42,8 +43,8 @@ def _structure_classes(signature) -> set:
 
 
 def test_every_generated_module_uses_the_one_class_of_each_structure():
-    """Two systems' modules, and every signature their plan kernels compiled, name the same classes (the
-    entry points called from Python take the plain tuples of the fields and name them)."""
+    """Two systems' modules name their structures with the classes of kernel_args, and the plan entry
+    points are compiled for plain tuples of the fields only (they name them inside)."""
     modules = []
     for name in ("uav", "skid"):
         sc = _scenario(name)
@@ -58,13 +59,13 @@ def test_every_generated_module_uses_the_one_class_of_each_structure():
         modules.append(model.module)
     assert modules[0] is not modules[1]
     for module in modules:
-        assert module.Constraints is kernel_args.Constraints  # imported by the template, not re-declared
-        for kernel in (module._id_vi_plan, module._vmc_plan, module._lookahead):  # the kernels on named structures
+        for cls in STRUCTURES:  # the names the kernels build their structures with: imported, not re-declared
+            assert getattr(module, cls.__name__) is cls, cls.__name__
+        for kernel in (module.id_vi_plan, module.vmc_plan):  # called from Python: plain tuples dispatch fast
             assert kernel.signatures
             for signature in kernel.signatures:
-                classes = _structure_classes(signature)
-                assert classes <= STRUCTURES, classes
-                assert kernel_args.KernelSystem in classes and kernel_args.Constraints in classes
+                tuples = [arg for arg in signature if isinstance(arg, types.BaseTuple)]
+                assert len(tuples) == 6 and not _structure_classes(tuples), signature
 
 
 @pytest.mark.parametrize("name", ["uav", "skid"])
