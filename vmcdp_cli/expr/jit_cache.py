@@ -11,9 +11,8 @@ Design (issue 17)
   sources it imports from, the vmcdp version and the numba version. The file is written to a
   temporary name and moved into place with :func:`os.replace` (atomic; concurrent writers write
   identical bytes), never rewritten once correct, and imported with :mod:`importlib`. Every
-  function in it is ``@njit(cache=True)`` with only arrays, scalars and the named structures of
-  :mod:`vmcdp_cli.planning.kernels.kernel_args` (tuples of arrays and scalars, each type defined once
-  there) as arguments, so numba's index for it holds one entry per signature and stops growing
+  function in it is ``@njit(cache=True)`` with only arrays, scalars and tuples of them (the structures of
+  :mod:`vmcdp_cli.planning.kernels.kernel_args`, each type defined once there) as arguments, so numba's index for it holds one entry per signature and stops growing
   after the first run.
 * Every compiled function of the package is keyed by everything it can call (issue 31). numba
   invalidates a cached function only when *its own* file changes, so a caller in ``uav.py``

@@ -70,8 +70,8 @@ class CompiledModel:
     """The compiled kernels of one problem and the structures they take besides the state.
 
     The kernels' data are the named structures of :mod:`vmcdp_cli.planning.kernels.kernel_args`,
-    built here (the fixed ones once, ``system`` and ``look`` at each call, so that ``dt`` comes from the
-    system and a changed ``prune_bound`` is seen).
+    built here and passed as the plain tuples of their fields (:meth:`fields`, kept until ``system.dt``
+    or ``prune_bound`` changes, so that ``dt`` comes from the system and a changed bound is seen).
 
     Attributes
     ----------
