@@ -330,12 +330,15 @@ def plot(
     metric: Optional[str] = typer.Option(
         None, "--metric", help="Sweep directories: the sweep.csv column to draw [performance_index]"
     ),
+    episodes: Optional[int] = typer.Option(
+        None, "--episodes", help="Gymnasium plants: episodes per method in the episode figures [3]"
+    ),
 ) -> None:
     """Draw the figures of a run, compare or sweep directory from its CSV files (nothing is recomputed)."""
     from vmcdp_cli.plots.run import plot_directory
 
     with _exit_codes():
-        written = plot_directory(run_dir, fmt, metric)
+        written = plot_directory(run_dir, fmt, metric, episodes)
     for path in written:
         out.print(str(path), markup=False)
 

@@ -2,74 +2,19 @@
 
 ``configs/rl_reference.yaml`` holds, per environment id, the mean and standard deviation of the return
 each published agent reached, and where the numbers come from; the values live in that file, never in
-code. :func:`plant_table` lays out vmcdp's mean return over its seeded episodes (from ``summary.csv``:
+code, and are read by :func:`vmcdp_cli.spec.rl_reference.load_rl_reference` (re-exported here).
+:func:`plant_table` lays out vmcdp's mean return over its seeded episodes (from ``summary.csv``:
 ``return_mean``, ``return_std``, ``episodes``, ``solved_episodes``) with its median planning time per step,
 then the published entries, as the second table of a compare's ``table.md``.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from vmcdp_cli.errors import ConfigError
 from vmcdp_cli.formatting import human_seconds
 from vmcdp_cli.methods import METHOD_LABELS
-from vmcdp_cli.spec.inputs import read_yaml_file
-from vmcdp_cli.spec.load import schema_problems
-
-#: The file of published returns, looked up beside the config, then in ./configs.
-RL_REFERENCE_FILE = "rl_reference.yaml"
-
-
-class RLEntry(BaseModel):
-    """One agent's published return: mean and standard deviation over its evaluation episodes."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    mean: float
-    std: float = Field(ge=0)
-
-
-class RLEnvironment(BaseModel):
-    """The published returns on one environment."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    source: str = Field(min_length=1)
-    agents: dict[str, RLEntry] = Field(min_length=1)
-    note: str | None = None
-
-
-def load_rl_reference(config_path: Path, env_id: str) -> dict | None:
-    """The published returns of ``env_id`` from ``rl_reference.yaml`` beside the config (or in ./configs).
-
-    Returns
-    -------
-    dict or None
-        :class:`RLEnvironment` as a plain dict (``source``, ``agents``, ``note``); None when no file is
-        found or it has no entry for ``env_id``.
-
-    Raises
-    ------
-    ConfigError
-        The file is not a mapping, or the entry breaks the schema (named by file and field path).
-    """
-    for folder in (Path(config_path).parent, Path("configs")):
-        f = folder / RL_REFERENCE_FILE
-        if f.is_file():
-            data = read_yaml_file(f)
-            if not isinstance(data, dict) or not isinstance(data.get("environments", {}), dict):
-                raise ConfigError.single(str(f), "must be a mapping with an 'environments' mapping of ids to entries")
-            entry = data.get("environments", {}).get(env_id)
-            if entry is None:
-                return None
-            try:
-                return RLEnvironment.model_validate(entry).model_dump()
-            except ValidationError as exc:
-                raise ConfigError([(f"{f}: environments.{env_id}.{p}".rstrip("."), m)
-                                   for p, m in schema_problems(exc)]) from None  # fmt: skip
-    return None
+from vmcdp_cli.spec.rl_reference import RL_REFERENCE_FILE, RLEntry, RLEnvironment, load_rl_reference  # noqa: F401
 
 
 def _return_text(mean: float, std: float) -> str:
@@ -104,7 +49,7 @@ def plant_table(summary: pd.DataFrame, env_id: str, reference: dict | None) -> l
                      f"{human_seconds(float(r['plan_s_median']))} |")  # fmt: skip
     notes = ["", "- vmcdp: the return is the environment's own reward summed over each seeded episode (episode i "
              "resets with plant.seed + i); the std is over those episodes (ddof = 0); per-episode rows in "
-             "runs/*/episodes.csv. Returns compare with the published ones only over episodes of the environment's "
+             "episodes.csv. Returns compare with the published ones only over episodes of the environment's "
              "own length (not shortened with plant.max_episode_steps or simulation.horizon)."]  # fmt: skip
     if reference is None:
         notes.append(f"- No published returns for {env_id} in {RL_REFERENCE_FILE}.")

@@ -17,7 +17,9 @@ Figures, in ``DIR/plots/``:
   ``fig7_bias_error``;
 * the estimation-error figure only for a system with uncertain parameters; controls are drawn as
   held over each step (zero-order hold);
-* compare folders: ``table_bars`` (CPU time per step and memory, vmcdp beside the paper).
+* compare folders: ``table_bars`` (CPU time per step and memory, vmcdp beside the paper);
+* a gymnasium plant (issue 27): the figures above of each method's first episode, and
+  ``episodes_states``, ``episodes_controls`` and ``episodes_returns`` (:mod:`vmcdp_cli.plots.episodes`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from vmcdp_cli.errors import ConfigError  # noqa: E402
+from vmcdp_cli.plots.lines import held, save_figure as _save, wrapped_angle_line  # noqa: E402,F401
 from vmcdp_cli.methods import METHOD_NAMES  # noqa: E402
 from vmcdp_cli.plots.problem_facts import ProblemFacts, has_problem_facts, read_problem_facts  # noqa: E402
 
@@ -104,9 +107,6 @@ def _load(run_dir: Path) -> tuple[pd.DataFrame, dict, ProblemFacts]:
         raise ConfigError.single(
             str(traj), f"has the column {extra[0]}, more than {cfg.name} and manifest.json imply; the files come from different runs"
         )
-    if "episode" in data.columns:  # a gymnasium plant (issue 27): the time figures draw each method's first episode
-        first = pd.to_numeric(data["episode"], errors="coerce") == 0
-        data = data[first] if first.any() else data
     return data, config, facts
 
 
@@ -164,32 +164,12 @@ def _methods(data: pd.DataFrame) -> list[str]:
     return [m for m in order if m in present] + [m for m in present if m not in order]
 
 
-def _save(fig, out: Path, name: str, fmt: str) -> Path:
-    path = out / f"{name}.{fmt}"
-    from vmcdp_cli.store.outdir import atomic_write_with
-
-    try:  # a full disk leaves the previous figure, never an empty file
-        atomic_write_with(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight"))
-    finally:
-        plt.close(fig)
-    return path
-
-
 def _dt(data: pd.DataFrame, config: dict) -> float:
     try:
         return float(config["simulation"]["dt"])
     except (KeyError, TypeError, ValueError):
         t = np.unique(data["t"].to_numpy(dtype=float))
         return float(np.median(np.diff(t))) if len(t) > 1 else 1.0
-
-
-def held(t: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """A zero-order-hold signal: the last sample held for one more step (draw with ``drawstyle='steps-post'``)."""
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if len(t) == 0:
-        return t, y
-    return np.append(t, t[-1] + dt), np.append(y, y[-1])
 
 
 def command_steps(config: dict, t_end: float) -> tuple[np.ndarray, np.ndarray]:
@@ -264,33 +244,6 @@ def plot_states(data, config, facts: ProblemFacts, out, fmt) -> Path:
     fig.suptitle("State responses to the commands" + (" (bounds red)" if bounds else ""))
     fig.tight_layout()
     return _save(fig, out, "fig1_states", fmt)
-
-
-def wrapped_angle_line(t: np.ndarray, angle: np.ndarray, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """An angle state as plotted: wrapped to within pi of ``near`` (its command), the line broken at each wrap.
-
-    Parameters
-    ----------
-    t, angle : ndarray, shape (N,)
-    near : ndarray, shape (N,), optional
-        The command at each time; the angle is shown as ``near + wrap(angle - near)``, so a state at its
-        command modulo 2 pi is drawn on it. Without it, the angle is wrapped to (-pi, pi].
-
-    Returns
-    -------
-    (t, y) : ndarray, shape (N + J,)
-        With a NaN point inserted between two samples that the wrap puts more than pi apart (J of them),
-        so that no vertical line is drawn across the seam.
-    """
-    from vmcdp_cli.model.systems.base import wrap_angle
-
-    ref = np.zeros_like(angle) if near is None else np.asarray(near, dtype=float)
-    y = ref + wrap_angle(np.asarray(angle, dtype=float) - ref)
-    jumps = np.flatnonzero(np.abs(np.diff(y)) > np.pi) + 1
-    if not len(jumps):
-        return np.asarray(t, dtype=float), y
-    t_mid = (np.asarray(t, dtype=float)[jumps - 1] + np.asarray(t, dtype=float)[jumps]) / 2.0
-    return np.insert(np.asarray(t, dtype=float), jumps, t_mid), np.insert(y, jumps, np.nan)
 
 
 def plot_controls(data, config, facts: ProblemFacts, out, fmt, name="fig2_controls") -> Path:
@@ -464,11 +417,15 @@ def plot_table_bars(table: pd.DataFrame, out: Path, fmt: str) -> Path:
     return _save(fig, out, "table_bars", fmt)
 
 
-def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = None) -> list[Path]:
+def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = None,
+                   episodes: int | None = None) -> list[Path]:  # fmt: skip
     """Write every figure that applies to ``run_dir`` into ``run_dir/plots``.
 
     A sweep directory (one holding ``sweep.csv``) gets the figures of
-    :mod:`vmcdp_cli.plots.sweep`, of ``metric`` (default the performance index).
+    :mod:`vmcdp_cli.plots.sweep`, of ``metric`` (default the performance index). A directory of a
+    gymnasium plant (its trajectory has an ``episode`` column) gets each method's first episode in the
+    time figures and the figures of :mod:`vmcdp_cli.plots.episodes` (the first ``episodes`` episodes per
+    method, default :data:`vmcdp_cli.plots.episodes.DEFAULT_EPISODES`, and the histogram of returns).
     """
     if fmt not in ("png", "pdf", "svg"):
         raise ConfigError.single("--format", "must be png, pdf or svg")
@@ -481,7 +438,18 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
         return plot_sweep(run_dir, fmt, metric)
     if metric is not None:
         raise ConfigError.single("--metric", "applies to sweep directories (with a sweep.csv) only")
-    data, config, facts = _load(run_dir)
+    if episodes is not None and episodes < 1:
+        raise ConfigError.single("--episodes", f"must be at least 1, got {episodes}")
+    from vmcdp_cli.plots.episodes import DEFAULT_EPISODES, check_episode_columns, has_episodes, plot_episodes
+
+    every, config, facts = _load(run_dir)
+    plant = has_episodes(every)
+    if episodes is not None and not plant:
+        raise ConfigError.single("--episodes", "applies to runs on a gymnasium plant only (a trajectory with episodes)")
+    data = every
+    if plant:  # the time figures draw each method's first episode (its episodes would be joined into one line)
+        check_episode_columns(every, str(run_dir / "trajectory.csv"))
+        data = every[every["episode"] == every.groupby("method")["episode"].transform("min")]
     table_path = run_dir / "table.csv"
     table = None
     if table_path.exists():
@@ -513,6 +481,8 @@ def plot_directory(run_dir: str | Path, fmt: str = "png", metric: str | None = N
         written.append(plot_controls(data, config, facts, out, fmt))
         if has_params:
             written.append(plot_param_error(data, config, facts, out, fmt))
+    if plant:
+        written += plot_episodes(run_dir, every, config, facts, out, fmt, episodes or DEFAULT_EPISODES, _dt(data, config))
     if table is not None:
         written.append(plot_table_bars(table, out, fmt))
     return written
