@@ -3,7 +3,8 @@
 The methods are run here, or taken from existing run directories (``--from``)
 so that a long VI run need not be repeated. The compare directory then holds
 
-* ``trajectory.csv`` and ``summary.csv``: the rows of every method, merged;
+* ``trajectory.csv`` and ``summary.csv``: the rows of every method, merged (and, on a gymnasium plant,
+  ``episodes.csv``: every method's episodes, a ``--from`` run's included);
 * ``table.csv``: tidy, one row per method, metric and source (vmcdp or paper);
 * ``table.md``: laid out like the paper's table, with ratios both ways;
 * ``config.yaml`` and ``manifest.json`` (machine, version, commit, the source of each method).
@@ -47,6 +48,7 @@ from vmcdp_cli.errors import ConfigError, ResultsNotWritten, SimulationError, Vm
 from vmcdp_cli.spec.inputs import read_csv_file, read_yaml_file, require_finite
 from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
+from vmcdp_cli.experiment.episodes import source_episodes
 from vmcdp_cli.experiment.paper import load_paper, parse_bytes
 from vmcdp_cli.experiment.rl_reference import load_rl_reference, plant_table
 from vmcdp_cli.formatting import human_bytes, human_seconds
@@ -479,6 +481,7 @@ def compare(
     rl = load_rl_reference(config_path, plant_id) if plant_id else None  # published returns (issue 27)
     _check_sources(out_dir, sources)
     trajectories, summaries, described, mismatches = [], [], {}, {}
+    episodes: list[pd.DataFrame] = []  # a gymnasium plant's episodes.csv rows, of every method
     spaces: dict[str, str] = {}  # a reused run's search space, from its own config (its --set included)
     for src in sources:
         traj, summ, cfg, differences = _read_run(src, scenario, allow_mismatch)
@@ -495,6 +498,8 @@ def compare(
                 )
             trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
+            if plant_id:
+                episodes.append(source_episodes(src, m, rows))
             described[m] = f"from `{src}`: {_describe(cfg, row)}{_commit_note(src)}"
             spaces[m] = _run_space(cfg, m)
             if differences:
@@ -544,6 +549,8 @@ def compare(
             traj, summ, cfg, _ = _read_run(fresh)
             trajectories.append(traj)
             summaries.append(summ)
+            if plant_id:
+                episodes += [source_episodes(fresh, m, traj[traj["method"] == m], str(fresh)) for m in missing]
             for m in missing:
                 described[m] = f"run here: {_describe(cfg, summ[summ['method'] == m].iloc[-1])}"
         order = {m: i for i, m in enumerate(methods)}
@@ -552,6 +559,10 @@ def compare(
         summary = pd.concat(summaries, ignore_index=True).sort_values("method", key=lambda s: s.map(order))
         trajectory.to_csv(stage / "trajectory.csv", index=False)
         summary.to_csv(stage / "summary.csv", index=False)
+        if plant_id:  # every method's episodes, those of the --from runs included
+            merged = pd.concat(episodes, ignore_index=True)
+            merged.sort_values(["method", "episode"], key=lambda s: s.map(order) if s.name == "method" else s).to_csv(
+                stage / "episodes.csv", index=False)
         atomic_write_text(stage / "config.yaml", scenario.config_yaml())
         table, lines, notes = build_table(summary, described, paper, scenario, spaces)
         table.to_csv(stage / "table.csv", index=False, quoting=csv.QUOTE_MINIMAL)

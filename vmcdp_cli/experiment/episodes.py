@@ -24,12 +24,14 @@ from __future__ import annotations
 import tracemalloc
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from vmcdp_cli.control.controller import Controller
 from vmcdp_cli.control.scenario import Scenario
-from vmcdp_cli.errors import SimulationError
+from vmcdp_cli.errors import ConfigError, SimulationError
 from vmcdp_cli.experiment.simulate import GRID_METHODS, MethodSummary, simulate
 from vmcdp_cli.model.plant import GymPlant
 from vmcdp_cli.model.tracking import tracking_error
@@ -339,3 +341,57 @@ def with_episodes(row: dict, method: str, rows: list[dict], scenario: Scenario,
     if reason:
         out["reached"] = False
     return out, episodes, reason
+
+
+def source_episodes(run_dir: Path, method: str, trajectory: pd.DataFrame, where: str = "--from") -> pd.DataFrame:
+    """The ``episodes.csv`` rows of ``method`` in a run directory, checked against its trajectory rows.
+
+    ``compare`` merges them into its own ``episodes.csv`` (a ``--from`` run's and those of the methods it
+    ran itself), so that the compare directory holds every method's episodes.
+
+    Parameters
+    ----------
+    run_dir : Path
+        A run directory of a gymnasium plant.
+    method : str
+    trajectory : DataFrame
+        The method's rows of the run's ``trajectory.csv`` (with ``episode`` and ``reward``).
+    where : str
+        The field a refusal names.
+
+    Returns
+    -------
+    DataFrame
+        Columns :data:`EPISODE_COLUMNS`, one row per episode of ``method``, in episode order.
+
+    Raises
+    ------
+    ConfigError
+        No ``episodes.csv``, a column missing, or rows that are not the trajectory's episodes (another set of
+        episodes, or a return that is not the sum of the episode's rewards to 1e-6 relative): the files come
+        from different runs.
+    """
+    from vmcdp_cli.spec.inputs import read_csv_file, require_finite
+
+    path = Path(run_dir) / "episodes.csv"
+    if not path.is_file():
+        raise ConfigError.single(where, f"{run_dir} holds no episodes.csv (a run on a gymnasium plant writes one)")
+    table = read_csv_file(path, EPISODE_COLUMNS, numeric=["episode", "seed", "return", "length", "cost"],
+                          filled=["method", "episode"])  # fmt: skip
+    require_finite(table, ["episode", "return", "length"], str(path))
+    rows = table[table["method"].astype(str) == method].sort_values("episode")
+    for column in ("episode", "reward"):
+        if column not in trajectory.columns:
+            raise ConfigError.single(str(Path(run_dir) / "trajectory.csv"), f"has episodes.csv but no {column} column")
+    sums = pd.to_numeric(trajectory["reward"], errors="coerce").groupby(pd.to_numeric(trajectory["episode"])).sum()
+    have = rows["episode"].astype(int).tolist()
+    if have != [int(e) for e in sums.index]:
+        raise ConfigError.single(str(path), f"holds episodes {have[:6]} of {method} but trajectory.csv has "
+                                 f"{[int(e) for e in sums.index][:6]}; the files come from different runs")  # fmt: skip
+    returns = rows["return"].to_numpy(dtype=float)
+    off = np.abs(returns - sums.to_numpy(dtype=float)) > 1e-6 * (1.0 + np.abs(returns))
+    if off.any():
+        i = int(np.argmax(off))
+        raise ConfigError.single(str(path), f"episode {have[i]} of {method} has return {returns[i]:g} but its rewards in "
+                                 f"trajectory.csv sum to {float(sums.iloc[i]):g}; the files come from different runs")  # fmt: skip
+    return rows[EPISODE_COLUMNS].reset_index(drop=True)
