@@ -102,12 +102,16 @@ def test_the_histogram_counts_every_episode_once_and_shows_the_published_means(g
     assert {m: int(c.sum()) for m, c in counts.items()} == {"id-vmc-vi": EPISODES, "lqr": EPISODES}
 
 
-def test_a_stopped_episode_is_left_out_of_the_histogram():
-    """Its return is partial (summary.csv leaves it out of return_mean too)."""
-    episodes = pd.DataFrame({"method": ["lqr"] * 3, "episode": [0, 1, 2], "return": [-100.0, -120.0, -5.0],
-                             "ended": ["truncated", "truncated", "stopped"]})  # fmt: skip
-    edges, counts = return_histograms(episodes)
-    assert counts["lqr"].sum() == 2 and edges[0] == -120.0 and edges[-1] == -100.0
+def test_the_bins_are_shared_and_a_stopped_episode_is_left_out():
+    """Methods whose returns do not overlap each keep every episode on the shared bins (which span all the
+    returns); a stopped episode's return is partial and is left out (summary.csv leaves it out of return_mean)."""
+    episodes = pd.DataFrame({"method": ["lqr"] * 3 + ["vi"] * 4, "episode": [0, 1, 2, 0, 1, 2, 3],
+                             "return": [-100.0, -120.0, -5.0, -300.0, -250.0, -260.0, -280.0],
+                             "ended": ["truncated", "truncated", "stopped"] + ["truncated"] * 4})  # fmt: skip
+    edges, counts = return_histograms(episodes, bins=8)  # edges every 25 from -300; the last bin is closed
+    assert edges[0] == -300.0 and edges[-1] == -100.0 and len(edges) == 9
+    assert counts["lqr"].sum() == 2 and counts["vi"].sum() == 4
+    assert counts["lqr"].tolist() == [0, 0, 0, 0, 0, 0, 0, 2] and counts["vi"].tolist() == [2, 1, 1, 0, 0, 0, 0, 0]
 
 
 def test_each_episode_line_is_that_episodes_rows(gym_dirs):
