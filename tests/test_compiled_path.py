@@ -199,9 +199,14 @@ def test_every_allow_listed_function_compiles_and_matches_the_interpreter(rng):
 
 
 @pytest.mark.parametrize("method", ["id-vmc-vi", "id-vi"])
-def test_a_compile_failure_falls_back_to_the_numpy_path_and_says_so(method, capsys):
+def test_a_compile_failure_falls_back_to_the_numpy_path_and_says_so(method, capsys, monkeypatch):
     from numba.core.errors import TypingError
 
+    from vmcdp_cli.expr import jit_cache
+
+    # the message is printed once per process: start from a process that has printed none, so an earlier
+    # test's compile failure (test_id_vi_planner, test_id_vmc_vi_planner run first) cannot hide it
+    monkeypatch.setattr(jit_cache, "_WARNED", set())
     sc = _scenario("uav", "numba")
     planner = make_planner(method, sc.problem)
 
