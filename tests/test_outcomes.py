@@ -181,3 +181,24 @@ def test_a_sweep_records_a_cell_that_did_not_reach(write_config, tmp_path):
     table = pd.read_csv(out / "sweep.csv")
     assert table["status"].tolist() == ["not_reached", "complete"]
     assert "the command was not reached" in table["reason"].iloc[0]
+
+
+def test_compare_tabulates_methods_that_failed_partway_with_their_status(tmp_path):
+    """The Dubins benchmark: ID-VI and ID-VMC-VI stop at step 19, no admissible control keeping the next step
+    clear of the disc. compare still writes its table, each method's Status is ``failed`` and its index says it
+    covers only the steps run, and the command exits 1 (a table never hides a failure, nor drops it)."""
+    from pathlib import Path
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "benchmarks" / "dubins_disc.yaml"
+    out = tmp_path / "cmp"
+    result = runner.invoke(app, ["compare", str(config), "--methods", "id-vi,id-vmc-vi", "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    table = (out / "table.md").read_text(encoding="utf-8")
+    status = next(line for line in table.splitlines() if line.startswith("| Status |"))
+    assert status == "| Status | failed | failed |"
+    index = next(line for line in table.splitlines() if line.startswith("| Performance index |"))
+    assert index.count("steps run before it failed") == 2
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary["status"].tolist() == ["failed", "failed"] and (summary["steps"] < 150).all()
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["method_status"] == {"id-vi": "failed", "id-vmc-vi": "failed"}

@@ -7,8 +7,9 @@
 # radius 1 m at (3, 0). The car must leave the straight line, i.e. first move away from the command.
 # Not part of the paper's class: G = (0, 0, T) has rank 1 < n = 3.
 # Regenerate: vmcdp run configs/benchmarks/dubins_disc.yaml -m vi -m id-vi -m id-vmc-vi -m nmpc
-#             --out results/benchmarks/dubins_disc       (lqr refuses minimum time; a run, not a
-#             compare: compare tabulates only methods that ran to their end, and three fail here)
+#             --out results/benchmarks/dubins_disc       (lqr refuses minimum time; the committed
+#             result is a run: three methods fail here, and compare then tabulated only methods that ran
+#             to their end; it now tabulates them as failed and exits 1)
 name: dubins_disc
 system:
   kind: expression

@@ -318,9 +318,12 @@ def compare(
                 progress=_progress_factory(bar, scenario.steps), allow_mismatch=allow_mismatch,
             )  # fmt: skip
     out.print(result["table_md"], markup=False)
-    for m, status in result.get("not_complete", {}).items():
+    not_complete = result.get("not_complete", {})
+    for m, status in not_complete.items():
         err.print(f"warning: {m} ended {status}: it did not do its task (see the table's status rows)", markup=False)
     out.print(f"compare results written to {result['out']}", markup=False)
+    if "failed" in not_complete.values():  # a runtime failure is exit 1, with the table and every row on disk
+        raise typer.Exit(code=1)
 
 
 @app.command()

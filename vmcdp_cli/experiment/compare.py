@@ -59,6 +59,11 @@ from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_fac
 #: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
 #: status (a method that did not reach the command is compared, never used as the ratios' reference).
 RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
+
+#: Statuses a compare run here tabulates: those above, and ``failed`` (a method stopped partway, e.g. no
+#: admissible control keeps the next step clear): its row shows the status and an index over the steps it ran,
+#: so the table never hides a failure. An interrupted method stops the compare.
+TABULATED = (*RAN_TO_THE_END, "failed")
 #: Labels and table order from the registry (vmcdp_cli.methods): the paper's methods, then the
 #: baselines outside the paper (no paper column).
 LABEL = METHOD_LABELS
@@ -318,8 +323,11 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
     for m in methods:
         v = val(m, "performance_index", "vmcdp")
         steps = int(by[m]["steps"])
+        failed = "status" in by[m].index and str(by[m]["status"]) == "failed"
         partial = steps < scenario.steps and not scenario.simulation.stop_at_target and scenario.plant is None
-        pi.append(f"{v:.4g}" + (f" (first {steps} of {scenario.steps} steps only)" if partial else ""))
+        note = (f" (over the {steps} steps run before it failed)" if failed
+                else f" (first {steps} of {scenario.steps} steps only)" if partial else "")  # fmt: skip
+        pi.append(("—" if v is None or not np.isfinite(v) else f"{v:.4g}") + note)
         if has_paper(m):
             p = val(m, "performance_index", "paper")
             pi.append(f"{p:.4g}" if p is not None else "—")
@@ -533,8 +541,8 @@ def compare(
                     run_experiment(scenario, missing, fresh, overwrite=False, command_line=command_line,
                                    config_path=str(config_path), progress=progress)  # fmt: skip
                 except RunIncomplete as exc:
-                    # every method ran; those that ran to their end without reaching are compared, not lost
-                    if len(exc.rows) != len(missing) or any(r.get("status") not in RAN_TO_THE_END for r in exc.rows):
+                    # every method ran; those that did not reach, or failed partway, are compared, not lost
+                    if len(exc.rows) != len(missing) or any(r.get("status") not in TABULATED for r in exc.rows):
                         raise
             except ResultsNotWritten as exc:  # a full disk: nothing of this compare is published either
                 raise ResultsNotWritten(f"{exc}; nothing was published: {out_dir} {_previous(out_dir)}",
