@@ -50,17 +50,14 @@ from vmcdp_cli.store.outdir import OutputDirectory, atomic_write_text
 from vmcdp_cli.store.results import base_manifest, cpu_model, git_commit
 from vmcdp_cli.experiment.episodes import source_episodes
 from vmcdp_cli.experiment.paper import load_paper, parse_bytes
+from vmcdp_cli.experiment.simulate import RAN_TO_THE_END  # a method whose rows the table shows, with its status
 from vmcdp_cli.experiment.rl_reference import load_rl_reference, plant_table
 from vmcdp_cli.formatting import human_bytes, human_seconds
 from vmcdp_cli.methods import BASELINE_NAMES, METHOD_LABELS, METHOD_NAMES, RATIO_REFERENCE
 from vmcdp_cli.planning import planner_class
 from vmcdp_cli.plots.problem_facts import MANIFEST_KEY as FACTS_KEY, problem_facts
 
-#: Statuses of a method whose closed loop ran to its end: its rows are a result for the table, which shows the
-#: status (a method that did not reach the command is compared, never used as the ratios' reference).
-RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
-
-#: Statuses a compare run here tabulates: those above, and ``failed`` (a method stopped partway, e.g. no
+#: Statuses a compare run here tabulates: ``RAN_TO_THE_END``, and ``failed`` (a method stopped partway, e.g. no
 #: admissible control keeps the next step clear): its row shows the status and an index over the steps it ran,
 #: so the table never hides a failure. An interrupted method stops the compare.
 TABULATED = (*RAN_TO_THE_END, "failed")

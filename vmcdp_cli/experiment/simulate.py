@@ -351,6 +351,11 @@ def simulate(
     return summary
 
 
+#: Statuses of a method whose closed loop ran to its end (every step run, whether or not it did its task); what
+#: ``vmcdp compare`` tabulates and ``vmcdp bench --startup`` keeps. ``failed`` and ``interrupted`` stopped partway.
+RAN_TO_THE_END = ("complete", "not_reached", "constraint_violated")
+
+
 def outcome_status(
     summary: MethodSummary, target_tol: float, stop_at_target: bool, last_command_time: float | None = None,
     dt: float = 0.0,

@@ -67,7 +67,7 @@ def _run_status(run_dir: Path) -> str | None:
     A closed loop that ran all its steps (a status in ``RAN_TO_THE_END``, the statuses ``vmcdp compare``
     tabulates) measured what this bench measures, whether or not it reached the command.
     """
-    from vmcdp_cli.experiment.compare import RAN_TO_THE_END
+    from vmcdp_cli.experiment.simulate import RAN_TO_THE_END
 
     try:
         manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
