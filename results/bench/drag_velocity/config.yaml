@@ -29,6 +29,9 @@ system:
   u_upper:
   - 1.0
   - 1.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: expression
   state: (vx_d - vx)**2 + (vy_d - vy)**2
@@ -119,6 +122,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - id-vmc-vi
 - id-vi

@@ -25,6 +25,9 @@ system:
   - -1.0
   u_upper:
   - 1.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: minimum_time
 constraints:
@@ -122,6 +125,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - vi
 - id-vi

@@ -20,6 +20,9 @@ system:
   - -1.0
   u_upper:
   - 1.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: quadratic
   Q:
@@ -107,6 +110,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - id-vmc-vi
 - id-vi

@@ -25,6 +25,9 @@ system:
   - -12.0
   u_upper:
   - 12.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: quadratic
   Q:
@@ -116,6 +119,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - id-vmc-vi
 - id-vi

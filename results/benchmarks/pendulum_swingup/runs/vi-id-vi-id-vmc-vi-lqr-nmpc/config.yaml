@@ -24,6 +24,9 @@ system:
   - -2.0
   u_upper:
   - 2.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: quadratic
   Q:
@@ -111,6 +114,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - vi
 - id-vi

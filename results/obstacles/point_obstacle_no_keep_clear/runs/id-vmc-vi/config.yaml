@@ -25,6 +25,9 @@ system:
   u_upper:
   - 1.0
   - 1.0
+  time: discrete
+  discretization: null
+  velocities: []
 cost:
   kind: quadratic
   Q:
@@ -119,6 +122,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - vi
 - id-vi

@@ -113,6 +113,8 @@ nmpc:
   obstacle_margin: 0.0
   solver: ipopt
   qp_solver: null
+plant:
+  kind: model
 methods:
 - id-vmc-vi
 - id-vi
