@@ -5,8 +5,9 @@ hand-written ``@njit`` functions (:func:`builtin_system_source`); an expression 
 printed from its sympy trees (:func:`expression_system_source`): ``make_aux`` (the parameters and the
 sub-trees over them only, once per planning step), ``drift_and_input``, ``node_state``, the parameter
 derivatives of eq. 40, the batch evaluations, and ``id_step``: the one-step law of eq. 7 (least
-squares through :data:`LSTSQ`, or one division per row for a diagonal G, :data:`DIAGONAL_SOLVE`) or
-the r-step law of :mod:`vmcdp_cli.model.multistep`. Every expression is printed and token-checked by
+squares through :data:`LSTSQ`; one division per row for a diagonal G, :data:`DIAGONAL_SOLVE`; for a G
+over the parameters only, its least-squares inverse once per planning step in ``make_aux`` and one
+matrix-vector product per call, :data:`INPUT_PINV`) or the r-step law of :mod:`vmcdp_cli.model.multistep`. Every expression is printed and token-checked by
 :mod:`vmcdp_cli.model.expression_printer` (the security rules are there); the rest of a module is
 fixed text written in this package. The stage cost appended after it is
 :mod:`vmcdp_cli.model.cost_source`; the generic kernels after that are
@@ -171,6 +172,34 @@ def _diagonal_solve(g, r, u):
 '''
 
 
+# Structure the expressions reveal (issue 30): a G over the parameters only is the same matrix at every
+# state of a planning step. Its least-squares inverse G+ (m, n) is computed once, in make_aux, column by
+# column as _lstsq(G, e_i): _lstsq is linear in r for a fixed G (the same Householder reflections, or the
+# same pinv, or NaN for a non-finite G, whatever r is), so G+ r is _lstsq(G, r) up to rounding, with the
+# same rank decision; id_step then needs one (m, n) matrix-vector product and allocates nothing.
+INPUT_PINV = '''
+
+@njit(cache=_CACHE, error_model="numpy")
+def _input_pinv(g, aux, first):
+    """aux[first + j n + i] = (G+)[j, i], column i of G+ being _lstsq(G, e_i)."""
+    n, m = g.shape
+    e = np.zeros(n)
+    col = np.empty(m)
+    for i in range(n):
+        e[i] = 1.0
+        _lstsq(g, e, col)
+        e[i] = 0.0
+        for j in range(m):
+            aux[first + j * n + i] = col[j]
+'''
+
+
+def constant_input(g: list, theta_syms) -> bool:
+    """Whether every tree of G (n lists of m sympy trees) depends on the parameters only (no state)."""
+    params = set(theta_syms)
+    return bool(g) and all(e.free_symbols <= params for row in g for e in row)
+
+
 def diagonal_input(g: list) -> bool:
     """Whether G (n lists of m sympy trees) is square with every off-diagonal tree identically zero.
 
@@ -205,8 +234,10 @@ def expression_system_source(
     pr = ExpressionPrinter(names, hoist=theta_syms, hoist_names={t: f"theta[{k}]" for k, t in enumerate(theta_syms)},
                            hoist_first=p)  # fmt: skip
     pr.count([*f, *[e for row in g for e in row]])
-    body = [f"f[{i}] = {checked(pr.expr(e))}" for i, e in enumerate(f)]
-    body += [f"g[{i}, {j}] = {checked(pr.expr(e))}" for i, row in enumerate(g) for j, e in enumerate(row)]
+    f_body = [f"f[{i}] = {checked(pr.expr(e))}" for i, e in enumerate(f)]
+    f_lines = list(pr.lines)
+    g_code = [[checked(pr.expr(e)) for e in row] for row in g]
+    body = f_body + [f"g[{i}, {j}] = {code}" for i, row in enumerate(g_code) for j, code in enumerate(row)]
     fg_lines = pr.lines + body
     n_aux = p + pr.hoisted_count
     aux_lines = [f"aux = np.empty({n_aux})"] + [f"aux[{k}] = theta[{k}]" for k in range(p)] + pr.hoisted
@@ -228,6 +259,19 @@ def expression_system_source(
             HEADER + LSTSQ + sat_header
             + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
             + _multistep_text(f, g, x_syms, theta_syms, n, m, int(id_steps), angle_dims, sat_lines)
+        )  # fmt: skip
+    if constant_input(g, theta_syms) and len(pr.lines) == len(f_lines):
+        # G+ once per step in make_aux (INPUT_PINV), after the hoisted values it is printed from
+        first = n_aux
+        n_aux += m * n
+        aux_lines[0] = f"aux = np.empty({n_aux})"
+        aux_lines += [f"g = np.empty(({n}, {m}))"]
+        aux_lines += [f"g[{i}, {j}] = {code}" for i, row in enumerate(g_code) for j, code in enumerate(row)]
+        aux_lines += [f"_input_pinv(g, aux, {first})"]
+        return (
+            HEADER + LSTSQ + INPUT_PINV + sat_header
+            + _common_text(n, m, p, n_aux, lo, hi, aux_lines, fg_lines, d_lines)
+            + _constant_input_text(n, m, f_lines + f_body, g, g_code, first, angle_dims, sat_lines)
         )  # fmt: skip
     if diagonal_input(g):  # one division per row (DIAGONAL_SOLVE), the QR solve as its fallback
         return (
@@ -267,6 +311,41 @@ def id_step(x, z, aux, u, xn):
         for j in range({m}):
             acc += g[i, j] * u[j]
         xn[i] = f[i] + acc
+'''
+
+
+def _constant_input_text(n: int, m: int, drift_lines: list, g: list, g_code: list, first: int, angle_dims,
+                         sat_lines: str) -> str:
+    """``drift`` and ``id_step`` of eq. 7 for a G over the parameters only (:data:`INPUT_PINV`).
+
+    ``u = G+ (z - F)`` with G+ at ``aux[first:]`` ((m, n) row-major), saturation, then ``x+ = F + G u``
+    with G's entries printed in place (aux slots or numbers) and its structurally zero entries skipped;
+    F is computed into ``xn``, so the call allocates nothing.
+    """
+    lines = [f"r{i} = z[{i}] - xn[{i}]" for i in range(n)]
+    lines += [f"r{a} = _wrap(r{a})" for a in angle_dims]
+    for j in range(m):
+        lines.append(f"u[{j}] = " + " + ".join(f"aux[{first + j * n + i}] * r{i}" for i in range(n)))
+    update = []
+    for i in range(n):
+        terms = [f"{g_code[i][j]} * u[{j}]" for j in range(m) if g[i][j].is_zero is not True]
+        if terms:
+            update.append(f"xn[{i}] = xn[{i}] + (" + " + ".join(terms) + ")")
+    return f'''
+
+@njit(cache=_CACHE, error_model="numpy")
+def drift(x, aux, f):
+    """F (n,) at one state."""
+{indent_lines(drift_lines)}
+
+
+@njit(cache=_CACHE, error_model="numpy")
+def id_step(x, z, aux, u, xn):
+    """Eq. 7 toward z with G constant over the step (G+ from make_aux), saturation, eq. 1."""
+    drift(x, aux, xn)
+{indent_lines(lines)}
+{sat_lines}
+{indent_lines(update) if update else "    pass"}
 '''
 
 
