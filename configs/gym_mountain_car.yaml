@@ -17,7 +17,12 @@
 # Cost: not the environment's reward. The reward's +100 arrives once, at the goal, and ends the episode: it is a
 # terminal bonus, which an undiscounted DP with V pinned to 0 at the command cannot write as a stage cost. The
 # stage cost pulls the position to the command p = 0.5 (beyond the goal 0.45: the episode terminates on the way)
-# with the reward's own control weight, l = (p - 0.5)^2 + 0.1 u^2; the velocity is free (error_dims: [0]).
+# with the reward's own control weight, l = q (p - 0.5)^2 + 0.1 u^2; the velocity is free (error_dims: [0]).
+# The reward has no time penalty, only the 0.1 u^2: a smaller q spends less force and arrives later. q was chosen
+# on seeds 1000-1003, not the 100 evaluation seeds (vmcdp compare ... --methods vi --set plant.episodes=4
+# --set plant.seed=1000 --set cost.Q=[q,0.0]): VI's mean return for q = 1, 0.1, 0.01, 0.003, 0.001 was 94.6,
+# 95.7, 98.0, 98.7, 99.1 with 80, 84, 168, 306, 539 steps; q = 0.003 is the smallest whose episodes all ended
+# within half the 999-step limit. On the coarser 37 x 29 grid VI's policy wasted force (q = 1: 91.4).
 # The return reported is the environment's own reward summed over the episode; solved means return >= 90.
 # Regenerate: vmcdp compare configs/gym_mountain_car.yaml --methods vi,id-vi,id-vmc-vi,lqr,nmpc
 #             --out results/gym/mountain_car
@@ -40,12 +45,12 @@ system:
   u_upper: [1.0]
 cost:
   kind: quadratic
-  Q: [1.0, 0.0]
+  Q: [0.003, 0.0]
   R: [0.1]
-grid:                      # the environment's clipped box; p = 0.5 and v = 0 are nodes (spacings 0.05, 0.005)
+grid:                      # the environment's clipped box; p = 0.5 and v = 0 are nodes (spacings 0.025, 0.0025)
   lower: [-1.2, -0.07]
   upper: [0.6, 0.07]
-  nodes: [37, 29]
+  nodes: [73, 57]
 action_grid:
   nodes: 21
 pcp:
