@@ -79,5 +79,6 @@ plant:
   id: MountainCarContinuous-v0
   episodes: 100
   seed: 0                  # episode i resets with seed i
+  trajectory_episodes: 3   # trajectory.csv keeps the per-step rows of the 3 episodes plotted (all 100: ~250 MB)
   observation: ["obs0", "obs1"]
 methods: [vi, id-vi, id-vmc-vi, lqr, nmpc]

@@ -71,5 +71,6 @@ plant:
   id: Pendulum-v1
   episodes: 100
   seed: 0                  # episode i resets with seed i
+  trajectory_episodes: 3   # trajectory.csv keeps the per-step rows of the 3 episodes plotted (all 100: ~250 MB)
   observation: ["atan2(obs1, obs0)", "obs2"]
 methods: [vi, id-vi, id-vmc-vi, lqr, nmpc]

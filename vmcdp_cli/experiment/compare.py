@@ -497,14 +497,15 @@ def compare(
             if str(row.get("status", "complete")) not in RAN_TO_THE_END:
                 raise ConfigError.single("--from", f"{src}: method {m} did not complete ({row['status']})")
             rows = traj[traj["method"] == m]
-            if rows.empty or len(rows) != int(row["steps"]):
+            recorded = (cfg.get("plant") or {}).get("trajectory_episodes")  # then the episodes are checked below
+            if rows.empty or (recorded is None and len(rows) != int(row["steps"])):
                 raise ConfigError.single(
                     str(src / "trajectory.csv"), f"holds {len(rows)} rows of {m} but summary.csv says {int(row['steps'])}"
                 )
             trajectories.append(rows)
             summaries.append(summ[summ["method"] == m].tail(1))
             if plant_id:
-                episodes.append(source_episodes(src, m, rows))
+                episodes.append(source_episodes(src, m, rows, recorded=recorded))
             described[m] = f"from `{src}`: {_describe(cfg, row)}{_commit_note(src)}"
             spaces[m] = _run_space(cfg, m)
             if differences:
@@ -555,7 +556,8 @@ def compare(
             trajectories.append(traj)
             summaries.append(summ)
             if plant_id:
-                episodes += [source_episodes(fresh, m, traj[traj["method"] == m], str(fresh)) for m in missing]
+                recorded = scenario.plant.trajectory_episodes
+                episodes += [source_episodes(fresh, m, traj[traj["method"] == m], str(fresh), recorded) for m in missing]
             for m in missing:
                 described[m] = f"run here: {_describe(cfg, summ[summ['method'] == m].iloc[-1])}"
         order = {m: i for i, m in enumerate(methods)}

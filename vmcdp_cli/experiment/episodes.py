@@ -343,7 +343,8 @@ def with_episodes(row: dict, method: str, rows: list[dict], scenario: Scenario,
     return out, episodes, reason
 
 
-def source_episodes(run_dir: Path, method: str, trajectory: pd.DataFrame, where: str = "--from") -> pd.DataFrame:
+def source_episodes(run_dir: Path, method: str, trajectory: pd.DataFrame, where: str = "--from",
+                    recorded: int | None = None) -> pd.DataFrame:  # fmt: skip
     """The ``episodes.csv`` rows of ``method`` in a run directory, checked against its trajectory rows.
 
     ``compare`` merges them into its own ``episodes.csv`` (a ``--from`` run's and those of the methods it
@@ -358,6 +359,9 @@ def source_episodes(run_dir: Path, method: str, trajectory: pd.DataFrame, where:
         The method's rows of the run's ``trajectory.csv`` (with ``episode`` and ``reward``).
     where : str
         The field a refusal names.
+    recorded : int or None
+        The run's ``plant.trajectory_episodes``: its trajectory holds the rows of the first this many episodes
+        only (None: every episode's).
 
     Returns
     -------
@@ -385,10 +389,11 @@ def source_episodes(run_dir: Path, method: str, trajectory: pd.DataFrame, where:
             raise ConfigError.single(str(Path(run_dir) / "trajectory.csv"), f"has episodes.csv but no {column} column")
     sums = pd.to_numeric(trajectory["reward"], errors="coerce").groupby(pd.to_numeric(trajectory["episode"])).sum()
     have = rows["episode"].astype(int).tolist()
-    if have != [int(e) for e in sums.index]:
-        raise ConfigError.single(str(path), f"holds episodes {have[:6]} of {method} but trajectory.csv has "
+    kept = have if recorded is None else have[:recorded]
+    if kept != [int(e) for e in sums.index]:
+        raise ConfigError.single(str(path), f"holds episodes {kept[:6]} of {method} but trajectory.csv has "
                                  f"{[int(e) for e in sums.index][:6]}; the files come from different runs")  # fmt: skip
-    returns = rows["return"].to_numpy(dtype=float)
+    returns = rows["return"].to_numpy(dtype=float)[: len(kept)]
     off = np.abs(returns - sums.to_numpy(dtype=float)) > 1e-6 * (1.0 + np.abs(returns))
     if off.any():
         i = int(np.argmax(off))

@@ -235,6 +235,7 @@ def write_run_directory(
         trajectory = CsvAppender(stage / "trajectory.csv", trajectory_columns(scenario))
         summaries = AtomicCsv(stage / "summary.csv", summary_columns(scenario))
         episodes = _Episodes(scenario, stage)
+        plant = scenario.plant
         rows: list[dict] = []
         problems: list[str] = []
         for method in methods:
@@ -242,8 +243,9 @@ def write_run_directory(
 
             def write(row: dict, _written=written) -> None:
                 with deferred():  # a signal here waits until the row is both on disk and counted
-                    trajectory.write(row)
-                    _written.append(row)
+                    if plant is None or plant.recorded(row):  # plant.trajectory_episodes: the first N only
+                        trajectory.write(row)
+                    _written.append(row)  # every row: episodes.csv and summary.csv count every episode
 
             summary: MethodSummary | None = None
             try:

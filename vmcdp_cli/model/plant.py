@@ -51,6 +51,8 @@ class GymPlantSettings:
         One expression per action entry over the control names; None: the controls in order.
     solved_return : float or None
         An episode is solved when its return reaches this; None: the environment's ``reward_threshold``.
+    trajectory_episodes : int or None
+        ``trajectory.csv`` keeps the per-step rows of each method's first this many episodes; None: all.
     """
 
     env_id: str
@@ -61,6 +63,12 @@ class GymPlantSettings:
     observation: tuple[str, ...] = ()
     action: tuple[str, ...] | None = None
     solved_return: float | None = None
+    trajectory_episodes: int | None = None
+
+    def recorded(self, row: dict) -> bool:
+        """Whether a trajectory row goes to ``trajectory.csv`` (its episode is among the first
+        :attr:`trajectory_episodes`)."""
+        return self.trajectory_episodes is None or int(row.get("episode", 0)) < self.trajectory_episodes
 
     def episode_seed(self, episode: int) -> int:
         """The seed episode ``episode`` (from 0) resets with."""

@@ -257,7 +257,8 @@ def plant_settings(spec: ConfigSpec) -> GymPlantSettings | None:
         return None
     action = None if pl.action is None else tuple(str(e) for e in pl.action)
     return GymPlantSettings(pl.id, dict(pl.make_kwargs), pl.episodes, pl.seed, pl.max_episode_steps,
-                            tuple(str(e) for e in pl.observation), action, pl.solved_return)  # fmt: skip
+                            tuple(str(e) for e in pl.observation), action, pl.solved_return,
+                            pl.trajectory_episodes)  # fmt: skip
 
 
 def dump_config(spec: ConfigSpec) -> str:

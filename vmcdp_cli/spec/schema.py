@@ -358,6 +358,10 @@ class GymnasiumPlantSpec(Strict):
         None, description="An episode is solved when its return reaches this (default: the environment's "
         "reward_threshold, when it has one)",
     )
+    trajectory_episodes: int | None = Field(
+        None, ge=1, le=1_000_000, description="trajectory.csv keeps the per-step rows of each method's first N "
+        "episodes (default: every episode); episodes.csv and summary.csv count every episode",
+    )
 
 
 PlantSpec = Annotated[Union[ModelPlantSpec, GymnasiumPlantSpec], Field(discriminator="kind")]
