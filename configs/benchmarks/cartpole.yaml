@@ -9,8 +9,10 @@
 # w+ = w + dt th''. The drift below is these at F = 0, the input column their derivative in F.
 # th = 0 is the pole upright. Start x = 0.5, th = 0.2 at rest; command all zero.
 # Not part of the paper's class: G has rank 1 < n = 4.
-# Regenerate: vmcdp compare configs/benchmarks/cartpole.yaml --methods vi,id-vi,id-vmc-vi,lqr,nmpc
+# Regenerate: vmcdp compare configs/benchmarks/cartpole.yaml --methods id-vmc-vi,lqr,nmpc
 #             --out results/benchmarks/cartpole
+# (the committed result; vmcdp run ... --dry-run estimates a run of the other two on the 2-core machine
+# at VI 27.5 s - 7.6 h, ID-VI 42.5 min: add them with --methods vi,id-vi,id-vmc-vi,lqr,nmpc)
 name: cartpole
 system:
   kind: expression

@@ -6,10 +6,9 @@
 # Start (0, 0) heading 0, goal (6, 0) with any heading (arrival and errors use x and y only), disc of
 # radius 1 m at (3, 0). The car must leave the straight line, i.e. first move away from the command.
 # Not part of the paper's class: G = (0, 0, T) has rank 1 < n = 3.
-# Regenerate: vmcdp run configs/benchmarks/dubins_disc.yaml -m vi -m id-vi -m id-vmc-vi -m nmpc
-#             --out results/benchmarks/dubins_disc       (lqr refuses minimum time; the committed
-#             result is a run: three methods fail here, and compare then tabulated only methods that ran
-#             to their end; it now tabulates them as failed and exits 1)
+# Regenerate: vmcdp compare configs/benchmarks/dubins_disc.yaml --methods vi,id-vi,id-vmc-vi,nmpc
+#             --out results/benchmarks/dubins_disc       (lqr refuses minimum time; three methods fail
+#             here: the table shows them with status failed, and compare exits 1)
 name: dubins_disc
 system:
   kind: expression

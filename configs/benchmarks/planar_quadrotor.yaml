@@ -7,8 +7,10 @@
 # Task: hover at (0, 0) -> hover at (1, 1), all rates zero. States [x, z, th, vx, vz, w].
 # Not part of the paper's class: G has rank 2 < n = 6; at zero thrust th does not steer x (rank of
 # the r-step map < 6 for every r), at hover it does (validate diagnoses at the operating points).
-# Regenerate: vmcdp compare configs/benchmarks/planar_quadrotor.yaml --methods vi,id-vi,id-vmc-vi,lqr,nmpc
+# Regenerate: vmcdp compare configs/benchmarks/planar_quadrotor.yaml --methods id-vmc-vi,lqr,nmpc
 #             --out results/benchmarks/planar_quadrotor
+# (the committed result; vmcdp run ... --dry-run estimates a run of the other two on the 2-core machine
+# at VI up to 11.6 h, ID-VI 3.6 h: add them with --methods vi,id-vi,id-vmc-vi,lqr,nmpc)
 name: planar_quadrotor
 system:
   kind: expression
