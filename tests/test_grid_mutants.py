@@ -18,17 +18,18 @@ def _angle_gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ factory
 def test_factory_accepts_two_nodes_and_rejects_a_flat_or_two_dimensional_box():
+    """The refusals are the API's words, whole (a library user reads them; the config layer names the field first)."""
     two = Grid.uniform([0.0], [1.0], 2)
     assert two.nodes == (2,)
     # two nodes: linear interpolation between the end values
     np.testing.assert_allclose(two.interpolate(np.array([1.0, 3.0]), np.array([[0.25]])), [1.5], atol=1e-15)
-    with pytest.raises(ValueError, match="(?i)upper must exceed lower"):
+    with pytest.raises(ValueError, match=r"^upper must exceed lower on every axis$"):
         Grid.uniform([0.0, 0.0], [1.0, 0.0], 3)  # zero width on one axis
-    with pytest.raises(ValueError, match="(?i)1-d and of equal length"):
+    with pytest.raises(ValueError, match=r"^lower and upper must be 1-D and of equal length$"):
         Grid.uniform([[0.0, 0.0]], [[1.0, 1.0]], 3)  # equal shapes, but not 1-D
-    with pytest.raises(ValueError, match="(?i)1-d and of equal length"):
+    with pytest.raises(ValueError, match=r"^lower and upper must be 1-D and of equal length$"):
         Grid.uniform([0.0, 0.0], [1.0, 1.0, 1.0], 3)
-    with pytest.raises(ValueError, match="(?i)at least 2 nodes"):
+    with pytest.raises(ValueError, match=r"^every axis needs at least 2 nodes$"):
         Grid.uniform([0.0], [1.0], 1)
 
 
