@@ -341,6 +341,10 @@ def test_cli_bench_with_backend_c_adds_the_c_rows_with_their_sizes(write_config,
                                  "--out", str(out)])  # fmt: skip
     assert result.exit_code == 0, result.output
     rows = pd.read_csv(out / "bench.csv")
-    assert list(rows["method"]) == ["id-vmc-vi", "id-vmc-vi (c)"] and list(rows["backend"]) == ["python", "c"]
-    c_row = rows.iloc[1]
+    assert list(rows["method"]) == ["id-vmc-vi", "id-vmc-vi (c)", "id-vmc-vi (c, timed in C)"]
+    assert list(rows["backend"]) == ["python", "c", "c"]
+    c_row, in_c = rows.iloc[1], rows.iloc[2]
     assert c_row["object_bytes"] > 0 and c_row["state_bytes"] > 0
+    # the same loops replayed in C: as many timed steps, none on the fallback, times positive and finite
+    assert in_c["timed_steps"] == c_row["timed_steps"] and in_c["replayed_fallback_steps"] == 0
+    assert 0 < in_c["plan_s_min"] <= in_c["plan_s_median"] <= in_c["plan_s_max"] < np.inf

@@ -93,7 +93,8 @@ def thread_count() -> int:
         return os.cpu_count() or 1
 
 
-def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, planner_factory=None) -> dict:
+def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, planner_factory=None,
+                 trajectories: list | None = None) -> dict:  # fmt: skip
     """Time ``method``'s planning steps; returns one bench.csv row.
 
     Every step is timed, step 0 included: compilation is done (and cached) by the planner's warm-up
@@ -101,7 +102,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, plann
     reported on its own (``plan_s_first``, the mean over repeats): for VI it is the one solve that
     starts from V = 0. Where the planner counts its work (VI), the median pairs visited per step and
     the exhaustive scan's count for the same sweeps (states x actions x (sweeps + 1)) are reported.
-    ``planner_factory(method)``, when given, makes each repeat's fresh planner (``--backend c``).
+    ``planner_factory(method)``, when given, makes each repeat's fresh planner (``--backend c``);
+    ``trajectories``, when given, receives each repeat's trajectory rows (a list of dicts per repeat).
     """
     limited = dataclasses.replace(scenario, steps=max(2, steps))
     times: list[float] = []
@@ -120,6 +122,8 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, plann
             summary = simulate(limited, method, rows.append)
         else:
             summary = simulate(limited, method, rows.append, planner=planner_factory(method))
+        if trajectories is not None:
+            trajectories.append(rows)
         times.extend(summary.plan_times)
         first.extend(summary.plan_times[:1])
         for r in rows:

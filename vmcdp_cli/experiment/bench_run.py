@@ -5,7 +5,8 @@ manifest and ``config.yaml`` (:func:`vmcdp_cli.experiment.bench.bench_manifest`)
 kinds of result, and publishes the directory only when it is complete:
 
 * ``bench``: ``bench.csv`` / ``bench.md``, one row per method (and per further config, and per
-  backend with ``--backend c``), from :func:`vmcdp_cli.experiment.bench.bench_method`;
+  backend with ``--backend c``: the C step through ctypes, and the same loops' steps timed inside C,
+  :func:`timed_in_c`), from :func:`vmcdp_cli.experiment.bench.bench_method`;
 * ``scaling``: ``scaling.csv``, ``slopes.csv``, ``scaling.png`` and ``scaling.md``;
 * ``startup``: ``startup.csv`` / ``startup.md``, whole ``vmcdp run`` commands in fresh processes.
 """
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.experiment.bench import (
@@ -53,6 +56,33 @@ class OtherConfig:
     path: str
     spec: ConfigSpec
     scenario: Scenario
+
+
+def timed_in_c(scenario: Scenario, directory, timed: dict, loops: list) -> dict:
+    """The timing fields of ``timed`` (a ``(c)`` bench row) replaced by the same closed loops' steps timed inside C.
+
+    Each repeat's states and commands (``loops``: its trajectory rows) are replayed through the exported
+    ``vmcdp_step`` by :func:`vmcdp_cli.export.replay.replay_step_seconds`; ``replayed_fallback_steps`` counts
+    the replayed steps that did not return status 0.
+    """
+    from vmcdp_cli.export.replay import replay_step_seconds
+
+    system = scenario.problem.system
+    k = len(system.plan_dims)
+    times, first, off = [], [], 0
+    for rows in loops:
+        states = np.array([[r[f"x{i}"] for i in range(system.n)] for r in rows], dtype=float)
+        commands = np.array([[r[f"xd{i}"] for i in range(k)] for r in rows], dtype=float)
+        seconds, statuses, _ = replay_step_seconds(directory, states, commands, system.m)
+        times.extend(seconds.tolist())
+        first.append(float(seconds[0]))
+        off += int(np.count_nonzero(statuses))
+    t = np.asarray(times)
+    out = dict(timed)
+    out.update(timed_steps=len(t), plan_s_first=float(np.mean(first)), plan_s_min=float(t.min()),
+               plan_s_median=float(np.median(t)), plan_s_p95=float(np.percentile(t, 95)), plan_s_max=float(t.max()),
+               realtime_factor=float(np.median(t) / system.dt), replayed_fallback_steps=off)  # fmt: skip
+    return out
 
 
 def bench_directory(
@@ -130,10 +160,13 @@ def bench_directory(
                 for r in rows:
                     r["backend"] = "python"
                 for m in methods:  # the exported controller, timed in the same run right after the Python step
-                    timed = bench_method(scenario, m, steps, repeat, factory)
-                    rows.append({"config": config_path, **timed, "method": f"{m} (c)", "backend": "c",
-                                 "object_bytes": object_bytes(factory.directories[m]),
-                                 "state_bytes": factory(m).table_bytes})  # fmt: skip
+                    loops: list = []
+                    timed = bench_method(scenario, m, steps, repeat, factory, loops)
+                    extra = {"backend": "c", "object_bytes": object_bytes(factory.directories[m]),
+                             "state_bytes": factory(m).table_bytes}  # fmt: skip
+                    rows.append({"config": config_path, **timed, "method": f"{m} (c)", **extra})
+                    rows.append({"config": config_path, **timed_in_c(scenario, factory.directories[m], timed, loops),
+                                 "method": f"{m} (c, timed in C)", **extra})  # fmt: skip
             for other in others:
                 rows += [{"config": other.path, **bench_method(other.scenario, m, steps, repeat)} for m in methods]
             rows = relative_to_first_config(rows)
