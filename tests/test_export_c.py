@@ -237,14 +237,6 @@ def test_methods_without_an_export_are_refused_with_a_sentence(method):
     assert path == "method" and method in message and "export" in message
 
 
-def test_adaptation_with_the_r_step_law_is_refused_naming_the_feature():
-    data = load_yaml("drag_velocity.yaml")
-    data["solver"]["id_steps"] = 2
-    with pytest.raises(ExportError) as info:
-        controller_sources(_scenario(data), "id-vmc-vi")
-    assert info.value.problems[0][0] == "adaptation.enabled" and "r-step" in info.value.problems[0][1]
-
-
 def test_a_missing_compiler_names_what_to_install(monkeypatch):
     import vmcdp_cli.export.library as library
 

@@ -114,7 +114,8 @@ static void vmcdp_id_step(const double x[], const double z[], const double aux[]
         d_lines += [f"dg[{(i * m + j) * p + k}] = {dpr.expr(e)};"
                     for i, row in enumerate(dg) for j, col in enumerate(row) for k, e in enumerate(col)]  # fmt: skip
         lift = [f"res[{a}] = vmcdp_wrap(res[{a}]);" for a in system.angle_dims]
-        out.append(f'''
+        if system.id_steps == 1 or system.id_steps * m == n:  # the wide r-step law differentiates numerically
+            out.append(f'''
 /* dF/dtheta (n, p) and dG/dtheta (n, m, p), row-major, at one state */
 static void vmcdp_param_derivatives(const double x[], const double theta[], double df[], double dg[])
 {{
@@ -122,6 +123,11 @@ static void vmcdp_param_derivatives(const double x[], const double theta[], doub
     (void)theta;
 {indent_lines(d_lines)}
 }}
+''')
+        if system.id_steps > 1:
+            out.append(_multistep_adaptation_c(system))
+        else:
+            out.append(f'''
 
 /* du/dtheta (m, p) of the unsaturated eq. 7 law toward z: the derivative of the pseudo-inverse
    (Golub and Pereyra), as ExpressionSystem.control_param_jacobian */
@@ -195,14 +201,15 @@ static int vmcdp_control_param_jacobian(const double x[], const double z[], cons
     }}
     return 1;
 }}
-
+''')
+        out.append('''
 static int vmcdp_params_admissible(const double theta[])
-{{
+{
     int k;
     for (k = 0; k < VMCDP_P; ++k)
         if (!vmcdp_finite(theta[k])) return 0;
     return 1;
-}}
+}
 ''')
     return "\n".join(out)
 
@@ -233,51 +240,66 @@ static void vmcdp_state_jacobian(const double x[], const double aux[], const dou
 {indent_lines(a_lines)}
 }}
 
+/* nominal states x_0 .. x_r under useq (r m,): multistep.rollout */
+static void vmcdp_rollout(const double x[], const double useq[], const double aux[], double states[][VMCDP_N])
+{{
+    double f[VMCDP_N], g[VMCDP_N * VMCDP_M];
+    int i, j, k;
+    for (i = 0; i < VMCDP_N; ++i) states[0][i] = x[i];
+    for (k = 0; k < VMCDP_ID_STEPS; ++k) {{
+        vmcdp_drift_and_input(states[k], aux, f, g);
+        for (i = 0; i < VMCDP_N; ++i) {{
+            double acc = 0.0;
+            for (j = 0; j < VMCDP_M; ++j) acc += g[i * VMCDP_M + j] * useq[k * VMCDP_M + j];
+            states[k + 1][i] = f[i] + acc;
+        }}
+    }}
+}}
+
+/* the stacked r-step input Jacobian d x_r / d U (n, r m) row-major along a rollout: multistep.input_jacobian */
+static void vmcdp_input_jacobian(double states[][VMCDP_N], const double useq[], const double aux[], double jac[])
+{{
+    double f[VMCDP_N], g[VMCDP_N * VMCDP_M], a[VMCDP_N * VMCDP_N], prod[VMCDP_N * VMCDP_N], tmp[VMCDP_N * VMCDP_N];
+    int i, j, k, l, q;
+    for (i = 0; i < VMCDP_N; ++i)
+        for (l = 0; l < VMCDP_N; ++l) prod[i * VMCDP_N + l] = i == l ? 1.0 : 0.0;
+    for (k = VMCDP_ID_STEPS - 1; k >= 0; --k) {{
+        vmcdp_drift_and_input(states[k], aux, f, g);
+        for (i = 0; i < VMCDP_N; ++i)
+            for (j = 0; j < VMCDP_M; ++j) {{
+                double acc = 0.0;
+                for (l = 0; l < VMCDP_N; ++l) acc += prod[i * VMCDP_N + l] * g[l * VMCDP_M + j];
+                jac[i * VMCDP_RM + k * VMCDP_M + j] = acc;
+            }}
+        if (k == 0) break;
+        vmcdp_state_jacobian(states[k], aux, useq + k * VMCDP_M, a);
+        for (i = 0; i < VMCDP_N; ++i)
+            for (l = 0; l < VMCDP_N; ++l) {{
+                double acc = 0.0;
+                for (q = 0; q < VMCDP_N; ++q) acc += prod[i * VMCDP_N + q] * a[q * VMCDP_N + l];
+                tmp[i * VMCDP_N + l] = acc;
+            }}
+        for (i = 0; i < VMCDP_N * VMCDP_N; ++i) prod[i] = tmp[i];
+    }}
+}}
+
 /* the unsaturated r-step law: useq (r m,) with x_r = z, Gauss-Newton from 0 (vmcdp_cli.model.multistep) */
 static void vmcdp_id_sequence(const double x[], const double z[], const double aux[], double useq[])
 {{
-    double f[VMCDP_N], g[VMCDP_N * VMCDP_M], a[VMCDP_N * VMCDP_N], states[VMCDP_ID_STEPS + 1][VMCDP_N];
-    double jac[VMCDP_N * VMCDP_RM], prod[VMCDP_N * VMCDP_N], tmp[VMCDP_N * VMCDP_N], r[VMCDP_N], du[VMCDP_RM];
+    double states[VMCDP_ID_STEPS + 1][VMCDP_N], jac[VMCDP_N * VMCDP_RM], r[VMCDP_N], du[VMCDP_RM];
     double top = 1.0, scale, worst;
-    int i, j, k, l, q, it;
+    int i, j, it;
     for (j = 0; j < VMCDP_RM; ++j) useq[j] = 0.0;
     for (i = 0; i < VMCDP_N; ++i) top = vmcdp_fmax(top, fabs(z[i]));
     scale = VMCDP_RESIDUAL_TOL * top;
     for (it = 0; it < VMCDP_GN_ITERATIONS; ++it) {{
-        for (i = 0; i < VMCDP_N; ++i) states[0][i] = x[i];
-        for (k = 0; k < VMCDP_ID_STEPS; ++k) {{
-            vmcdp_drift_and_input(states[k], aux, f, g);
-            for (i = 0; i < VMCDP_N; ++i) {{
-                double acc = 0.0;
-                for (j = 0; j < VMCDP_M; ++j) acc += g[i * VMCDP_M + j] * useq[k * VMCDP_M + j];
-                states[k + 1][i] = f[i] + acc;
-            }}
-        }}
+        vmcdp_rollout(x, useq, aux, states);
         for (i = 0; i < VMCDP_N; ++i) r[i] = z[i] - states[VMCDP_ID_STEPS][i];
 {indent_lines(wrap, 2)}
         worst = 0.0;
         for (i = 0; i < VMCDP_N; ++i) worst = vmcdp_fmax(worst, fabs(r[i]));
         if (!(worst > scale)) break;
-        for (i = 0; i < VMCDP_N; ++i)
-            for (l = 0; l < VMCDP_N; ++l) prod[i * VMCDP_N + l] = i == l ? 1.0 : 0.0;
-        for (k = VMCDP_ID_STEPS - 1; k >= 0; --k) {{
-            vmcdp_drift_and_input(states[k], aux, f, g);
-            for (i = 0; i < VMCDP_N; ++i)
-                for (j = 0; j < VMCDP_M; ++j) {{
-                    double acc = 0.0;
-                    for (l = 0; l < VMCDP_N; ++l) acc += prod[i * VMCDP_N + l] * g[l * VMCDP_M + j];
-                    jac[i * VMCDP_RM + k * VMCDP_M + j] = acc;
-                }}
-            if (k == 0) break;
-            vmcdp_state_jacobian(states[k], aux, useq + k * VMCDP_M, a);
-            for (i = 0; i < VMCDP_N; ++i)
-                for (l = 0; l < VMCDP_N; ++l) {{
-                    double acc = 0.0;
-                    for (q = 0; q < VMCDP_N; ++q) acc += prod[i * VMCDP_N + q] * a[q * VMCDP_N + l];
-                    tmp[i * VMCDP_N + l] = acc;
-                }}
-            for (i = 0; i < VMCDP_N * VMCDP_N; ++i) prod[i] = tmp[i];
-        }}
+        vmcdp_input_jacobian(states, useq, aux, jac);
         vmcdp_lstsq(jac, r, du, VMCDP_N, VMCDP_RM);
         for (j = 0; j < VMCDP_RM; ++j) useq[j] += du[j];
     }}
@@ -293,4 +315,116 @@ static void vmcdp_id_step(const double x[], const double z[], const double aux[]
 {sat}
     vmcdp_model_step(x, u, aux, xn);
 }}
+'''
+
+
+def _multistep_adaptation_c(system) -> str:
+    """``vmcdp_control_param_jacobian`` (du_0/dtheta, (m, p) row-major) and ``vmcdp_predicted_aim`` of the r-step law.
+
+    The C twins of :func:`vmcdp_cli.model.multistep.control_param_jacobian` (implicit differentiation along
+    the rollout when ``r m = n``, central differences of the C law itself when ``r m > n``) and
+    :func:`~vmcdp_cli.model.multistep.predicted_aim` (only where ``adaptation.derivative`` is ``predicted``).
+    """
+    from vmcdp_cli.model.multistep import FD_STEP
+
+    wrap = [f"d[{a}] = vmcdp_wrap(d[{a}]);" for a in system.angle_dims]
+    return f'''
+#if VMCDP_RM == VMCDP_N
+/* du_0/dtheta (m, p) of the unsaturated r-step law toward z, J square: implicit differentiation of
+   x_r(U, theta) = z, dU/dtheta = -J^+ S with S_(k+1) = A_k S_k + dF/dtheta(x_k) + dG/dtheta(x_k) u_k
+   (multistep.control_param_jacobian); NaN where the rollout is not finite (eq. 40 then refuses) */
+static int vmcdp_control_param_jacobian(const double x[], const double z[], const double theta[], const double aux[],
+                                        double jac[])
+{{
+    double useq[VMCDP_RM], states[VMCDP_ID_STEPS + 1][VMCDP_N], jx[VMCDP_N * VMCDP_RM], jp[VMCDP_RM * VMCDP_N];
+    double sens[VMCDP_N * VMCDP_P], next[VMCDP_N * VMCDP_P], a[VMCDP_N * VMCDP_N];
+    double df[VMCDP_N * VMCDP_P], dg[VMCDP_N * VMCDP_M * VMCDP_P];
+    int i, j, k, l, q, finite = 1;
+    vmcdp_id_sequence(x, z, aux, useq);
+    vmcdp_rollout(x, useq, aux, states);
+    vmcdp_input_jacobian(states, useq, aux, jx);
+    for (i = 0; i < VMCDP_N * VMCDP_P; ++i) sens[i] = 0.0;
+    for (k = 0; k < VMCDP_ID_STEPS; ++k) {{
+        vmcdp_param_derivatives(states[k], theta, df, dg);
+        vmcdp_state_jacobian(states[k], aux, useq + k * VMCDP_M, a);
+        for (i = 0; i < VMCDP_N; ++i)
+            for (l = 0; l < VMCDP_P; ++l) {{
+                double acc = 0.0, du = 0.0;
+                for (q = 0; q < VMCDP_N; ++q) acc += a[i * VMCDP_N + q] * sens[q * VMCDP_P + l];
+                for (j = 0; j < VMCDP_M; ++j) du += dg[(i * VMCDP_M + j) * VMCDP_P + l] * useq[k * VMCDP_M + j];
+                next[i * VMCDP_P + l] = acc + df[i * VMCDP_P + l] + du;
+            }}
+        for (i = 0; i < VMCDP_N * VMCDP_P; ++i) sens[i] = next[i];
+    }}
+    for (i = 0; i < VMCDP_N * VMCDP_RM; ++i)
+        if (!vmcdp_finite(jx[i])) finite = 0;
+    for (i = 0; i < VMCDP_N * VMCDP_P; ++i)
+        if (!vmcdp_finite(sens[i])) finite = 0;
+    if (!finite) {{
+        for (i = 0; i < VMCDP_M * VMCDP_P; ++i) jac[i] = NAN;
+        return 0;
+    }}
+    vmcdp_pinv(jx, jp, VMCDP_N, VMCDP_RM);
+    for (j = 0; j < VMCDP_M; ++j)
+        for (l = 0; l < VMCDP_P; ++l) {{
+            double acc = 0.0;
+            for (i = 0; i < VMCDP_N; ++i) acc += -jp[j * VMCDP_N + i] * sens[i * VMCDP_P + l];
+            jac[j * VMCDP_P + l] = acc;
+        }}
+    return 1;
+}}
+#else
+/* du_0/dtheta (m, p) of the unsaturated r-step law toward z, r m > n: U is the one Gauss-Newton from 0
+   selects, so central differences of this C law itself, step {FD_STEP:g} max(1, |theta_k|)
+   (multistep.control_param_jacobian) */
+static int vmcdp_control_param_jacobian(const double x[], const double z[], const double theta[], const double aux[],
+                                        double jac[])
+{{
+    double tp[VMCDP_P], aux_p[VMCDP_NAUX], up[VMCDP_RM], um[VMCDP_RM], h;
+    int j, k;
+    (void)aux;
+    for (k = 0; k < VMCDP_P; ++k) {{
+        for (j = 0; j < VMCDP_P; ++j) tp[j] = theta[j];
+        h = {c_number(FD_STEP)} * vmcdp_fmax(1.0, fabs(theta[k]));
+        tp[k] = theta[k] + h;
+        vmcdp_make_aux(tp, aux_p);
+        vmcdp_id_sequence(x, z, aux_p, up);
+        tp[k] = theta[k] - h;
+        vmcdp_make_aux(tp, aux_p);
+        vmcdp_id_sequence(x, z, aux_p, um);
+        for (j = 0; j < VMCDP_M; ++j) jac[j * VMCDP_P + k] = (up[j] - um[j]) / (2.0 * h);
+    }}
+    return 1;
+}}
+#endif
+
+#if !VMCDP_DERIVATIVE_TARGET
+/* the aim of eq. 34-35 for the r-step law (multistep.predicted_aim), (n,): the r-step nominal prediction
+   under the applied control, recovered as G^+ (x_pred - F), then the law's own u_1 .. u_(r-1) toward z */
+static void vmcdp_predicted_aim(const double x[], const double z[], const double x_pred[], const double aux[],
+                                double aim[])
+{{
+    double useq[VMCDP_RM], f[VMCDP_N], g[VMCDP_N * VMCDP_M], gp[VMCDP_M * VMCDP_N], d[VMCDP_N];
+    double states[VMCDP_ID_STEPS + 1][VMCDP_N];
+    int i, j, finite = 1;
+    vmcdp_id_sequence(x, z, aux, useq);
+    vmcdp_drift_and_input(x, aux, f, g);
+    for (i = 0; i < VMCDP_N * VMCDP_M; ++i)
+        if (!vmcdp_finite(g[i])) finite = 0;
+    if (!finite) {{
+        for (i = 0; i < VMCDP_N; ++i) aim[i] = NAN;
+        return;
+    }}
+    for (i = 0; i < VMCDP_N; ++i) d[i] = x_pred[i] - f[i];
+{indent_lines(wrap)}
+    vmcdp_pinv(g, gp, VMCDP_N, VMCDP_M);
+    for (j = 0; j < VMCDP_M; ++j) {{
+        double acc = 0.0;
+        for (i = 0; i < VMCDP_N; ++i) acc += gp[j * VMCDP_N + i] * d[i];
+        useq[j] = acc;
+    }}
+    vmcdp_rollout(x, useq, aux, states);
+    for (i = 0; i < VMCDP_N; ++i) aim[i] = states[VMCDP_ID_STEPS][i];
+}}
+#endif
 '''

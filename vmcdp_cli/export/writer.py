@@ -61,9 +61,6 @@ def export_refusal(scenario, method: str) -> tuple[str, str] | None:
     for c in prob.constraints.items:
         if not isinstance(c, (CircleObstacle, StateBox)):
             return "constraints", f"a {type(c).__name__} constraint has no C form"
-    if scenario.adaptation.enabled and system.id_steps > 1:
-        return "adaptation.enabled", ("the eq. 40 adaptation with the r-step ID law (solver.id_steps > 1) is not "
-                                      "exported yet; set adaptation.enabled: false or solver.id_steps: 1")  # fmt: skip
     return None
 
 

@@ -33,6 +33,8 @@ GN_ITERATIONS = 8
 RESIDUAL_TOL = 1e-12
 #: Largest r that ``id_steps: auto`` tries beyond n (the controllability index of a linear system is <= n).
 MAX_AUTO_STEPS = 8
+#: Relative step of the central differences of du_0/dtheta when ``r m > n`` (``FD_STEP max(1, |theta_k|)``).
+FD_STEP = 1e-6
 #: Grid nodes sampled (besides the initial state and the commands) for the rank diagnosis.
 SAMPLE_NODES = 64
 
@@ -114,7 +116,7 @@ def control_param_jacobian(system, x: np.ndarray, x_target: np.ndarray, theta: n
     if r * system.m != system.n:
         jac = np.zeros((system.m, system.p))
         for k in range(system.p):
-            h = 1e-6 * max(1.0, abs(theta[k]))
+            h = FD_STEP * max(1.0, abs(theta[k]))
             tp, tm = theta.copy(), theta.copy()
             tp[k] += h
             tm[k] -= h
