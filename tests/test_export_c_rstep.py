@@ -147,3 +147,18 @@ def test_sanitized_driver_adapts_as_the_python_loop_with_the_r_step_law(case, tm
     assert len(out) == len(rows)
     for row, o in zip(rows, out):
         assert abs(o[0] - row["u0"]) <= TOL, row["step"]
+
+
+def test_the_formerly_refused_drag_velocity_with_two_steps_adapts_in_c_as_in_python(tmp_path):
+    """``drag_velocity`` (nonlinear drag, c unknown) with ``solver.id_steps: 2``, which the export used to refuse:
+    r m = 4 > n = 2 (central differences) and a Gauss-Newton law that iterates; a coarse grid, 3 s."""
+    data = load_yaml("drag_velocity.yaml")
+    data["solver"]["id_steps"] = 2
+    data["simulation"]["horizon"] = 3.0
+    data["grid"]["nodes"] = 22
+    data["pcp"]["nodes"] = 21
+    data["methods"] = ["id-vmc-vi"]
+    rows, summary = _python_loop(data)
+    total, moved = _c_closed_loop(_scenario(data), rows, tmp_path)
+    assert abs(total - summary.performance_index) <= TOL * max(1.0, abs(summary.performance_index))
+    assert moved > 0 and abs(rows[-1]["theta0"] - 0.1) > 1e-3

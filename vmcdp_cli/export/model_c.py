@@ -6,6 +6,7 @@ Every system gives the same C functions (the C twins of the numba header's ``mak
 * ``vmcdp_make_aux(theta, aux)``; ``vmcdp_id_step(x, z, aux, u, xn)``; ``vmcdp_node_state(z, z_goal, aux, x)``;
 * ``vmcdp_model_step(x, u, aux, xn)`` (the nominal ``F + G u``), ``vmcdp_input_matrix(x, aux, g)`` (``G``, row-major);
 * with adaptation: ``vmcdp_control_param_jacobian(x, z, theta, aux, jac)`` (``du/dtheta``, (m, p) row-major)
+  (for the r-step law that of its first control, and ``vmcdp_predicted_aim``: :func:`_multistep_adaptation_c`)
   and ``vmcdp_params_admissible(theta)``;
 * ``vmcdp_stage(x, u, zd)``, from :mod:`.cost_c`.
 
