@@ -31,7 +31,7 @@ from .conftest import load_yaml
 TOL = 1e-9
 
 
-def _uncertain_double_integrator(r: int, derivative: str = "predicted") -> dict:
+def _uncertain_double_integrator(r: int, derivative: str = "predicted", gain: bool = False) -> dict:
     """The double integrator with mass M (true 1.3, guess 1.0) and drag c (true 0.5, guess 0.2) adapted.
 
     A coarse grid (21 x 21 states, 21 PCP nodes) and a 2 s run keep the test fast; the command is a
@@ -42,6 +42,8 @@ def _uncertain_double_integrator(r: int, derivative: str = "predicted") -> dict:
     system["parameters"] = ["M", "c"]
     system["drift"] = ["p + T * v", "v - T * c * v"]
     system["input_matrix"] = [["T**2 / (2 * M)"], ["T / M"]]
+    if gain:  # the second row's gain is M itself: dG/dM is no multiple of G, so every u_k of the rollout counts
+        system["input_matrix"] = [["T**2 / 2"], ["T * M"]]
     data["grid"]["nodes"] = 21
     data["pcp"]["nodes"] = 21
     data["solver"]["id_steps"] = r
@@ -54,7 +56,8 @@ def _uncertain_double_integrator(r: int, derivative: str = "predicted") -> dict:
     return data
 
 
-CASES = {"square_r2": (2, "predicted"), "wide_r3": (3, "predicted"), "square_r2_target": (2, "target")}
+CASES = {"square_r2": (2, "predicted"), "wide_r3": (3, "predicted"), "square_r2_target": (2, "target"),
+         "gain_r2": (2, "predicted", True)}
 
 
 def _scenario(data):
@@ -101,8 +104,8 @@ def _c_closed_loop(scenario, rows, tmp_path):
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_eq40_with_the_r_step_law_in_c_equals_the_python_loop(case, tmp_path):
-    r, derivative = CASES[case]
-    data = _uncertain_double_integrator(r, derivative)
+    r = CASES[case][0]
+    data = _uncertain_double_integrator(*CASES[case])
     rows, summary = _python_loop(data)
     scenario = _scenario(data)
     total, moved = _c_closed_loop(scenario, rows, tmp_path)
