@@ -960,7 +960,7 @@ double vmcdp_pcp_of(const vmcdp_state *s)
 /* eq. 40: theta <- theta - alpha (du/dtheta)^T (dx+/du)^T x_tilde, guarded (vmcdp_cli.model.adaptation) */
 int vmcdp_observe(vmcdp_state *s, const double x[VMCDP_N], const double u[VMCDP_M], const double x_next[VMCDP_N])
 {
-    double aux[VMCDP_NAUX], x_pred[VMCDP_N], x_tilde[VMCDP_N], aim[VMCDP_K], jac[VMCDP_M * VMCDP_P];
+    double aux[VMCDP_NAUX], x_pred[VMCDP_N], x_tilde[VMCDP_N], aim[VMCDP_N], jac[VMCDP_M * VMCDP_P];
     double g[VMCDP_N * VMCDP_M], gradient[VMCDP_P], proposal[VMCDP_P], a_mat[VMCDP_P * VMCDP_N];
     int i, j, k, q;
     vmcdp_make_aux(s->theta, aux);
@@ -968,7 +968,12 @@ int vmcdp_observe(vmcdp_state *s, const double x[VMCDP_N], const double u[VMCDP_
     for (i = 0; i < VMCDP_N; ++i) x_tilde[i] = x_next[i] - x_pred[i];
     for (i = 0; i < VMCDP_N; ++i)
         if (vmcdp_state_angle[i]) x_tilde[i] = vmcdp_wrap(x_tilde[i]);
+#if VMCDP_ID_STEPS > 1 && !VMCDP_DERIVATIVE_TARGET
+    /* the r-step law: the r-step prediction under the applied control (multistep.predicted_aim) */
+    vmcdp_predicted_aim(x, s->target, x_pred, aux, aim);
+#else
     for (k = 0; k < VMCDP_K; ++k) aim[k] = VMCDP_DERIVATIVE_TARGET ? s->target[k] : x_pred[vmcdp_plan_dims[k]];
+#endif
     vmcdp_control_param_jacobian(x, aim, s->theta, aux, jac);
     vmcdp_input_matrix(x, aux, g);
     for (k = 0; k < VMCDP_P; ++k)
