@@ -34,6 +34,7 @@ runner = CliRunner()
 
 def _pendulum(episodes=2, steps=6, seed=3, methods=("lqr",)) -> dict:
     data = load_yaml("gym_pendulum.yaml")
+    data["simulation"]["target_tol"] = 10.0  # the plant machinery, not the outcome: every end state counts
     data["plant"].update(episodes=episodes, seed=seed, max_episode_steps=steps)
     data["methods"] = list(methods)
     data["grid"]["nodes"] = [21, 17]
@@ -126,7 +127,8 @@ def test_run_and_compare_write_episodes_and_the_published_returns(write_config, 
     cfg = write_config(_pendulum(episodes=3, steps=4, methods=("lqr", "id-vmc-vi")))
     out = tmp_path / "run"
     result = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
-    assert result.exit_code == 0, result.output
+    statuses = pd.read_csv(out / "summary.csv")["status"].tolist()
+    assert result.exit_code == (0 if statuses == ["complete"] * 2 else 1), (statuses, result.output)
     episodes = pd.read_csv(out / "episodes.csv")
     trajectory = pd.read_csv(out / "trajectory.csv")
     assert episodes["method"].tolist() == ["lqr"] * 3 + ["id-vmc-vi"] * 3

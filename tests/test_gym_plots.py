@@ -38,6 +38,7 @@ FIGURES = {"episodes_states.png", "episodes_controls.png", "episodes_returns.png
 
 def _pendulum(methods) -> dict:
     data = load_yaml("gym_pendulum.yaml")
+    data["simulation"]["target_tol"] = 10.0  # the plant machinery, not the outcome: every end state counts
     data["plant"].update(episodes=EPISODES, seed=3, max_episode_steps=STEPS)
     data["methods"] = list(methods)
     data["grid"]["nodes"] = [21, 17]

@@ -28,6 +28,7 @@ EPISODES, KEPT = 4, 2
 
 def _config(folder, limit) -> str:
     data = load_yaml("gym_pendulum.yaml")
+    data["simulation"]["target_tol"] = 10.0  # the plant machinery, not the outcome: every end state counts
     data["plant"].update(episodes=EPISODES, seed=5, max_episode_steps=6)
     data["plant"]["trajectory_episodes"] = limit  # None: every episode (the shipped config keeps 3)
     data["methods"] = ["lqr"]
@@ -84,6 +85,7 @@ def test_compare_from_a_limited_run_carries_every_episode_and_checks_the_recorde
 
 def test_the_limit_must_be_positive(tmp_path):
     data = load_yaml("gym_pendulum.yaml")
+    data["simulation"]["target_tol"] = 10.0  # the plant machinery, not the outcome: every end state counts
     data["plant"]["trajectory_episodes"] = 0
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -32,7 +32,7 @@ import pandas as pd
 from vmcdp_cli.control.controller import Controller
 from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.errors import ConfigError, SimulationError
-from vmcdp_cli.experiment.simulate import GRID_METHODS, MethodSummary, simulate
+from vmcdp_cli.experiment.simulate import FALLBACK_MAJORITY, GRID_METHODS, MethodSummary, simulate
 from vmcdp_cli.model.plant import GymPlant
 from vmcdp_cli.model.tracking import tracking_error
 from vmcdp_cli.planning.fallback import NoSafeControlError
@@ -105,6 +105,7 @@ def simulate_plant(
     """
     settings = scenario.plant
     problem = scenario.problem
+    target_tol = scenario.simulation.target_tol
     system, cost, constraints = problem.system, problem.cost, problem.constraints
     controller = Controller(scenario, method, planner)
     plant = GymPlant(settings, system.state_names, system.control_names, scenario.constants)
@@ -119,6 +120,7 @@ def simulate_plant(
     grid = problem.state_grid
     total_steps = settings.episodes * scenario.steps
     costs: list[float] = []
+    ended_off: list[int] = []  # episodes whose last state is farther than simulation.target_tol from the command
     step = 0
 
     def fail(message: str) -> SimulationError:
@@ -215,14 +217,49 @@ def simulate_plant(
             costs.append(episode_cost)
             summary.episodes_run = episode + 1
             summary.final_error = float(tracking_error(system, system.project(x), scenario.command(0.0), dims))
+            if not summary.final_error <= target_tol:
+                ended_off.append(episode)
     finally:
         plant.close()
     summary.performance_index = float(np.mean(costs))
     summary.param_error_final = float(np.linalg.norm(controller.theta_hat - theta_true)) if has_params else float("nan")
+    if summary.status == "complete" and summary.reward_threshold is None:
+        summary.status, summary.reason = unthresholded_outcome(summary, ended_off, settings.episodes, target_tol)
     summary.reached = summary.status == "complete"
     if summary.status == "constraint_violated":
         summary.reason = summary.first_violation
     return summary
+
+
+def unthresholded_outcome(summary: MethodSummary, ended_off: list[int], episodes: int,
+                          target_tol: float) -> tuple[str, str]:  # fmt: skip
+    """The status of a plant run that ran to its end on an environment with no reward threshold.
+
+    With a threshold the environment says what solved means (:func:`plant_outcome`); without one (Pendulum-v1),
+    vmcdp's own rules of the model loop (:func:`vmcdp_cli.experiment.simulate.outcome_status`) apply per
+    episode: ``not_reached`` when more than :data:`FALLBACK_MAJORITY` of the steps used a fallback (the
+    method's own plan did not do the task), or when an episode ended farther than ``target_tol`` from the
+    command; else ``complete``.
+
+    Parameters
+    ----------
+    summary : MethodSummary
+        The totals (``steps``, ``fallback_steps``).
+    ended_off : list of int
+        The episodes whose last state is farther than ``target_tol`` from the command.
+    episodes : int
+        Episodes run.
+    target_tol : float
+        ``simulation.target_tol``.
+    """
+    if summary.fallback_steps > FALLBACK_MAJORITY * summary.steps:
+        return "not_reached", (f"{summary.fallback_steps} of {summary.steps} steps used a fallback (more than "
+                               f"{FALLBACK_MAJORITY:.0%}): the method's own plan did not do the task")  # fmt: skip
+    if ended_off:
+        shown = ", ".join(str(e) for e in ended_off[:5]) + (", ..." if len(ended_off) > 5 else "")
+        return "not_reached", (f"{len(ended_off)} of {episodes} episodes ended farther than simulation.target_tol = "
+                               f"{target_tol:g} from the command (episodes {shown})")  # fmt: skip
+    return "complete", ""
 
 
 def episode_rows(method: str, rows: list[dict], seed: int, max_steps: int,
