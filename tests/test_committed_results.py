@@ -236,10 +236,13 @@ def test_compare_table_md_shows_the_numbers_of_table_csv(folder):
         for (method, source), text in zip(columns, cells[1:]):
             sel = table[(table["method"] == method) & (table["metric"] == metric) & (table["source"] == source)]
             where = f"{rel(folder)}/table.md [{label}, {method} {source}]"
-            if text == "—":
-                assert sel.empty, f"{where}: shows no value, table.csv has {sel['value'].tolist()}"
+            if text == "—":  # no value, or a NaN one (a method that failed before it had one)
+                assert sel.empty or sel["value"].isna().all(), f"{where}: shows no value, table.csv has {sel['value'].tolist()}"
                 continue
             assert len(sel) == 1, f"{where}: table.csv has {len(sel)} rows"
+            if text.startswith("nan"):  # printed before compare showed a NaN as "—" (results made at 60771e2)
+                assert sel["value"].isna().all(), f"{where}: shows nan, table.csv has {sel['value'].tolist()}"
+                continue
             assert_printed(text, float(sel["value"].iloc[0]), where)
             checked += 1
     assert checked >= 6
@@ -259,7 +262,7 @@ def test_compare_table_csv_holds_the_numbers_of_summary_csv(folder):
             assert r["metric"] in RATIOS, f"{rel(folder)}/table.csv: unknown metric {r['metric']!r}"
             col = RATIOS[r["metric"]]
             expected = float(last[r["method"]][col]) / float(last["id-vmc-vi"][col])
-        assert float(r["value"]) == pytest.approx(expected, rel=1e-12), (rel(folder), r["method"], r["metric"])
+        assert float(r["value"]) == pytest.approx(expected, rel=1e-12, nan_ok=True), (rel(folder), r["method"], r["metric"])
 
 
 # ------------------------------------------------------- bench and scaling

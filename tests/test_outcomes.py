@@ -191,14 +191,17 @@ def test_compare_tabulates_methods_that_failed_partway_with_their_status(tmp_pat
 
     config = Path(__file__).resolve().parents[1] / "configs" / "benchmarks" / "dubins_disc.yaml"
     out = tmp_path / "cmp"
-    result = runner.invoke(app, ["compare", str(config), "--methods", "id-vi,id-vmc-vi", "--out", str(out)])
+    result = runner.invoke(app, ["compare", str(config), "--methods", "id-vi,id-vmc-vi,nmpc", "--out", str(out)])
     assert result.exit_code == 1, result.output
     table = (out / "table.md").read_text(encoding="utf-8")
     status = next(line for line in table.splitlines() if line.startswith("| Status |"))
-    assert status == "| Status | failed | failed |"
+    assert status == "| Status | failed | failed | failed |"
     index = next(line for line in table.splitlines() if line.startswith("| Performance index |"))
-    assert index.count("steps run before it failed") == 2
+    assert index.count("steps run before it failed") == 3
+    # NMPC fails before it has table bytes (NaN in table.csv): the table shows "—", never "nan GiB"
+    cells = [c.strip() for line in table.splitlines() if line.startswith("|") for c in line.strip("|").split("|")]
+    assert not any(c.lower().startswith("nan") for c in cells)
     summary = pd.read_csv(out / "summary.csv")
-    assert summary["status"].tolist() == ["failed", "failed"] and (summary["steps"] < 150).all()
+    assert summary["status"].tolist() == ["failed", "failed", "failed"] and (summary["steps"] < 150).all()
     manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
-    assert manifest["method_status"] == {"id-vi": "failed", "id-vmc-vi": "failed"}
+    assert manifest["method_status"] == {"id-vi": "failed", "id-vmc-vi": "failed", "nmpc": "failed"}

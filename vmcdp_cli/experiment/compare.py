@@ -299,7 +299,7 @@ def build_table(summary: pd.DataFrame, sources: dict[str, str], paper: dict | No
         cells = [label]
         for m in methods:
             v = val(m, metric, "vmcdp")
-            cells.append(fmt(v) if v is not None else "—")
+            cells.append(fmt(v) if v is not None and np.isfinite(v) else "—")  # a method that failed early has none
             if has_paper(m):
                 p = val(m, metric, "paper") if paper_metric else None
                 cells.append(fmt(p) if p is not None else "—")
