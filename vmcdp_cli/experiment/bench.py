@@ -93,6 +93,20 @@ def thread_count() -> int:
         return os.cpu_count() or 1
 
 
+def step_time_fields(times: np.ndarray, first: list[float], dt: float) -> dict:
+    """The timing columns of a bench.csv row from every timed step's seconds and each repeat's step 0."""
+    t = np.asarray(times, dtype=float)
+    return {
+        "timed_steps": len(t),
+        "plan_s_first": float(np.mean(first)),
+        "plan_s_min": float(t.min()),
+        "plan_s_median": float(np.median(t)),
+        "plan_s_p95": float(np.percentile(t, 95)),
+        "plan_s_max": float(t.max()),
+        "realtime_factor": float(np.median(t) / dt),
+    }
+
+
 def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, planner_factory=None,
                  trajectories: list | None = None) -> dict:  # fmt: skip
     """Time ``method``'s planning steps; returns one bench.csv row.
@@ -142,17 +156,10 @@ def bench_method(scenario: Scenario, method: str, steps: int, repeat: int, plann
             f"{method} reached the target after its first step, leaving one step to time; "
             "start farther from the target or set simulation.stop_at_target=false",
         )
-    dt = scenario.problem.system.dt
     return {
         "method": method,
         "search_space_nodes": nodes,
-        "timed_steps": len(t),
-        "plan_s_first": float(np.mean(first)),
-        "plan_s_min": float(t.min()),
-        "plan_s_median": float(np.median(t)),
-        "plan_s_p95": float(np.percentile(t, 95)),
-        "plan_s_max": float(t.max()),
-        "realtime_factor": float(np.median(t) / dt),
+        **step_time_fields(t, first, scenario.problem.system.dt),
         "pairs_visited_median": float(np.median(pairs)) if pairs else float("nan"),
         "pairs_exhaustive_median": float(np.median(exhaustive)) if exhaustive else float("nan"),
         # VI's full (improvement) sweeps and its evaluation sweeps per step (issue 30)

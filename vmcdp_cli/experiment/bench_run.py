@@ -20,8 +20,8 @@ import numpy as np
 
 from vmcdp_cli.control.scenario import Scenario
 from vmcdp_cli.experiment.bench import (
-    bench_manifest, bench_method, plot_scaling, relative_to_first_config, scaling_study, write_bench_markdown,
-    write_scaling_markdown,
+    bench_manifest, bench_method, plot_scaling, relative_to_first_config, scaling_study, step_time_fields,
+    write_bench_markdown, write_scaling_markdown,
 )  # fmt: skip
 from vmcdp_cli.experiment.runner import backend_planners
 from vmcdp_cli.spec.build import config_dict
@@ -65,24 +65,20 @@ def timed_in_c(scenario: Scenario, directory, timed: dict, loops: list) -> dict:
     ``vmcdp_step`` by :func:`vmcdp_cli.export.replay.replay_step_seconds`; ``replayed_fallback_steps`` counts
     the replayed steps that did not return status 0.
     """
-    from vmcdp_cli.export.replay import replay_step_seconds
+    from vmcdp_cli.export.replay import ReplayDriver
 
     system = scenario.problem.system
     k = len(system.plan_dims)
+    driver = ReplayDriver(directory)  # compiled once for every repeat
     times, first, off = [], [], 0
     for rows in loops:
         states = np.array([[r[f"x{i}"] for i in range(system.n)] for r in rows], dtype=float)
         commands = np.array([[r[f"xd{i}"] for i in range(k)] for r in rows], dtype=float)
-        seconds, statuses, _ = replay_step_seconds(directory, states, commands, system.m)
+        seconds, statuses, _ = driver.run(states, commands, system.m)
         times.extend(seconds.tolist())
         first.append(float(seconds[0]))
         off += int(np.count_nonzero(statuses))
-    t = np.asarray(times)
-    out = dict(timed)
-    out.update(timed_steps=len(t), plan_s_first=float(np.mean(first)), plan_s_min=float(t.min()),
-               plan_s_median=float(np.median(t)), plan_s_p95=float(np.percentile(t, 95)), plan_s_max=float(t.max()),
-               realtime_factor=float(np.median(t) / system.dt), replayed_fallback_steps=off)  # fmt: skip
-    return out
+    return {**timed, **step_time_fields(np.asarray(times), first, system.dt), "replayed_fallback_steps": off}
 
 
 def bench_directory(

@@ -55,6 +55,47 @@ int vmcdp_bench_replay(const double *states, const double *commands, int steps, 
 '''
 
 
+class ReplayDriver:
+    """The exported controller in ``directory`` compiled once with :data:`REPLAY_C` and loaded.
+
+    Parameters
+    ----------
+    directory : path
+        A directory holding an exported controller (``vmcdp_controller.c`` / ``.h``); the replay library is built there.
+
+    Raises
+    ------
+    SimulationError
+        The replay library does not compile.
+    """
+
+    def __init__(self, directory: str | Path):
+        directory = Path(directory)
+        (directory / "vmcdp_bench_replay.c").write_text(REPLAY_C, encoding="utf-8")
+        path = compile_sources(directory, directory / "libvmcdp_replay.so", ["vmcdp_controller.c", "vmcdp_bench_replay.c"])
+        self.lib = ctypes.CDLL(str(path))
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        self.lib.vmcdp_bench_replay.argtypes = [dp, dp, ctypes.c_int, dp, ip, dp]
+        self.lib.vmcdp_bench_replay.restype = ctypes.c_int
+
+    def run(self, states: np.ndarray, commands: np.ndarray, controls: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Replay one closed loop from ``vmcdp_init``: see :func:`replay_step_seconds` for the arrays."""
+        from vmcdp_cli.errors import SimulationError
+
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        states = np.ascontiguousarray(states, dtype=float)
+        commands = np.ascontiguousarray(commands, dtype=float)
+        steps = states.shape[0]
+        seconds = np.zeros(steps)
+        statuses = np.zeros(steps, dtype=np.intc)
+        u = np.zeros((steps, int(controls)))
+        code = self.lib.vmcdp_bench_replay(states.ctypes.data_as(dp), commands.ctypes.data_as(dp), steps,
+                                           seconds.ctypes.data_as(dp), statuses.ctypes.data_as(ip), u.ctypes.data_as(dp))  # fmt: skip
+        if code != 0:
+            raise SimulationError("clock_gettime(CLOCK_MONOTONIC) failed in the C replay")
+        return seconds, statuses.astype(int), u
+
+
 def replay_step_seconds(directory: str | Path, states: np.ndarray, commands: np.ndarray, controls: int,
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Seconds of each ``vmcdp_step`` of a replayed closed loop, timed in C, each step's status and control.
@@ -83,23 +124,4 @@ def replay_step_seconds(directory: str | Path, states: np.ndarray, commands: np.
     SimulationError
         The replay library does not compile, or ``clock_gettime`` failed.
     """
-    from vmcdp_cli.errors import SimulationError
-
-    directory = Path(directory)
-    (directory / "vmcdp_bench_replay.c").write_text(REPLAY_C, encoding="utf-8")
-    lib_path = compile_sources(directory, directory / "libvmcdp_replay.so", ["vmcdp_controller.c", "vmcdp_bench_replay.c"])
-    lib = ctypes.CDLL(str(lib_path))
-    dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-    lib.vmcdp_bench_replay.argtypes = [dp, dp, ctypes.c_int, dp, ip, dp]
-    lib.vmcdp_bench_replay.restype = ctypes.c_int
-    states = np.ascontiguousarray(states, dtype=float)
-    commands = np.ascontiguousarray(commands, dtype=float)
-    steps = states.shape[0]
-    seconds = np.zeros(steps)
-    statuses = np.zeros(steps, dtype=np.intc)
-    u = np.zeros((steps, int(controls)))
-    code = lib.vmcdp_bench_replay(states.ctypes.data_as(dp), commands.ctypes.data_as(dp), steps,
-                                  seconds.ctypes.data_as(dp), statuses.ctypes.data_as(ip), u.ctypes.data_as(dp))  # fmt: skip
-    if code != 0:
-        raise SimulationError("clock_gettime(CLOCK_MONOTONIC) failed in the C replay")
-    return seconds, statuses.astype(int), u
+    return ReplayDriver(directory).run(states, commands, controls)
